@@ -1,0 +1,97 @@
+"""Pinhole camera intrinsics shared by the simulator, the target extractor, the demo file and deployment.
+
+Camera optical frame: u to the right, v down. Body frame (REP-103): x forward, y left, z up.
+A pixel (u, v) with z-depth d (metres along the optical axis = body x for a level camera) maps to the
+body point x = d, y = -(u - cx) d / fx, z = -(v - cy) d / fy (relative to the camera centre).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole intrinsics of a depth camera, in pixels, plus the depth clipping range.
+
+    Attributes:
+        fx, fy: focal lengths in pixels.
+        cx, cy: principal point in pixels.
+        width, height: image size in pixels.
+        max_depth: depth beyond this (metres) is clipped / invalid.
+    """
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    max_depth: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("fx", "fy", "width", "height", "max_depth"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"Intrinsics.{name} must be a positive finite number, got {value!r}")
+
+    @classmethod
+    def from_fov(
+        cls, width: int, height: int, hfov_deg: float = 90.0, vfov_deg: float = 60.0, max_depth: float = 10.0
+    ) -> Intrinsics:
+        """Intrinsics with the given fields of view; pixels are not square when the aspect ratios differ.
+
+        The default 90 x 60 degrees is the ZED Mini frame resized to the policy resolution (DESIGN.md).
+        """
+        fx = width / (2.0 * math.tan(math.radians(hfov_deg) / 2.0))
+        fy = height / (2.0 * math.tan(math.radians(vfov_deg) / 2.0))
+        return cls(fx, fy, width / 2.0, height / 2.0, int(width), int(height), float(max_depth))
+
+    @classmethod
+    def zed_mini(cls, width: int = 96, height: int = 96, max_depth: float = 10.0) -> Intrinsics:
+        """The project's default camera: a ZED Mini frame resized to ``width`` x ``height``."""
+        return cls.from_fov(width, height, 90.0, 60.0, max_depth)
+
+    def scaled(self, width: int, height: int) -> Intrinsics:
+        """The same camera resized (whole frame, no crop) to ``width`` x ``height``."""
+        sx, sy = width / self.width, height / self.height
+        return Intrinsics(self.fx * sx, self.fy * sy, self.cx * sx, self.cy * sy, width, height, self.max_depth)
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> Intrinsics:
+        fields = ("fx", "fy", "cx", "cy", "width", "height")
+        missing = [f for f in fields if f not in d]
+        if missing:
+            raise ValueError(f"camera intrinsics lack field(s) {missing}; got keys {sorted(d)}")
+        return cls(
+            float(d["fx"]), float(d["fy"]), float(d["cx"]), float(d["cy"]),
+            int(d["width"]), int(d["height"]), float(d.get("max_depth", 10.0)),
+        )
+
+    def pixel_to_body(self, u: np.ndarray, v: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """Body-frame points (x fwd, y left, z up), relative to the camera centre, of pixels with z-depth.
+
+        Args:
+            u, v: pixel coordinates (any matching shapes).
+            depth: z-depth in metres, same shape.
+
+        Returns:
+            (..., 3) points.
+        """
+        depth = np.asarray(depth, dtype=np.float64)
+        y = -(np.asarray(u, dtype=np.float64) - self.cx) * depth / self.fx
+        z = -(np.asarray(v, dtype=np.float64) - self.cy) * depth / self.fy
+        return np.stack([depth, y, z], axis=-1)
+
+    def body_to_pixel(self, points: np.ndarray) -> np.ndarray:
+        """Projects (..., 3) body-frame points (x > 0 in front) to (..., 2) pixel coordinates (u, v)."""
+        p = np.asarray(points, dtype=np.float64)
+        u = self.cx - self.fx * p[..., 1] / p[..., 0]
+        v = self.cy - self.fy * p[..., 2] / p[..., 0]
+        return np.stack([u, v], axis=-1)

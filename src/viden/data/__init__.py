@@ -1,0 +1,1 @@
+"""Demo files, importers, training windows, normalisation and the LightningDataModule."""
