@@ -70,8 +70,13 @@ class Intrinsics:
         if missing:
             raise ValueError(f"camera intrinsics lack field(s) {missing}; got keys {sorted(d)}")
         return cls(
-            float(d["fx"]), float(d["fy"]), float(d["cx"]), float(d["cy"]),
-            int(d["width"]), int(d["height"]), float(d.get("max_depth", 10.0)),
+            float(d["fx"]),
+            float(d["fy"]),
+            float(d["cx"]),
+            float(d["cy"]),
+            int(d["width"]),
+            int(d["height"]),
+            float(d.get("max_depth", 10.0)),
         )
 
     def pixel_to_body(self, u: np.ndarray, v: np.ndarray, depth: np.ndarray) -> np.ndarray:

@@ -33,7 +33,9 @@ class Normalizer(nn.Module):
         self.register_buffer("beta_max", torch.as_tensor(beta_max if beta_max is not None else [1.0, 1.0]).float())
         self.register_buffer("speed", torch.tensor(float(speed)))
         if bool((self.beta_max <= self.beta_min).any()):
-            raise ValueError(f"Normalizer: beta_max {self.beta_max.tolist()} must exceed beta_min {self.beta_min.tolist()}")
+            raise ValueError(
+                f"Normalizer: beta_max {self.beta_max.tolist()} must exceed beta_min {self.beta_min.tolist()}"
+            )
 
     @staticmethod
     def displacements(waypoints: Tensor) -> Tensor:

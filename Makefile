@@ -1,0 +1,43 @@
+# Quick start targets. Both are idempotent: the venv is built once (stamp file) and reused.
+#   make demo   synthesize demos -> train a quick ViDEN -> evaluate closed-loop (Table I) -> print the table
+#   make test   run the default (fast) test suite
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV ?= .venv
+PY := $(VENV)/bin/python
+STAMP := $(VENV)/.viden-installed
+# CPU torch pinned in the same pip command as everything else (constraints.txt), so that no CUDA build
+# is pulled in. With a GPU: `make install TORCH_CONSTRAINT=` and install your CUDA torch first (README).
+TORCH_CONSTRAINT ?= -c constraints.txt
+DEMO_DIR ?= outputs/demo
+
+.PHONY: install demo test test-slow lint bench clean-demo
+
+install: $(STAMP)
+
+$(STAMP): pyproject.toml constraints.txt
+	test -x $(PY) || $(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet $(TORCH_CONSTRAINT) -e ".[dev]"
+	touch $(STAMP)
+
+$(DEMO_DIR)/train/checkpoints/last.ckpt: | $(STAMP)
+	$(PY) train.py experiment=quick hydra.run.dir=$(DEMO_DIR)/train
+
+demo: $(DEMO_DIR)/train/checkpoints/last.ckpt
+	$(PY) eval.py checkpoint=$(DEMO_DIR)/train/checkpoints/last.ckpt suite=table1 hydra.run.dir=$(DEMO_DIR)/eval
+	@echo "Results: $(DEMO_DIR)/eval/results.md  $(DEMO_DIR)/eval/results.json  (checkpoint: $(DEMO_DIR)/train/checkpoints/)"
+
+test: $(STAMP)
+	$(PY) -m pytest -m "not slow" -q
+
+test-slow: $(STAMP)
+	$(PY) -m pytest -m slow -q
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+bench: $(STAMP)
+	$(PY) benchmarks/run.py --json outputs/benchmarks.json
+
+clean-demo:
+	rm -rf $(DEMO_DIR)

@@ -1,0 +1,6 @@
+# A dict of loggers, name -> Lightning logger config; train() instantiates every value.
+csv:
+  _target_: lightning.pytorch.loggers.CSVLogger
+  save_dir: ${paths.output_dir}
+  name: csv
+  version: ""

@@ -1,0 +1,1 @@
+# No logger at all (an empty dict).
