@@ -318,6 +318,7 @@ class DemoFile:
         self.path = Path(path)
         self._file: h5py.File | None = None
         self._lengths: dict[str, int] = {}
+        self._datasets: dict[str, h5py.Dataset] = {}
         f = self._h5()
         try:
             self._read_root(f)
@@ -345,12 +346,14 @@ class DemoFile:
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state["_file"] = None  # each process (DataLoader worker) reopens the file lazily
+        state["_datasets"] = {}
         return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
 
     def close(self) -> None:
+        self._datasets = {}
         if self._file is not None:
             self._file.close()
             self._file = None
@@ -460,13 +463,14 @@ class DemoFile:
 
     def depth_frames(self, demo_id: str, idx: np.ndarray) -> np.ndarray:
         """Depth of frames ``idx`` (any order, repeats allowed) as (len(idx), H, W) float32 metres."""
-        ds = self._group(demo_id)["depth"]
-        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+        ds = self._datasets.get(demo_id)
+        if ds is None or self._file is None:  # h5py object lookups cost ~50 us each: cache the dataset handle
+            ds = self._datasets[demo_id] = self._group(demo_id)["depth"]
         T = self._lengths[demo_id]
-        if idx.size and (idx.min() < -T or idx.max() >= T):
+        idx = [int(j) + T if j < 0 else int(j) for j in np.asarray(idx).reshape(-1)]
+        if any(not 0 <= j < T for j in idx):
             raise IndexError(f"{_where(self.path, demo_id, 'depth')}: frame index out of range [0, {T}): {idx}")
-        idx = np.where(idx < 0, idx + T, idx)
-        out = np.empty((idx.size, self.camera.height, self.camera.width), dtype=np.uint16)
+        out = np.empty((len(idx), self.camera.height, self.camera.width), dtype=np.uint16)
         try:
             for i, j in enumerate(idx):  # one chunk per frame; ds[j] measured faster than read_direct here
                 out[i] = ds[j]
