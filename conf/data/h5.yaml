@@ -1,0 +1,38 @@
+# Training windows of any demo file(s): python train.py data=h5 data.path=data/my_demos.h5
+# (a list of files also works: data.path='[a.h5,b.h5]'). Builds viden.data.datamodule.DemoDataModule.
+_target_: viden.data.datamodule.DemoDataModule
+_convert_: all
+path: ???
+image_size: [96, 96]        # (H, W) given to the policy; other file resolutions are resized
+context: 4                  # C past frames besides the current one
+spacing: 1                  # frames between context frames
+horizon: 32                 # h label steps (one per frame)
+min_future: 8               # fewest real (unpadded) label steps per window
+goal_lambda: 2.5            # lambda, metres: intermediate goal distance cap
+memory_max_age: 10.0        # seconds; older last detections give "no memory" (null = no limit)
+max_depth: 10.0             # metres mapped to 1.0
+val_fraction: 0.1           # of demos (per task), split by demo
+explore_fraction: 0.2       # kappa: share of task-agnostic demos in the training demos (null = as in the file)
+seed: ${seed}
+batch_size: 64
+num_workers: 0
+persistent_workers: true
+pin_memory: null            # null = only with CUDA
+cache: false                # load all depth into memory before the workers fork (small datasets)
+fit_normalizer: true
+normalizer_windows: 20000
+augment:
+  _target_: viden.data.augment.Augment
+  rotate_p: 0.5
+  rotate_deg: 5.0
+  crop_p: 0.5
+  crop_min_scale: 0.85
+  blur_p: 0.2
+  blur_sigma: 1.0
+  rect_p: 0.2
+  rect_count: 2
+  rect_max_frac: 0.25
+  dropout_p: 0.2
+  dropout_frac: 0.05
+  jitter_p: 0.1
+synth: null

@@ -1,0 +1,15 @@
+# The simulator's synthetic dataset; prepare_data() synthesizes the file when it is missing
+# (viden.demos.synth.synthesize(path, **synth)). The file name carries the synthesis parameters,
+# so changing one makes (and then reuses) another file.
+defaults:
+  - h5
+  - _self_
+
+path: ${paths.data_dir}/sim/${.synth.env}_n${.synth.n_demos}_k${.synth.explore_fraction}_s${.synth.seed}.h5
+cache: true
+synth:
+  n_demos: 120              # the paper's N
+  explore_fraction: 0.2     # share of task-agnostic demos synthesized (>= data.explore_fraction)
+  env: outdoor
+  seed: 0
+  workers: 1

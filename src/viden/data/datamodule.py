@@ -1,0 +1,237 @@
+"""The LightningDataModule: demo files -> seeded train/val split by demo -> window datasets -> loaders.
+
+- **Split** by demo, never by frame, seeded; stratified by task (the same val fraction of task-centric
+  and of task-agnostic demos), and independent of ``explore_fraction`` so that runs with different
+  kappa are validated on the same demos.
+- **kappa** (``explore_fraction``): after the split, the training set keeps all its task-centric demos
+  and a seeded random subset of its task-agnostic ("explore") demos such that they make kappa of the
+  training demos: n_explore = round(kappa / (1 - kappa) * n_target), capped by what exists (logged
+  when the cap binds). kappa = 0 drops them; ``None`` keeps the file's natural mix. Validation keeps
+  every demo of its split.
+- **Normaliser**: after ``setup("fit")``, ``normalizer`` is a :class:`Normalizer` fitted on the training
+  windows' labels only (straight from the poses, subsampled to ``normalizer_windows``).
+- **Missing dataset**: ``prepare_data`` synthesizes it with ``viden.demos.synth.synthesize`` when
+  ``synth`` (its keyword arguments) is given; otherwise it raises, saying how to make one.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from torch.utils.data import DataLoader
+
+from viden.data.augment import Augment
+from viden.data.dataset import DemoRef, WindowDataset
+from viden.data.demofile import DemoFile
+from viden.data.normalize import Normalizer
+from viden.data.windows import WindowConfig
+
+log = logging.getLogger(__name__)
+
+
+def split_demos(
+    demos: Sequence[DemoRef], tasks: Sequence[str], val_fraction: float, seed: int
+) -> tuple[list[DemoRef], list[DemoRef]]:
+    """Seeded split by demo, stratified by task.
+
+    Each task gives ``round(val_fraction * n)`` demos to validation but keeps at least one for training;
+    when rounding leaves validation empty (few demos) one demo of the largest task group goes there.
+
+    Returns:
+        (train, val) sorted lists of demos; disjoint.
+    """
+    rng = np.random.default_rng(seed)
+    groups = {task: [d for d, k in zip(demos, tasks) if k == task] for task in sorted(set(tasks))}
+    n_val = {task: min(round(val_fraction * len(g)), len(g) - 1) for task, g in groups.items()}
+    largest = max(groups, key=lambda task: len(groups[task]), default=None)
+    if val_fraction > 0 and largest is not None and sum(n_val.values()) == 0 and len(groups[largest]) > 1:
+        n_val[largest] = 1
+    train, val = [], []
+    for task, group in groups.items():
+        order = rng.permutation(len(group))
+        val += [group[i] for i in order[: n_val[task]]]
+        train += [group[i] for i in order[n_val[task] :]]
+    return sorted(train), sorted(val)
+
+
+def mix_explore(
+    demos: Sequence[DemoRef], tasks: Sequence[str], explore_fraction: float | None, seed: int
+) -> list[DemoRef]:
+    """Keeps the task-centric demos and enough explore demos to make ``explore_fraction`` of the result."""
+    if explore_fraction is None:
+        return sorted(demos)
+    if not 0.0 <= explore_fraction < 1.0:
+        raise ValueError(f"explore_fraction (kappa) must be in [0, 1) or None, got {explore_fraction}")
+    target = [d for d, k in zip(demos, tasks) if k != "explore"]
+    explore = [d for d, k in zip(demos, tasks) if k == "explore"]
+    if not target:
+        log.warning("no task-centric demos in the training split: keeping all %d explore demos", len(explore))
+        return sorted(explore)
+    want = round(explore_fraction / (1.0 - explore_fraction) * len(target))
+    if want > len(explore):
+        actual = len(explore) / (len(explore) + len(target))
+        msg = "explore_fraction %.2f wants %d explore demos, the training split has %d: the fraction is %.2f"
+        log.warning(msg, explore_fraction, want, len(explore), actual)
+    keep = np.random.default_rng(seed).permutation(len(explore))[: min(want, len(explore))]
+    return sorted(target + [explore[i] for i in keep])
+
+
+class DemoDataModule(L.LightningDataModule):
+    """Training and validation windows of one or more demo files.
+
+    Args:
+        path: a demo file or a list of them.
+        image_size: (H, W) depth size given to the policy.
+        context: C past frames besides the current one.
+        spacing: frames between context frames.
+        horizon: h label steps.
+        min_future: fewest real label steps per window.
+        goal_lambda: lambda, metres (place_goal).
+        memory_max_age: seconds; older detections give no memory (``None`` = no limit).
+        max_depth: metres mapped to 1.0.
+        val_fraction: fraction of demos (per task) held out for validation.
+        explore_fraction: kappa, share of task-agnostic demos among the training demos (``None`` = as is).
+        seed: split, explore subsampling and validation randomness.
+        batch_size: per loader.
+        num_workers: DataLoader workers (0 = in-process).
+        persistent_workers: keep workers between epochs (only when ``num_workers > 0``).
+        pin_memory: ``None`` = only when CUDA is available.
+        cache: load all depth into memory before the workers start (small datasets).
+        augment: training augmentations; ``None`` = none.
+        fit_normalizer: fit ``normalizer`` in ``setup("fit")``; else it stays the identity-like default.
+        normalizer_windows: most training windows used to fit the normaliser.
+        synth: keyword arguments of ``viden.demos.synth.synthesize`` (all but ``path``) to make a missing file.
+    """
+
+    def __init__(
+        self,
+        path: str | Path | Sequence[str | Path],
+        image_size: Sequence[int] = (96, 96),
+        context: int = 4,
+        spacing: int = 1,
+        horizon: int = 32,
+        min_future: int = 8,
+        goal_lambda: float = 2.5,
+        memory_max_age: float | None = 10.0,
+        max_depth: float = 10.0,
+        val_fraction: float = 0.1,
+        explore_fraction: float | None = 0.2,
+        seed: int = 0,
+        batch_size: int = 64,
+        num_workers: int = 0,
+        persistent_workers: bool = True,
+        pin_memory: bool | None = None,
+        cache: bool = False,
+        augment: Augment | None = None,
+        fit_normalizer: bool = True,
+        normalizer_windows: int = 20000,
+        synth: Mapping | None = None,
+    ):
+        super().__init__()
+        self.paths = [Path(p) for p in ([path] if isinstance(path, (str, Path)) else path)]
+        self.window = WindowConfig(context, spacing, horizon, min_future, goal_lambda, memory_max_age)
+        self.image_size = (int(image_size[0]), int(image_size[1]))
+        self.max_depth = max_depth
+        if not 0.0 <= val_fraction < 1.0:
+            raise ValueError(f"val_fraction must be in [0, 1), got {val_fraction}")
+        self.val_fraction = val_fraction
+        self.explore_fraction = explore_fraction
+        self.seed = seed
+        self.batch_size = batch_size
+        self.num_workers = num_workers
+        self.persistent_workers = persistent_workers and num_workers > 0
+        self.pin_memory = torch.cuda.is_available() if pin_memory is None else pin_memory
+        self.cache = cache
+        self.augment = augment
+        self.fit_normalizer = fit_normalizer
+        self.normalizer_windows = normalizer_windows
+        self.synth = dict(synth) if synth is not None else None
+        self.normalizer = Normalizer()
+        self.train_set: WindowDataset | None = None
+        self.val_set: WindowDataset | None = None
+
+    def prepare_data(self) -> None:
+        """Makes missing demo files with the synthesizer, or explains how to make them."""
+        for path in self.paths:
+            if path.exists():
+                continue
+            if self.synth is None:
+                raise FileNotFoundError(
+                    f"demo file {path} does not exist; point data.path at a demo file, or use data=sim "
+                    "(which synthesizes it), or make one with `viden synth` / `viden import-bag`"
+                )
+            try:
+                from viden.demos.synth import synthesize
+            except ImportError as e:
+                raise FileNotFoundError(
+                    f"demo file {path} does not exist and the synthesizer viden.demos.synth.synthesize is not "
+                    f"available ({e}); make the file with `viden synth` or point data.path at an existing one"
+                ) from e
+            log.info("synthesizing the missing dataset %s with %s", path, self.synth)
+            synthesize(path=path, **self.synth)
+
+    def _all_demos(self) -> tuple[list[DemoRef], list[str]]:
+        demos, tasks = [], []
+        for i, path in enumerate(self.paths):
+            with DemoFile(path) as f:
+                for did in f.demo_ids:
+                    demos.append((i, did))
+                    tasks.append(f.meta(did)["task"])
+        return demos, tasks
+
+    def _dataset(self, demos: list[DemoRef], train: bool) -> WindowDataset:
+        ds = WindowDataset(
+            self.paths,
+            demos,
+            self.window,
+            self.image_size,
+            self.max_depth,
+            augment=self.augment if train else None,
+            deterministic=not train,
+            seed=self.seed,
+            cache=self.cache,
+        )
+        if self.cache:
+            ds.load_cache()  # before the workers fork, so they share it
+        return ds
+
+    def setup(self, stage: str | None = None) -> None:
+        """Splits the demos and builds the datasets; fits the normaliser for ``stage="fit"``."""
+        if self.train_set is not None:
+            return
+        demos, tasks = self._all_demos()
+        if not demos:
+            raise ValueError(f"no demos in {[str(p) for p in self.paths]}")
+        train, val = split_demos(demos, tasks, self.val_fraction, self.seed)
+        task_of = dict(zip(demos, tasks))
+        train = mix_explore(train, [task_of[d] for d in train], self.explore_fraction, self.seed)
+        self.train_demos, self.val_demos = train, val
+        self.train_set = self._dataset(train, train=True)
+        self.val_set = self._dataset(val, train=False) if val else None
+        n_val = len(self.val_set) if self.val_set else 0
+        msg = "data: %d train demos (%d windows), %d val demos (%d windows)"
+        log.info(msg, len(train), len(self.train_set), len(val), n_val)
+        if stage in (None, "fit") and self.fit_normalizer:
+            waypoints, mask = self.train_set.labels(self.normalizer_windows, self.seed)
+            self.normalizer = Normalizer.fit(waypoints, mask)
+
+    def _loader(self, ds: WindowDataset, shuffle: bool) -> DataLoader:
+        return DataLoader(
+            ds,
+            batch_size=self.batch_size,
+            shuffle=shuffle,
+            num_workers=self.num_workers,
+            persistent_workers=self.persistent_workers,
+            pin_memory=self.pin_memory,
+        )
+
+    def train_dataloader(self) -> DataLoader:
+        return self._loader(self.train_set, shuffle=True)
+
+    def val_dataloader(self) -> DataLoader | list:
+        return self._loader(self.val_set, shuffle=False) if self.val_set is not None else []

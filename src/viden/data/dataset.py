@@ -1,0 +1,201 @@
+"""The training dataset: one sample per (demo, frame t) of one or more demo files, as ``dict[str, Tensor]``.
+
+Keys, shapes and dtypes are exactly those of :mod:`viden.keys` (without the batch axis). The small
+arrays of every demo (poses, targets, stamps) are read once at construction; depth is read per sample
+from the files, which every process (each DataLoader worker) opens itself, lazily, on first use; an
+h5py handle is never used across ``fork``. With ``cache=True`` all depth is loaded once (uint16
+millimetres at the policy's image size) by :meth:`WindowDataset.load_cache`, which the DataModule calls
+before the workers fork, so they share it.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+from torch.utils.data import Dataset
+
+from viden import keys
+from viden.data.augment import Augment
+from viden.data.demofile import DemoFile
+from viden.data.depth import normalize_depth, resize_depth
+from viden.data.windows import DemoTrack, WindowConfig, default_gaps, label_waypoints, make_window, window_starts
+
+log = logging.getLogger(__name__)
+
+DemoRef = tuple[int, str]
+"""A demo: (index of its file in ``paths``, demo id)."""
+
+
+class WindowDataset(Dataset):
+    """Training windows of the given demos.
+
+    Args:
+        paths: demo files.
+        demos: the demos to use as (file index, demo id); ``None`` = every demo of every file.
+        window: how windows are cut (context, spacing, horizon, min_future, goal lambda, memory age).
+        image_size: (H, W) of the depth given to the policy; other file resolutions are resized.
+        max_depth: metres mapped to 1.0.
+        augment: training augmentations, ``None`` = none (validation / evaluation).
+        deterministic: draw each sample's randomness (goal time) from ``(seed, index)``, so that a
+            sample is the same every epoch (validation); otherwise fresh draws from torch's RNG, which
+            the DataLoader seeds per worker and epoch.
+        seed: see ``deterministic``.
+        cache: keep all depth in memory (call :meth:`load_cache`, or it loads on first use).
+    """
+
+    def __init__(
+        self,
+        paths: Sequence[str | Path],
+        demos: Sequence[DemoRef] | None = None,
+        window: WindowConfig | None = None,
+        image_size: tuple[int, int] = (96, 96),
+        max_depth: float = 10.0,
+        augment: Augment | None = None,
+        deterministic: bool = False,
+        seed: int = 0,
+        cache: bool = False,
+    ):
+        self.paths = [Path(p) for p in paths]
+        self.window = window or WindowConfig()
+        self.image_size = (int(image_size[0]), int(image_size[1]))
+        self.max_depth = float(max_depth)
+        self.augment = augment
+        self.deterministic = deterministic
+        self.seed = int(seed)
+        self.cache = cache
+        self._handles: dict[int, list[DemoFile]] = {}  # pid -> open files of that process
+        self._cache: list[np.ndarray] | None = None
+        self.demos: list[DemoRef] = []
+        self.tasks: list[str] = []
+        self.tracks: list[DemoTrack] = []
+        wanted = None if demos is None else {(int(i), str(d)) for i, d in demos}
+        for i, path in enumerate(self.paths):
+            with DemoFile(path) as f:
+                for did in f.demo_ids:
+                    if wanted is not None and (i, did) not in wanted:
+                        continue
+                    task = f.meta(did)["task"]
+                    self.demos.append((i, did))
+                    self.tasks.append(task)
+                    self.tracks.append(DemoTrack.from_arrays(f.arrays(did), task))
+        if wanted is not None and len(self.demos) != len(wanted):
+            missing = sorted(wanted - set(self.demos))[:5]
+            raise KeyError(f"WindowDataset: demos {missing} are not in {[str(p) for p in self.paths]}")
+        starts = [window_starts(len(tr), self.window) for tr in self.tracks]
+        self._demo = np.concatenate([np.full(len(s), k) for k, s in enumerate(starts)] or [[]]).astype(np.int64)
+        self._t = np.concatenate(starts or [[]]).astype(np.int64)
+        short = sum(len(s) == 0 for s in starts)
+        if short:
+            log.info(
+                "%d demos shorter than min_future + 1 = %d frames give no window", short, self.window.min_future + 1
+            )
+
+    def __len__(self) -> int:
+        return int(self._t.shape[0])
+
+    def sample_ref(self, index: int) -> tuple[DemoRef, int]:
+        """The demo and frame t of sample ``index``."""
+        return self.demos[int(self._demo[index])], int(self._t[index])
+
+    # -- depth --------------------------------------------------------------------------------------------
+    def _files(self) -> list[DemoFile]:
+        pid = os.getpid()  # a forked worker never touches its parent's handles (kept referenced, unused)
+        if pid not in self._handles:
+            self._handles[pid] = [DemoFile(p, validate=False) for p in self.paths]
+        return self._handles[pid]
+
+    def _read_mm(self, k: int, frames: np.ndarray) -> np.ndarray:
+        """(len(frames), H, W) uint16 millimetres at the policy's image size, read from the file."""
+        i, did = self.demos[k]
+        metres = resize_depth(self._files()[i].depth_frames(did, frames), self.image_size)
+        return np.minimum(np.rint(metres * 1000.0), 65535).astype(np.uint16)
+
+    def load_cache(self) -> None:
+        """Reads all depth of the dataset's demos into memory (uint16 mm, image size)."""
+        if self._cache is None:
+            self._cache = [self._read_mm(k, np.arange(len(tr))) for k, tr in enumerate(self.tracks)]
+            mib = sum(c.nbytes for c in self._cache) / 2**20
+            log.info("cached %d demos of depth (%.1f MiB)", len(self._cache), mib)
+            for files in self._handles.values():
+                for f in files:
+                    f.close()
+            self._handles = {}
+
+    def _depth(self, k: int, frames: np.ndarray) -> np.ndarray:
+        """(len(frames), H, W) float32 normalised depth of frames of demo ``k``."""
+        if self.cache:
+            self.load_cache()
+            mm = self._cache[k][frames]
+        else:
+            uniq, inv = np.unique(frames, return_inverse=True)
+            mm = self._read_mm(k, uniq)[inv]
+        return normalize_depth(mm.astype(np.float32) / np.float32(1000.0), self.max_depth)  # as DemoFile's metres
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state["_handles"] = {}  # spawned workers open their own files
+        return state
+
+    # -- samples --------------------------------------------------------------------------------------------
+    def _rng(self, index: int) -> np.random.Generator:
+        if self.deterministic:
+            return np.random.default_rng((self.seed, int(index)))
+        return np.random.default_rng(int(torch.randint(0, 2**62, ()).item()))
+
+    def __getitem__(self, index: int) -> dict[str, Tensor]:
+        """One sample; see :mod:`viden.keys` for the keys (shapes without the batch axis)."""
+        k, t = int(self._demo[index]), int(self._t[index])
+        rng = self._rng(index)
+        gaps = default_gaps(self.window)
+        if self.augment is not None:
+            gaps = self.augment.gaps(gaps, rng)
+        w = make_window(self.tracks[k], t, self.window, rng, gaps)
+        has_memory = w.memory_idx >= 0
+        frames = np.append(w.context_idx, w.memory_idx) if has_memory else w.context_idx
+        depth = self._depth(k, frames)  # (C+1 [+1], H, W)
+        if self.augment is not None:
+            depth = self.augment.depth(depth, rng)
+        n = len(w.context_idx)
+        memory_depth = depth[n] if has_memory else np.zeros(self.image_size, np.float32)
+        return {
+            keys.DEPTH: torch.from_numpy(np.ascontiguousarray(depth[:n, None])),
+            keys.TARGET: torch.from_numpy(w.target),
+            keys.TARGET_SEEN: torch.from_numpy(w.target_seen),
+            keys.GOAL: torch.from_numpy(w.goal),
+            keys.GOAL_MASK: torch.tensor(float(w.goal_mask)),
+            keys.MEMORY_DEPTH: torch.from_numpy(np.ascontiguousarray(memory_depth[None])),
+            keys.MEMORY_TARGET: torch.from_numpy(w.memory_target),
+            keys.MEMORY_AGE: torch.tensor(float(w.memory_age)),
+            keys.MEMORY_VALID: torch.tensor(float(w.memory_valid)),
+            keys.WAYPOINTS: torch.from_numpy(w.waypoints),
+            keys.WAYPOINTS_MASK: torch.from_numpy(w.waypoints_mask),
+        }
+
+    def labels(self, max_windows: int | None = None, seed: int = 0) -> tuple[Tensor, Tensor]:
+        """Label trajectories of the dataset's windows, straight from the poses (no depth read).
+
+        Args:
+            max_windows: subsample (uniformly, without replacement) to at most this many windows.
+            seed: of the subsampling.
+
+        Returns:
+            waypoints (N, h, 3) float32 and mask (N, h) float32.
+        """
+        sel = np.arange(len(self))
+        if max_windows is not None and len(sel) > max_windows:
+            sel = np.sort(np.random.default_rng(seed).choice(len(sel), max_windows, replace=False))
+        wps, masks = [], []
+        for k in np.unique(self._demo[sel]):
+            wp, m = label_waypoints(self.tracks[k].pose, self._t[sel][self._demo[sel] == k], self.window.horizon)
+            wps.append(wp)
+            masks.append(m)
+        h = self.window.horizon
+        if not wps:
+            return torch.zeros(0, h, 3), torch.zeros(0, h)
+        return torch.from_numpy(np.concatenate(wps)), torch.from_numpy(np.concatenate(masks))

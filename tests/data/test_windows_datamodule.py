@@ -1,0 +1,142 @@
+"""The DataModule: split by demo, kappa mixing, the fitted normaliser, missing data, Hydra configs, loaders."""
+
+import sys
+import types
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from viden import keys
+from viden.camera import Intrinsics
+from viden.data.datamodule import DemoDataModule, mix_explore, split_demos
+from viden.data.demo import Demo
+from viden.data.demofile import write_demos
+
+REPO = Path(__file__).resolve().parents[2]
+CAMERA = Intrinsics.zed_mini(8, 8)
+
+
+def demo(k: int, task: str, T: int = 24) -> Demo:
+    """Walks along x at 0.05 + 0.01 k metres per frame; depth 1 + k metres; target seen in every frame or none."""
+    pose = np.stack([np.arange(T) * (0.05 + 0.01 * k), np.zeros(T), np.zeros(T)], -1)
+    seen = task == "target"
+    target = np.tile(np.float32([[3.0, 0.5]]), (T, 1)) if seen else np.full((T, 2), np.nan, np.float32)
+    depth = np.full((T, 8, 8), 1.0 + k, np.float32)
+    return Demo(f"{task}{k:02d}", depth, pose, target, np.full(T, seen), np.arange(T) / 10.0, task=task)
+
+
+@pytest.fixture
+def mixed_file(tmp_path):
+    demos = [demo(k, "target") for k in range(10)] + [demo(10 + k, "explore") for k in range(4)]
+    path = tmp_path / "mixed.h5"
+    write_demos(path, demos, CAMERA, 10.0, "test")
+    return path
+
+
+def module(path, **kw) -> DemoDataModule:
+    kw = {"image_size": (8, 8), "horizon": 8, "min_future": 4, "batch_size": 4, **kw}
+    return DemoDataModule(path, **kw)
+
+
+def test_train_and_val_share_no_demo_and_split_is_seeded(mixed_file):
+    dm = module(mixed_file, val_fraction=0.2, explore_fraction=None, seed=1)
+    dm.setup("fit")
+    assert set(dm.train_demos).isdisjoint(dm.val_demos)
+    assert len(dm.train_demos) + len(dm.val_demos) == 14
+    assert {d[1][:3] for d in dm.val_demos} == {"tar", "exp"}  # stratified: both tasks validated
+    for ds, demos in ((dm.train_set, dm.train_demos), (dm.val_set, dm.val_demos)):
+        assert {ds.sample_ref(i)[0] for i in range(len(ds))} == set(demos)  # whole demos, never frames
+    again = module(mixed_file, val_fraction=0.2, explore_fraction=None, seed=1)
+    again.setup("fit")
+    assert again.val_demos == dm.val_demos
+
+
+def test_split_keeps_a_val_demo_for_tiny_datasets_and_a_train_demo_per_task():
+    demos = [(0, "a"), (0, "b"), (0, "c")]
+    train, val = split_demos(demos, ["target"] * 3, 0.1, seed=0)
+    assert len(val) == 1 and len(train) == 2
+    train, val = split_demos([(0, "a"), (0, "x")], ["target", "explore"], 0.5, seed=0)
+    assert len(train) == 2 and val == []
+
+
+def test_explore_fraction_mixes_task_agnostic_demos():
+    demos = [(0, f"t{k}") for k in range(8)] + [(0, f"e{k}") for k in range(6)]
+    tasks = ["target"] * 8 + ["explore"] * 6
+    assert all(d[1][0] == "t" for d in mix_explore(demos, tasks, 0.0, 0))
+    kept = mix_explore(demos, tasks, 0.2, 0)
+    assert sum(d[1][0] == "e" for d in kept) == 2 and len(kept) == 10  # 2 / 10 = kappa
+    assert len(mix_explore(demos, tasks, None, 0)) == 14
+    assert sum(d[1][0] == "e" for d in mix_explore(demos, tasks, 0.9, 0)) == 6  # capped by what exists
+    with pytest.raises(ValueError, match="explore_fraction"):
+        mix_explore(demos, tasks, 1.0, 0)
+
+
+def test_normalizer_is_fitted_on_training_labels_and_round_trips(mixed_file):
+    dm = module(mixed_file, val_fraction=0.2, explore_fraction=0.0)
+    dm.setup("fit")
+    steps = [0.05 + 0.01 * int(d[1][-2:]) for d in dm.train_demos]  # per-frame speed of each training demo
+    assert float(dm.normalizer.beta_max[0]) == pytest.approx(max(steps) + 1e-3, abs=1e-5)
+    assert float(dm.normalizer.beta_min[0]) == pytest.approx(min(steps) - 1e-3, abs=1e-5)  # padding (0 motion) masked
+    batch = next(iter(dm.train_dataloader()))
+    wp = batch[keys.WAYPOINTS]
+    back = dm.normalizer.unnormalize(dm.normalizer.normalize(wp))
+    torch.testing.assert_close(back, wp, atol=1e-5, rtol=0)
+    real = batch[keys.WAYPOINTS_MASK] > 0
+    assert dm.normalizer.normalize(wp)[..., :2][real].abs().max() <= 1.0 + 1e-5  # padded steps may fall outside
+
+
+def test_missing_file_explains_how_to_make_it(tmp_path, monkeypatch):
+    missing = tmp_path / "none.h5"
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        module(missing).prepare_data()
+    monkeypatch.setitem(sys.modules, "viden.demos.synth", None)  # the synthesizer is not there
+    with pytest.raises(FileNotFoundError, match="synthesizer"):
+        module(missing, synth={"n_demos": 2}).prepare_data()
+
+
+def test_missing_file_is_synthesized_when_synth_is_given(tmp_path, monkeypatch):
+    calls = []
+
+    def synthesize(path, n_demos, seed, explore_fraction, env, workers):
+        calls.append((Path(path), n_demos, env))
+        write_demos(path, [demo(k, "target") for k in range(n_demos)], CAMERA, 10.0, "fake-synth")
+
+    monkeypatch.setitem(sys.modules, "viden.demos.synth", types.SimpleNamespace(synthesize=synthesize))
+    path = tmp_path / "sim" / "x.h5"
+    path.parent.mkdir()
+    synth = {"n_demos": 3, "seed": 0, "explore_fraction": 0.0, "env": "outdoor", "workers": 1}
+    dm = module(path, synth=synth)
+    dm.prepare_data()
+    dm.prepare_data()  # exists now: not made again
+    assert calls == [(path, 3, "outdoor")]
+    dm.setup("fit")
+    assert len(dm.train_demos) == 2 and len(dm.val_demos) == 1
+
+
+@pytest.mark.parametrize("name", ["h5", "sim"])
+def test_hydra_data_configs_build_the_datamodule(name, mixed_file):
+    from hydra import compose, initialize_config_dir
+    from hydra.utils import instantiate
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        overrides = [f"+data={name}", "+paths=default", "+seed=0", f"data.path={mixed_file}"]
+        overrides += ["data.image_size=[8,8]", "data.horizon=8", "data.min_future=4", "data.batch_size=3"]
+        cfg = compose(overrides=[*overrides, "data.num_workers=1"])
+    dm = instantiate(cfg.data)
+    assert isinstance(dm, DemoDataModule) and dm.augment is not None and dm.window.horizon == 8
+    assert (dm.synth is not None) == (name == "sim")
+    dm.prepare_data()
+    dm.setup("fit")
+    batch = next(iter(dm.train_dataloader()))  # one worker process opens the file itself
+    assert batch[keys.DEPTH].shape == (3, 5, 1, 8, 8) and batch[keys.WAYPOINTS].shape == (3, 8, 3)
+    assert len(list(dm.val_dataloader())) >= 1
+
+
+def test_sim_config_names_the_file_after_its_synthesis_parameters():
+    from hydra import compose, initialize_config_dir
+
+    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
+        cfg = compose(overrides=["+data=sim", "+paths=default", "+seed=0", "data.synth.n_demos=7"])
+    assert Path(cfg.data.path).as_posix().endswith("data/sim/outdoor_n7_k0.2_s0.h5")
