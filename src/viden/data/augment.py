@@ -114,5 +114,5 @@ class Augment:
                     y0, x0 = rng.integers(0, h - rh + 1), rng.integers(0, w - rw + 1)
                     out[i, y0 : y0 + rh, x0 : x0 + rw] = 0.0
         if rng.random() < self.dropout_p:
-            out[rng.random(out.shape) < rng.uniform(0.0, self.dropout_frac)] = 0.0
+            out[rng.random(out.shape, dtype=np.float32) < rng.uniform(0.0, self.dropout_frac)] = 0.0
         return np.clip(out, 0.0, 1.0, out=out)

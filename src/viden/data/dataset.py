@@ -110,16 +110,16 @@ class WindowDataset(Dataset):
             self._handles[pid] = [DemoFile(p, validate=False) for p in self.paths]
         return self._handles[pid]
 
-    def _read_mm(self, k: int, frames: np.ndarray) -> np.ndarray:
-        """(len(frames), H, W) uint16 millimetres at the policy's image size, read from the file."""
+    def _read(self, k: int, frames: np.ndarray) -> np.ndarray:
+        """(len(frames), H, W) float32 metres at the policy's image size, read from the file."""
         i, did = self.demos[k]
-        metres = resize_depth(self._files()[i].depth_frames(did, frames), self.image_size)
-        return np.minimum(np.rint(metres * 1000.0), 65535).astype(np.uint16)
+        return resize_depth(self._files()[i].depth_frames(did, frames), self.image_size)
 
     def load_cache(self) -> None:
         """Reads all depth of the dataset's demos into memory (uint16 mm, image size)."""
         if self._cache is None:
-            self._cache = [self._read_mm(k, np.arange(len(tr))) for k, tr in enumerate(self.tracks)]
+            mm = (np.rint(self._read(k, np.arange(len(tr))) * 1000.0) for k, tr in enumerate(self.tracks))
+            self._cache = [np.minimum(m, 65535).astype(np.uint16) for m in mm]
             mib = sum(c.nbytes for c in self._cache) / 2**20
             log.info("cached %d demos of depth (%.1f MiB)", len(self._cache), mib)
             for files in self._handles.values():
@@ -131,11 +131,11 @@ class WindowDataset(Dataset):
         """(len(frames), H, W) float32 normalised depth of frames of demo ``k``."""
         if self.cache:
             self.load_cache()
-            mm = self._cache[k][frames]
+            metres = self._cache[k][frames].astype(np.float32) / np.float32(1000.0)  # as DemoFile's metres
         else:
             uniq, inv = np.unique(frames, return_inverse=True)
-            mm = self._read_mm(k, uniq)[inv]
-        return normalize_depth(mm.astype(np.float32) / np.float32(1000.0), self.max_depth)  # as DemoFile's metres
+            metres = self._read(k, uniq)[inv]
+        return normalize_depth(metres, self.max_depth)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
