@@ -1,0 +1,210 @@
+"""Importer of the ViDEN authors' dataset folders (both layouts, see ``../shared/realdata/README.md``).
+
+Early layout (one folder per demo)::
+
+    traj_data.json      {gt_frame, odom_frame, relative_frame}: each {position: T x [x, y], yaw: T}
+    visual_data/N.jpg   RGB frames 0..T-1, no depth
+    metadata.json       topics, counts, ``sync_rate`` (Hz)
+
+Later layout::
+
+    visual_data/rgb/N.jpg, visual_data/depth/N.jpg   depth as 8-bit 255 * clip(mm, 0, 10000) / 10000
+    traj_robot_data.json    same three frames as traj_data.json
+    traj_target_data.json   T dicts: position [3] in the camera frame (x forward, y left; all zeros = none),
+                            bbox2d, confidence, label
+    metadata.json
+
+The pose is ``odom_frame`` (already w.r.t. the first pose); stamps are ``i / sync_rate``. The 8-bit depth
+is decoded to ``round(v * 10000 / 255)`` mm (a 39 mm quantisation step; 0 stays invalid). A folder without
+depth is refused unless ``allow_missing_depth`` (zero depth at the RGB resolution, attr ``depth_missing``).
+Intrinsics: the ZED Mini (90 x 60 deg) at the image resolution unless ``camera`` is given. A ``bbox2d`` of
+four numbers is taken as (u_min, v_min, u_max, v_max) RGB pixels and scaled to the depth image.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import re
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from viden.camera import Intrinsics
+from viden.data.demo import Demo
+
+log = logging.getLogger(__name__)
+
+TRAJ_FILES = ("traj_robot_data.json", "traj_data.json")  # later, early layout
+DEPTH_8BIT_MAX_MM = 10000.0
+
+
+class FolderImportError(ValueError):
+    """A ViDEN folder cannot be imported; the message names the folder, file and what was expected."""
+
+
+def demo_folders(root) -> list[Path]:
+    """``root`` itself when it is one demo folder, else its demo sub-folders (sorted by name)."""
+    root = Path(root)
+    if not root.is_dir():
+        raise FolderImportError(f"{root}: not a folder")
+    if any((root / f).is_file() for f in TRAJ_FILES):
+        return [root]
+    subs = sorted(p for p in root.iterdir() if p.is_dir() and any((p / f).is_file() for f in TRAJ_FILES))
+    if not subs:
+        raise FolderImportError(
+            f"{root}: neither a ViDEN demo folder nor a parent of any (no {' / '.join(TRAJ_FILES)})"
+        )
+    return subs
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as e:
+        raise FolderImportError(f"{path}: cannot read JSON ({e})") from e
+
+
+def _frames(folder: Path, sub: str, T: int) -> list[Path]:
+    paths = [folder / "visual_data" / sub / f"{i}.jpg" for i in range(T)]
+    missing = [p for p in paths if not p.is_file()]
+    if missing:
+        raise FolderImportError(f"{folder}: {len(missing)} of {T} frames missing, first {missing[0]}")
+    return paths
+
+
+def _imread(path: Path, flags: int) -> np.ndarray:
+    img = cv2.imread(str(path), flags)
+    if img is None:
+        raise FolderImportError(f"{path}: cannot decode image")
+    return img
+
+
+def read_folder(
+    folder,
+    camera: Intrinsics | None = None,
+    allow_missing_depth: bool = False,
+    rgb: bool = False,
+    task: str | None = None,
+    environment: str = "unknown",
+    max_depth: float = 10.0,
+) -> tuple[Intrinsics, Demo]:
+    """Reads one ViDEN demo folder.
+
+    Args:
+        folder: the demo folder.
+        camera: intrinsics of the depth images (default: ZED Mini at their resolution).
+        allow_missing_depth: import an RGB-only (early layout) folder with zero depth.
+        rgb: also store the RGB frames.
+        task: default "target" when any frame has a target, else "explore".
+        environment: the demo's environment attribute.
+        max_depth: clipping range of the default intrinsics.
+
+    Returns:
+        (intrinsics, demo).
+    """
+    folder = Path(folder)
+    traj_file = next((folder / f for f in TRAJ_FILES if (folder / f).is_file()), None)
+    if traj_file is None:
+        raise FolderImportError(f"{folder}: no {' or '.join(TRAJ_FILES)}")
+    traj = _read_json(traj_file)
+    try:
+        pos = np.asarray(traj["odom_frame"]["position"], dtype=np.float64)
+        yaw = np.asarray(traj["odom_frame"]["yaw"], dtype=np.float64)
+    except (KeyError, TypeError, ValueError) as e:
+        raise FolderImportError(f"{traj_file}: field odom_frame.position / .yaw missing or malformed ({e})") from e
+    T = len(yaw)
+    if pos.shape != (T, 2):
+        raise FolderImportError(f"{traj_file}: odom_frame.position has shape {pos.shape}, expected ({T}, 2)")
+    meta_file = folder / "metadata.json"
+    meta = _read_json(meta_file) if meta_file.is_file() else {}
+    rate = float(meta.get("sync_rate", 0) or 0)
+    if rate <= 0:
+        raise FolderImportError(f"{meta_file}: sync_rate = {meta.get('sync_rate')!r}, expected a positive rate in Hz")
+
+    later = (folder / "visual_data" / "depth").is_dir()
+    rgb_paths = _frames(folder, "rgb" if (folder / "visual_data" / "rgb").is_dir() else "", T)
+    rgb_size = _imread(rgb_paths[0], cv2.IMREAD_COLOR).shape[1::-1]
+    if later:
+        depth_paths = _frames(folder, "depth", T)
+        mm = np.stack([_imread(p, cv2.IMREAD_GRAYSCALE) for p in depth_paths]).astype(np.float64)
+        depth = np.rint(mm * (DEPTH_8BIT_MAX_MM / 255.0)).astype(np.uint16)
+        size = (depth.shape[2], depth.shape[1])
+    elif allow_missing_depth:
+        log.warning("%s: no depth frames (early layout); importing with zero depth", folder)
+        size = rgb_size
+        depth = np.zeros((T, size[1], size[0]), np.uint16)
+    else:
+        raise FolderImportError(
+            f"{folder}: no depth frames (visual_data/depth/ missing; the early layout has RGB only); "
+            "pass allow_missing_depth to import it for inspection"
+        )
+    cam = camera or Intrinsics.zed_mini(*size, max_depth=max_depth)
+    if (cam.width, cam.height) != size:
+        raise FolderImportError(f"{folder}: depth frames are {size[0]}x{size[1]}, camera is {cam.width}x{cam.height}")
+
+    target = np.full((T, 2), np.nan, np.float32)
+    visible = np.zeros(T, bool)
+    bbox = None
+    target_file = folder / "traj_target_data.json"
+    if target_file.is_file():
+        records = _read_json(target_file)
+        if len(records) != T:
+            raise FolderImportError(f"{target_file}: {len(records)} records, expected {T} (one per frame)")
+        bbox = np.full((T, 4), np.nan, np.float32)
+        sx, sy = size[0] / rgb_size[0], size[1] / rgb_size[1]
+        for i, r in enumerate(records):
+            p = np.asarray(r.get("position", [0, 0, 0]), dtype=np.float64)
+            if p.shape != (3,):
+                raise FolderImportError(f"{target_file}: record {i} position {p.tolist()}, expected [x, y, z]")
+            if np.any(p != 0):
+                target[i], visible[i] = p[:2], True
+            b = r.get("bbox2d")
+            if b is not None and len(b) == 4 and np.any(np.asarray(b, dtype=np.float64) != 0):
+                bbox[i] = np.asarray(b, dtype=np.float64) * [sx, sy, sx, sy]
+    rgb_frames = np.stack([_imread(p, cv2.IMREAD_COLOR)[..., ::-1] for p in rgb_paths]) if rgb else None
+    demo = Demo(
+        demo_id=re.sub(r"[^A-Za-z0-9_-]", "_", folder.name) or "demo",
+        depth=depth,
+        pose=np.c_[pos, yaw],
+        target=target,
+        target_visible=visible,
+        stamp=np.arange(T, dtype=np.float64) / rate,
+        task=task or ("target" if visible.any() else "explore"),
+        environment=environment,
+        source=f"viden-folder:{folder.name}",
+        rgb=rgb_frames,
+        bbox=bbox,
+        attrs={"depth_missing": not later, "demonstrator": str(meta.get("demonstrator", "unknown"))},
+    )
+    return cam, demo
+
+
+def import_folder(path, out, append: bool = False, **kwargs) -> int:
+    """Imports a demo folder or a parent of demo folders (options of :func:`read_folder`) into ``out``.
+
+    Demos are read and written one at a time. All must share one camera and rate. Returns the frames written.
+    """
+    from viden.data.demofile import DemoWriter
+
+    writer = None
+    try:
+        for folder in demo_folders(path):
+            cam, demo = read_folder(folder, **kwargs)
+            rate = 1.0 / (demo.stamp[1] - demo.stamp[0]) if len(demo) > 1 else 10.0
+            if writer is None:
+                writer = DemoWriter(out, cam, round(rate, 6), source=f"viden-folder:{Path(path).name}", append=append)
+                writer.open()
+            elif cam != writer.camera or not np.isclose(rate, writer.rate_hz):
+                raise FolderImportError(
+                    f"{folder}: camera {cam.to_dict()} at {rate} Hz differs from the first demo's "
+                    f"{writer.camera.to_dict()} at {writer.rate_hz} Hz; import them into separate files"
+                )
+            writer.add(demo)
+    except BaseException:
+        if writer is not None:
+            writer.abort()
+        raise
+    writer.close()
+    return writer.frames_written
