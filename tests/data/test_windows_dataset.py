@@ -178,3 +178,16 @@ def test_resize_of_a_real_640x480_depth_frame_keeps_holes_and_range(realdata):
     valid = d[d > 0]
     assert small.max() <= valid.max() + 1e-5 and small[small > 0].min() >= valid.min() - 1e-5
     assert not math.isnan(float(small.sum()))
+
+
+def test_quarter_turn_from_a_file_ends_heading_plus_half_pi(tmp_path):
+    T = 33
+    a = np.linspace(0.0, math.pi / 2, T)
+    demo = coded_demo(0, T=T)
+    demo.pose = np.stack([2.0 * np.sin(a), 2.0 * (1 - np.cos(a)), a], -1)
+    path = tmp_path / "turn.h5"
+    write_demos(path, [demo], Intrinsics.zed_mini(SIZE, SIZE), 10.0, "test")
+    s = WindowDataset([path], image_size=(SIZE, SIZE))[0]
+    assert float(s[keys.WAYPOINTS][-1, 2]) == pytest.approx(math.pi / 2, abs=1e-5)
+    np.testing.assert_allclose(s[keys.WAYPOINTS][-1, :2], [2.0, 2.0], atol=1e-5)
+    assert s[keys.WAYPOINTS_MASK].sum() == 32
