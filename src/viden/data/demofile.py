@@ -208,6 +208,9 @@ class DemoWriter:
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
         os.close(fd)
         self._tmp = Path(tmp)
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(self._tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the final file the usual permissions
         try:
             if self.append and self.path.exists():
                 with DemoFile(self.path) as old:  # validates the existing file before extending it

@@ -1,0 +1,202 @@
+"""The ``viden`` console script for data work: ``info``, ``import-bag``, ``import-folder`` (+ room for more).
+
+Each subcommand is a small ``add_<name>(subparsers)`` function that declares its arguments and sets
+``func`` to the function that runs it; :data:`COMMANDS` lists them in one place. A user error (a bad file,
+field or value) prints one line to stderr and exits with code 2, without a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from collections import Counter
+from pathlib import Path
+
+log = logging.getLogger(__name__)
+
+
+class UserError(Exception):
+    """An error to report to the user in one line (exit code 2)."""
+
+
+# --- info ---------------------------------------------------------------------------------------------------
+def summarize(path) -> dict:
+    """Summary figures of a demo file (reads only the small arrays and, for validity, the depth frames)."""
+    import numpy as np
+
+    from viden.data.demofile import DemoFile
+
+    with DemoFile(path) as f:
+        frames = seen = valid = pixels = 0
+        tasks, envs = Counter(), Counter()
+        seconds = 0.0
+        for did in f.demo_ids:
+            meta, a = f.meta(did), f.arrays(did)
+            T = meta["length"]
+            frames += T
+            seen += int(a["target_visible"].sum())
+            seconds += T / f.rate_hz
+            tasks[meta["task"]] += 1
+            envs[meta["environment"]] += 1
+            for start in range(0, T, 256):  # chunked so that a long demo never sits in memory whole
+                d = f.depth_frames(did, np.arange(start, min(T, start + 256)))
+                valid += int((d > 0).sum())
+                pixels += d.size
+        return {
+            "file": str(path),
+            "source": f.source,
+            "rate_hz": f.rate_hz,
+            "camera": f.camera.to_dict(),
+            "demos": len(f),
+            "frames": frames,
+            "minutes": seconds / 60.0,
+            "tasks": dict(tasks),
+            "environments": dict(envs),
+            "target_visible_fraction": seen / frames if frames else 0.0,
+            "depth_valid_fraction": valid / pixels if pixels else 0.0,
+        }
+
+
+def cmd_info(args) -> int:
+    s = summarize(args.file)
+    if args.json:
+        print(json.dumps(s, indent=2))
+        return 0
+    cam = s["camera"]
+    print(f"{s['file']}: {s['demos']} demos, {s['frames']} frames, {s['minutes']:.2f} min at {s['rate_hz']:g} Hz")
+    print(f"  source: {s['source']}; camera {cam['width']}x{cam['height']} fx={cam['fx']:.2f} fy={cam['fy']:.2f}")
+    print(f"  tasks: {', '.join(f'{k} {v}' for k, v in sorted(s['tasks'].items())) or '-'}")
+    print(f"  environments: {', '.join(f'{k} {v}' for k, v in sorted(s['environments'].items())) or '-'}")
+    print(
+        f"  target visible in {100 * s['target_visible_fraction']:.1f} % of frames; "
+        f"valid depth {100 * s['depth_valid_fraction']:.1f} % of pixels"
+    )
+    return 0
+
+
+def add_info(sub) -> None:
+    p = sub.add_parser("info", help="summarise a demo file")
+    p.add_argument("file", type=Path, help="demo file (HDF5)")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_info)
+
+
+# --- import-bag ---------------------------------------------------------------------------------------------
+def cmd_import_bag(args) -> int:
+    from viden.data.importers.rosbag import TopicMap, import_bag
+
+    topics = TopicMap(
+        depth=None if args.depth_topic in ("", "none") else args.depth_topic,
+        odom=args.odom_topic,
+        rgb=args.rgb_topic,
+        camera_info=args.camera_info_topic,
+        detections=args.detections_topic,
+        target=args.target_topic,
+    )
+    resize = tuple(args.resize) if args.resize else None
+    frames = import_bag(
+        args.bag,
+        args.out,
+        topics,
+        append=args.append,
+        rate_hz=args.rate,
+        resize=resize,
+        max_duration_s=args.max_duration,
+        allow_missing_depth=args.allow_missing_depth,
+        environment=args.environment,
+        target_label=args.target_label,
+    )
+    print(f"{args.out}: wrote {frames} frames from {args.bag}")
+    return 0
+
+
+def add_import_bag(sub) -> None:
+    from viden.data.importers.rosbag import TopicMap
+
+    d = TopicMap()
+    p = sub.add_parser("import-bag", help="import a ROS 1 / ROS 2 bag into a demo file")
+    p.add_argument("bag", type=Path, help="ROS 1 .bag file or ROS 2 bag folder")
+    p.add_argument("--out", type=Path, required=True, help="demo file to write")
+    p.add_argument("--depth-topic", default=d.depth, help=f"depth image topic (default {d.depth}; 'none' for none)")
+    p.add_argument("--odom-topic", default=d.odom, help=f"odometry topic (default {d.odom})")
+    p.add_argument("--rgb-topic", default=None, help="RGB image topic (optional)")
+    p.add_argument("--camera-info-topic", default=None, help="CameraInfo topic of the depth camera")
+    p.add_argument("--detections-topic", default=None, help="vision_msgs/Detection2DArray topic (optional)")
+    p.add_argument("--target-topic", default=None, help="geometry_msgs/PointStamped target topic (optional)")
+    p.add_argument("--target-label", default=None, help="keep only detections with this label")
+    p.add_argument("--rate", type=float, default=10.0, help="output frame rate in Hz (default 10)")
+    p.add_argument("--resize", type=int, nargs=2, metavar=("W", "H"), help="resize depth to W x H")
+    p.add_argument("--max-duration", type=float, default=None, help="split into demos of at most this many s")
+    p.add_argument("--environment", default="unknown", help="environment attribute of the demos")
+    p.add_argument("--append", action="store_true", help="add to an existing demo file")
+    p.add_argument("--allow-missing-depth", action="store_true", help="import odometry only (zero depth)")
+    p.set_defaults(func=cmd_import_bag)
+
+
+# --- import-folder ------------------------------------------------------------------------------------------
+def cmd_import_folder(args) -> int:
+    from viden.data.importers.viden_folder import import_folder
+
+    frames = import_folder(
+        args.dir,
+        args.out,
+        append=args.append,
+        allow_missing_depth=args.allow_missing_depth,
+        rgb=args.rgb,
+        environment=args.environment,
+    )
+    print(f"{args.out}: wrote {frames} frames from {args.dir}")
+    return 0
+
+
+def add_import_folder(sub) -> None:
+    p = sub.add_parser("import-folder", help="import a ViDEN dataset folder (or a parent of several)")
+    p.add_argument("dir", type=Path, help="demo folder, or a folder of demo folders")
+    p.add_argument("--out", type=Path, required=True, help="demo file to write")
+    p.add_argument("--rgb", action="store_true", help="also store the RGB frames")
+    p.add_argument("--environment", default="unknown", help="environment attribute of the demos")
+    p.add_argument("--append", action="store_true", help="add to an existing demo file")
+    p.add_argument("--allow-missing-depth", action="store_true", help="import RGB-only folders with zero depth")
+    p.set_defaults(func=cmd_import_folder)
+
+
+# --- synth, show --------------------------------------------------------------------------------------------
+# Room for ``viden synth`` (simulated demonstrations) and ``viden show`` (plots / videos of demos): add an
+# ``add_synth`` / ``add_show`` function like the ones above and list it in COMMANDS.
+
+COMMANDS = [add_info, add_import_bag, add_import_folder]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="viden", description="ViDEN data tools")
+    parser.add_argument("-v", "--verbose", action="store_true", help="log progress")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    for add in COMMANDS:
+        add(sub)
+    return parser
+
+
+def _user_errors() -> tuple[type[BaseException], ...]:
+    from viden.data.demofile import DemoFileError
+    from viden.data.importers.rosbag import BagImportError
+    from viden.data.importers.rosmsg import MessageError
+    from viden.data.importers.viden_folder import FolderImportError
+
+    return (UserError, DemoFileError, BagImportError, MessageError, FolderImportError, FileNotFoundError)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``viden`` console script; returns the exit code (0 ok, 2 user error)."""
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING, format="%(levelname)s %(message)s")
+    try:
+        return args.func(args)
+    except _user_errors() as e:
+        print(f"viden {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
