@@ -1,0 +1,380 @@
+"""Seeded scene generators: the paper's test suites (section IV) and the training / OOD distributions.
+
+Every generator takes a seed and returns a list of :class:`Scene`; ``write_suite`` saves them as YAML.
+All scenes live in a 12 x 12 m arena with the robot 3-8 m from the human, and are checked solvable by the
+privileged planner for a Go2-sized footprint (radius 0.35 m). Families:
+
+- ``outdoor``: the training distribution (a park): trees, bushes, benches, sometimes a hedge row with a
+  narrow gap or corridor; random robot and human placement; any number of scenes.
+- ``easy`` / ``moderate`` / ``hard`` (Table I): drawn from the same park family with their own seed
+  streams: no obstacles / one obstacle on the straight line / a hedge row crossed by a 1.0-1.4 m corridor
+  off the straight line (sharp turns), scattered trees, and a human who walks during the trial.
+- ``robustness`` (Table II): 3 hard scenes in low light, 3 with pushes, 3 with a crate pushed into the path.
+- ``indoor``: out of distribution: rooms, walls with doors, corridors, furniture; a walking human.
+
+Each family draws from ``SeedSequence([seed, family id])``, so a test suite never repeats training scenes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from viden.sim.planning import plan_path, segment_free
+from viden.sim.scene import Box, Cylinder, MovingObstacle, Obstacle, Push, Scene, Target, Wall, save_scene
+from viden.sim.world import World
+
+BOUNDS = (-6.0, -6.0, 6.0, 6.0)
+CHECK_RADIUS = 0.35  # Go2 footprint
+_FAMILY_IDS = {"easy": 1, "moderate": 2, "hard": 3, "robustness": 4, "outdoor": 5, "indoor": 6}
+
+
+def _rng(family: str, seed: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([int(seed), _FAMILY_IDS[family]]))
+
+
+def _r(x: float) -> float:
+    """Rounds to millimetres: scene files stay readable."""
+    return round(float(x), 3)
+
+
+def solvable(scene: Scene, radius: float = CHECK_RADIUS) -> bool:
+    """Whether the planner reaches the human (within 0.9 x goal radius) at the start and after all motion."""
+    world = World(scene)
+    times = [0.0, *(m.t + m.duration for m in scene.moving_obstacles)]
+    if scene.target.path:
+        walk = float(np.linalg.norm(np.diff(np.array([scene.target.start, *scene.target.path]), axis=0), axis=1).sum())
+        times.append(scene.target.start_time + walk / scene.target.speed)
+    for t in sorted(set(times)):
+        world.step(t)
+        start = np.array(scene.robot_start[:2])
+        if plan_path(world, start, world.target_xy, radius, 0.1, 0.9 * scene.goal_radius) is None:
+            return False
+    return True
+
+
+def _rot90(scene: Scene, k: int) -> Scene:
+    """The scene rotated by k quarter turns about the arena centre (the arena is square)."""
+    k %= 4
+    if k == 0:
+        return scene
+    c, s = round(math.cos(k * math.pi / 2)), round(math.sin(k * math.pi / 2))
+    p = lambda xy: (_r(c * xy[0] - s * xy[1]), _r(s * xy[0] + c * xy[1]))  # noqa: E731
+
+    def ob(o: Obstacle) -> Obstacle:
+        if isinstance(o, Wall):
+            return dataclasses.replace(o, start=p(o.start), end=p(o.end))
+        x, y = p((o.x, o.y))
+        if isinstance(o, Box):
+            return dataclasses.replace(o, x=x, y=y, yaw=_r(math.remainder(o.yaw + k * math.pi / 2, 2 * math.pi)))
+        return dataclasses.replace(o, x=x, y=y)
+
+    rs = scene.robot_start
+    tg = scene.target
+    return dataclasses.replace(
+        scene,
+        robot_start=(*p(rs[:2]), _r(math.remainder(rs[2] + k * math.pi / 2, 2 * math.pi))),
+        target=dataclasses.replace(tg, start=p(tg.start), path=tuple(p(q) for q in tg.path)),
+        obstacles=tuple(ob(o) for o in scene.obstacles),
+        pushes=tuple(dataclasses.replace(q, dx=p((q.dx, q.dy))[0], dy=p((q.dx, q.dy))[1]) for q in scene.pushes),
+        moving_obstacles=tuple(
+            dataclasses.replace(m, obstacle=ob(m.obstacle), velocity=p(m.velocity)) for m in scene.moving_obstacles
+        ),
+    )
+
+
+# ---- building blocks ----------------------------------------------------------------------------------------------
+
+
+def _start_and_human(rng: np.random.Generator, dist: tuple[float, float], bearing_deg: float) -> tuple:
+    """Robot start on the left (x in [-5, -4]) facing +x roughly, human ``dist`` away within ``bearing_deg``."""
+    for _ in range(100):
+        x0, y0 = rng.uniform(-5.0, -4.0), rng.uniform(-2.5, 2.5)
+        yaw = rng.uniform(-0.3, 0.3)
+        d, b = rng.uniform(*dist), yaw + math.radians(rng.uniform(-bearing_deg, bearing_deg))
+        hx, hy = x0 + d * math.cos(b), y0 + d * math.sin(b)
+        if -5.0 < hx < 5.0 and -5.0 < hy < 5.0:
+            return (_r(x0), _r(y0), _r(yaw)), (_r(hx), _r(hy))
+    raise RuntimeError("could not place robot and human")
+
+
+def _park_obstacle(rng: np.random.Generator, x: float, y: float) -> Obstacle:
+    """A tree, a bush or a bench at (x, y)."""
+    u = rng.random()
+    if u < 0.55:
+        return Cylinder(_r(x), _r(y), _r(rng.uniform(0.15, 0.4)), _r(rng.uniform(3.0, 6.0)))
+    if u < 0.75:
+        return Cylinder(_r(x), _r(y), _r(rng.uniform(0.4, 0.7)), _r(rng.uniform(0.6, 1.2)))
+    return Box(
+        _r(x),
+        _r(y),
+        _r(rng.uniform(1.2, 1.8)),
+        _r(rng.uniform(0.4, 0.6)),
+        _r(rng.uniform(-math.pi, math.pi)),
+        _r(rng.uniform(0.45, 0.8)),
+    )
+
+
+def _scatter(rng, n: int, keep_clear: list[tuple[float, float, float]], region=(-5.5, -5.5, 5.5, 5.5)) -> list:
+    """Up to ``n`` park obstacles, each at least the given distance from each (x, y, d) and 1.2 m apart."""
+    out: list[Obstacle] = []
+    spots = list(keep_clear)
+    for _ in range(n * 20):
+        if len(out) == n:
+            break
+        x, y = rng.uniform(region[0], region[2]), rng.uniform(region[1], region[3])
+        if all(math.hypot(x - a, y - b) >= d for a, b, d in spots):
+            out.append(_park_obstacle(rng, x, y))
+            spots.append((x, y, 1.6))
+    return out
+
+
+def _hedge_row(rng, x: float, gap_y: float, gap: float, corridor: float) -> list[Obstacle]:
+    """A hedge across the arena at ``x`` with a ``gap``-wide opening at ``gap_y``, walled ``corridor`` m deep."""
+    w, h = _r(rng.uniform(0.3, 0.5)), _r(rng.uniform(1.0, 1.3))
+    lo, hi = gap_y - gap / 2, gap_y + gap / 2
+    x = _r(x)
+    out: list[Obstacle] = [
+        Box(x, _r((lo - 6.0) / 2), w, _r(lo + 6.0), 0.0, h),
+        Box(x, _r((hi + 6.0) / 2), w, _r(6.0 - hi), 0.0, h),
+    ]
+    if corridor > 0:
+        cx = _r(x + corridor / 2)
+        out += [Box(cx, _r(lo - 0.1), _r(corridor), 0.2, 0.0, h), Box(cx, _r(hi + 0.1), _r(corridor), 0.2, 0.0, h)]
+    return out
+
+
+def _human_walk(rng, start: tuple[float, float], x_min: float) -> tuple[tuple[tuple[float, float], ...], float, float]:
+    """A walk of 1-2 legs (1.5-3 m each) staying right of ``x_min``; returns path, speed, start time."""
+    path, here = [], start
+    for _ in range(int(rng.integers(1, 3))):
+        for _ in range(50):
+            a, d = rng.uniform(-math.pi, math.pi), rng.uniform(1.5, 3.0)
+            nxt = (here[0] + d * math.cos(a), here[1] + d * math.sin(a))
+            if x_min < nxt[0] < 5.2 and -5.2 < nxt[1] < 5.2:
+                path.append((_r(nxt[0]), _r(nxt[1])))
+                here = nxt
+                break
+    return tuple(path), _r(rng.uniform(0.5, 0.9)), _r(rng.uniform(3.0, 10.0))
+
+
+def _retry(make: Callable[[np.random.Generator], Scene | None], rng: np.random.Generator) -> Scene:
+    for _ in range(200):
+        scene = make(rng)
+        if scene is not None and solvable(scene):
+            return scene
+    raise RuntimeError("scene generator failed 200 times; its constraints are too tight")
+
+
+# ---- the suites ---------------------------------------------------------------------------------------------------
+
+
+def easy(seed: int = 0, n: int = 5) -> list[Scene]:
+    """Static human 3-6 m ahead, roughly in view, no obstacles."""
+    rng = _rng("easy", seed)
+
+    def make(rng, i):
+        start, human = _start_and_human(rng, (3.0, 6.0), 25.0)
+        return Scene(f"easy_{i}", start, Target(human), level="easy", time_limit=30.0)
+
+    return [_rot90(_retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
+
+
+def moderate(seed: int = 0, n: int = 5) -> list[Scene]:
+    """One obstacle on the straight line between robot and human (4-7 m apart)."""
+    rng = _rng("moderate", seed)
+
+    def make(rng, i):
+        start, human = _start_and_human(rng, (4.0, 7.0), 20.0)
+        f, off = rng.uniform(0.4, 0.6), rng.uniform(-0.2, 0.2)
+        dx, dy = human[0] - start[0], human[1] - start[1]
+        d = math.hypot(dx, dy)
+        x, y = start[0] + f * dx - off * dy / d, start[1] + f * dy + off * dx / d
+        u = rng.random()
+        if u < 0.4:
+            ob: Obstacle = Cylinder(_r(x), _r(y), _r(rng.uniform(0.3, 0.5)), _r(rng.uniform(3.0, 6.0)))
+        elif u < 0.7:
+            ob = Box(_r(x), _r(y), _r(rng.uniform(1.2, 2.0)), 0.5, _r(math.atan2(dy, dx) + math.pi / 2), 0.6)
+        else:
+            ob = Box(_r(x), _r(y), _r(rng.uniform(0.8, 1.2)), _r(rng.uniform(0.8, 1.2)), _r(rng.uniform(0, 1.5)), 1.0)
+        scene = Scene(f"moderate_{i}", start, Target(human), (ob,), level="moderate", time_limit=35.0)
+        return None if segment_free(World(scene), np.array(start[:2]), np.array(human), CHECK_RADIUS) else scene
+
+    return [_rot90(_retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
+
+
+def _hard_scene(rng: np.random.Generator, name: str, level: str = "hard") -> Scene | None:
+    start, human = _start_and_human(rng, (5.0, 8.0), 25.0)
+    fence_x = rng.uniform(-1.8, -0.2)
+    if human[0] < fence_x + 2.0:
+        return None
+    line_y = start[1] + (human[1] - start[1]) * (fence_x - start[0]) / (human[0] - start[0])
+    gap_y = float(np.clip(line_y + rng.choice([-1, 1]) * rng.uniform(1.5, 3.0), -4.5, 4.5))
+    if abs(gap_y - line_y) < 1.2:
+        return None
+    gap, corridor = rng.uniform(1.0, 1.4), rng.choice([0.0, rng.uniform(1.5, 2.5)])
+    hedge = _hedge_row(rng, fence_x, gap_y, gap, float(corridor))
+    clear = [
+        (start[0], start[1], 1.3),
+        (human[0], human[1], 1.5),
+        (fence_x, gap_y, 2.0),
+        (fence_x + corridor, gap_y, 2.0),
+    ]
+    clear += [(fence_x, y, 1.2) for y in np.linspace(-6, 6, 25)]
+    trees = _scatter(rng, int(rng.integers(2, 6)), clear)
+    path, speed, t0 = _human_walk(rng, human, fence_x + corridor + 1.5)
+    if not path:
+        return None
+    return Scene(name, start, Target(human, path, speed, t0), tuple(hedge + trees), level=level, time_limit=40.0)
+
+
+def hard(seed: int = 0, n: int = 5) -> list[Scene]:
+    """A hedge row crossed only through a 1.0-1.4 m gap or corridor off the straight line, trees, walking human."""
+    rng = _rng("hard", seed)
+    return [_rot90(_retry(lambda g, i=i: _hard_scene(g, f"hard_{i}"), rng), int(rng.integers(4))) for i in range(n)]
+
+
+def _crate_in_path(rng: np.random.Generator, scene: Scene) -> Scene | None:
+    """Adds a crate that is pushed across the planned path in front of the robot."""
+    world = World(scene)
+    path = plan_path(world, np.array(scene.robot_start[:2]), world.target_xy, CHECK_RADIUS, 0.1, 0.9)
+    if path is None or len(path) < 10:
+        return None
+    i = int(len(path) * rng.uniform(0.6, 0.8))
+    p, d = path[i], path[min(i + 3, len(path) - 1)] - path[max(i - 3, 0)]
+    n = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-9) * rng.choice([-1, 1])
+    from0 = p + 2.0 * n
+    crate = Box(_r(from0[0]), _r(from0[1]), 0.6, 0.6, 0.0, 0.8)
+    if world.clearance(from0) < 0.6:
+        return None
+    s = float(np.linalg.norm(np.diff(path[: i + 1], axis=0), axis=1).sum())
+    move = MovingObstacle(crate, _r(max(1.0, s / 0.7 - 3.0)), (_r(-0.5 * n[0]), _r(-0.5 * n[1])), 4.0)
+    return dataclasses.replace(scene, moving_obstacles=(move,))
+
+
+def robustness(seed: int = 0) -> list[Scene]:
+    """Table II: 3 hard scenes in low light, 3 with pushes on the robot, 3 with a crate pushed into the path."""
+    rng = _rng("robustness", seed)
+    out = []
+    for i in range(3):
+        s = _retry(lambda g, i=i: _hard_scene(g, f"lowlight_{i}", "robustness"), rng)
+        out.append(dataclasses.replace(s, lighting="low"))
+    for i in range(3):
+        s = _retry(lambda g, i=i: _hard_scene(g, f"push_{i}", "robustness"), rng)
+        pushes = []
+        for t_lo, t_hi in ((3.0, 6.0), (9.0, 14.0)):
+            a, m = rng.uniform(-math.pi, math.pi), rng.uniform(0.3, 0.6)
+            pushes.append(Push(_r(rng.uniform(t_lo, t_hi)), _r(m * math.cos(a)), _r(m * math.sin(a)), 0.3))
+        out.append(dataclasses.replace(s, pushes=tuple(pushes)))
+    for i in range(3):
+
+        def make(g, i=i):
+            base = _hard_scene(g, f"dynamic_{i}", "robustness")
+            return None if base is None else _crate_in_path(g, base)
+
+        out.append(_retry(make, rng))
+    return [_rot90(s, int(rng.integers(4))) for s in out]
+
+
+def outdoor(seed: int = 0, n: int = 100) -> list[Scene]:
+    """The training distribution: park scenes with 0-10 obstacles, sometimes a hedge row with a narrow gap."""
+    rng = _rng("outdoor", seed)
+
+    def make(rng, i):
+        start, human = _start_and_human(rng, (3.0, 8.0), 50.0)
+        obstacles: list[Obstacle] = []
+        clear = [(start[0], start[1], 1.2), (human[0], human[1], 1.3)]
+        if rng.random() < 0.35 and human[0] > start[0] + 4.0:
+            fence_x = rng.uniform(start[0] + 1.5, human[0] - 2.0)
+            gap_y = rng.uniform(-4.5, 4.5)
+            corridor = float(rng.choice([0.0, rng.uniform(1.0, 2.5)]))
+            if fence_x + corridor < human[0] - 1.2:
+                obstacles += _hedge_row(rng, fence_x, gap_y, rng.uniform(1.0, 1.6), corridor)
+                clear += [(fence_x, y, 1.2) for y in np.linspace(-6, 6, 25)]
+                clear += [(fence_x, gap_y, 2.0), (fence_x + corridor, gap_y, 2.0)]
+        obstacles += _scatter(rng, int(rng.integers(0, 11)), clear)
+        return Scene(f"outdoor_{seed}_{i}", start, Target(human), tuple(obstacles), level="outdoor", time_limit=40.0)
+
+    return [_rot90(_retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
+
+
+def indoor(seed: int = 0, n: int = 5) -> list[Scene]:
+    """Out of distribution: two or three rooms joined by doors (0.9-1.3 m), furniture, a walking human."""
+    rng = _rng("indoor", seed)
+
+    def make(rng, i):
+        walls: list[Obstacle] = [
+            Wall((-6.0, -6.0), (6.0, -6.0)),
+            Wall((6.0, -6.0), (6.0, 6.0)),
+            Wall((6.0, 6.0), (-6.0, 6.0)),
+            Wall((-6.0, 6.0), (-6.0, -6.0)),
+        ]
+        wx, door_y, door = _r(rng.uniform(-1.5, 0.5)), rng.uniform(-4.0, 4.0), rng.uniform(0.9, 1.3)
+        walls += [
+            Wall((wx, -6.0), (wx, _r(door_y - door / 2)), 0.15),
+            Wall((wx, _r(door_y + door / 2)), (wx, 6.0), 0.15),
+        ]
+        clear = [(wx, door_y, 1.6)] + [(wx, y, 0.9) for y in np.linspace(-6, 6, 25)]
+        if rng.random() < 0.6:  # a second room in the far half, with its own door
+            wy, door_x, door2 = _r(rng.uniform(-2.0, 2.0)), rng.uniform(wx + 1.5, 4.5), rng.uniform(0.9, 1.3)
+            walls += [
+                Wall((wx, wy), (_r(door_x - door2 / 2), wy), 0.15),
+                Wall((_r(door_x + door2 / 2), wy), (6.0, wy), 0.15),
+            ]
+            clear += [(door_x, wy, 1.6)] + [(x, wy, 0.9) for x in np.linspace(wx, 6, 15)]
+        start, human = _start_and_human(rng, (4.0, 8.0), 30.0)
+        if human[0] < wx + 1.2:
+            return None
+        clear += [(start[0], start[1], 1.2), (human[0], human[1], 1.3)]
+        furniture: list[Obstacle] = []
+        for _ in range(60):
+            if len(furniture) >= int(rng.integers(3, 8)):
+                break
+            x, y = rng.uniform(-5.5, 5.5), rng.uniform(-5.5, 5.5)
+            if all(math.hypot(x - a, y - b) >= d for a, b, d in clear):
+                size = [(1.2, 0.8, 0.75), (1.0, 0.4, 1.8), (0.5, 0.5, 0.9), (2.0, 0.9, 0.8)][int(rng.integers(4))]
+                furniture.append(Box(_r(x), _r(y), size[0], size[1], _r(rng.choice([0.0, math.pi / 2])), size[2]))
+                clear.append((x, y, 1.4))
+        path, speed, t0 = _human_walk(rng, human, wx + 0.8)
+        scene = Scene(
+            f"indoor_{i}",
+            start,
+            Target(human, path, speed, t0),
+            tuple(walls + furniture),
+            level="hard",
+            environment="indoor",
+            time_limit=40.0,
+        )
+        return scene if all(World(scene).clearance(np.array(q)) > 0.6 for q in path) else None
+
+    return [_rot90(_retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
+
+
+def make_suite(name: str, seed: int = 0, n: int | None = None) -> list[Scene]:
+    """A suite by name: easy | moderate | hard | table1 (= the three) | robustness | outdoor | indoor.
+
+    ``n`` overrides the number of scenes of the generators that take one (not robustness / table1).
+    """
+    makers: dict[str, Callable[..., list[Scene]]] = {
+        "easy": easy,
+        "moderate": moderate,
+        "hard": hard,
+        "outdoor": outdoor,
+        "indoor": indoor,
+    }
+    if name == "table1":
+        return easy(seed) + moderate(seed) + hard(seed)
+    if name == "robustness":
+        return robustness(seed)
+    if name not in makers:
+        raise ValueError(f"unknown suite {name!r}; known: {[*makers, 'table1', 'robustness']}")
+    return makers[name](seed) if n is None else makers[name](seed, n)
+
+
+def write_suite(scenes: list[Scene], folder: str | Path) -> list[Path]:
+    """Writes each scene to ``folder/<name>.yaml``; returns the paths."""
+    return [save_scene(s, Path(folder) / f"{s.name}.yaml") for s in scenes]

@@ -1,0 +1,39 @@
+"""Pictures: a PNG of a scene with a trajectory, and an episode GIF with the known number of frames."""
+
+import imageio.v2 as imageio
+import numpy as np
+
+from viden.camera import Intrinsics
+from viden.sim.env import NavEnv
+from viden.sim.render import episode_frame, save_scene_png, topdown_image, write_video
+from viden.sim.robots import get_robot
+from viden.sim.suites import make_suite
+from viden.sim.world import World
+
+
+def test_scene_png(tmp_path):
+    scene = make_suite("robustness", seed=0)[6]  # has a moving crate
+    traj = np.array([scene.robot_start[:2], scene.target.start])
+    path = save_scene_png(scene, tmp_path / "scene.png", [traj], labels=["straight"])
+    img = imageio.imread(path)
+    assert img.ndim == 3 and img.shape[0] > 300 and img.shape[1] > 300
+
+
+def test_topdown_marks_robot_human_and_obstacles():
+    scene = make_suite("moderate", seed=0)[0]
+    img = topdown_image(World(scene), robot_pose=np.array(scene.robot_start), size=120)
+    colours = {tuple(c) for c in img.reshape(-1, 3)}
+    assert {(70, 70, 70), (220, 40, 40), (40, 90, 220)} <= colours
+
+
+def test_episode_gif(tmp_path):
+    scene = make_suite("easy", seed=0)[0]
+    env = NavEnv(scene, get_robot("go2"), intrinsics=Intrinsics.zed_mini(32, 32), render_mode="rgb_array")
+    obs, _ = env.reset(seed=0)
+    frames = []
+    for _ in range(4):
+        frames.append(episode_frame(obs["depth"], env.render()))
+        obs, *_ = env.step(np.zeros((8, 2)))
+    out = write_video(tmp_path / "ep.gif", frames, fps=10)
+    back = imageio.mimread(out)
+    assert len(back) == 4 and back[0].shape[:2] == frames[0].shape[:2]

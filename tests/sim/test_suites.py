@@ -1,0 +1,116 @@
+"""Suites: load from YAML, solvable for a Go2, and each level has the structure the paper describes."""
+
+import math
+
+import numpy as np
+import pytest
+
+from viden.sim.planning import plan_path, segment_free
+from viden.sim.scene import Wall, load_scene
+from viden.sim.suites import make_suite, outdoor, write_suite
+from viden.sim.world import World
+
+GO2 = 0.35
+
+
+def _plan(scene, t=0.0):
+    w = World(scene)
+    w.step(t)
+    return w, plan_path(w, np.array(scene.robot_start[:2]), w.target_xy, GO2, 0.1, 0.9 * scene.goal_radius)
+
+
+def _walk_end(scene) -> float:
+    tg = scene.target
+    pts = np.array([tg.start, *tg.path])
+    return tg.start_time + float(np.linalg.norm(np.diff(pts, axis=0), axis=1).sum()) / tg.speed
+
+
+@pytest.fixture(scope="module")
+def suites(tmp_path_factory):
+    out = {}
+    for name in ("easy", "moderate", "hard", "robustness", "indoor"):
+        scenes = make_suite(name, seed=0)
+        folder = tmp_path_factory.mktemp(name)
+        paths = write_suite(scenes, folder)
+        loaded = [load_scene(p) for p in paths]
+        assert loaded == scenes
+        out[name] = loaded
+    return out
+
+
+def test_sizes_and_common_constraints(suites):
+    assert [len(suites[k]) for k in ("easy", "moderate", "hard", "robustness")] == [5, 5, 5, 9]
+    for scenes in suites.values():
+        for s in scenes:
+            x0, y0, x1, y1 = s.bounds
+            assert x1 - x0 <= 12.0 and y1 - y0 <= 12.0
+            d = math.dist(s.robot_start[:2], s.target.start)
+            assert 3.0 <= d <= 8.0, (s.name, d)
+            assert 30.0 <= s.time_limit <= 40.0
+
+
+@pytest.mark.parametrize("name", ["easy", "moderate", "hard", "robustness", "indoor"])
+def test_every_scene_is_solvable_for_a_go2(suites, name):
+    for s in suites[name]:
+        times = {0.0, *(m.t + m.duration for m in s.moving_obstacles)}
+        if s.target.path:
+            times.add(_walk_end(s))
+        for t in times:
+            _, path = _plan(s, t)
+            assert path is not None, (s.name, t)
+
+
+def test_easy_has_no_obstacles_and_human_in_view(suites):
+    for s in suites["easy"]:
+        assert s.obstacles == () and s.target.path == ()
+        dx, dy = np.subtract(s.target.start, s.robot_start[:2])
+        assert abs(math.remainder(math.atan2(dy, dx) - s.robot_start[2], 2 * math.pi)) < math.radians(45)
+
+
+def test_moderate_has_one_obstacle_blocking_the_straight_line(suites):
+    for s in suites["moderate"]:
+        assert len(s.obstacles) == 1
+        w = World(s)
+        assert not segment_free(w, np.array(s.robot_start[:2]), np.array(s.target.start), GO2, include_target=False)
+
+
+def test_hard_has_narrow_passages_turns_and_a_moving_human(suites):
+    for s in suites["hard"]:
+        assert len(s.obstacles) >= 3
+        assert s.target.path and s.target.start_time < s.time_limit - 10 and _walk_end(s) < s.time_limit
+        w, path = _plan(s)
+        clearance = w.clearance(path, include_target=False)
+        # the only way through is a 1.0-1.4 m gap: the path's clearance drops to at most 0.7 m there
+        assert GO2 < clearance.min() <= 0.7, (s.name, clearance.min())
+        direct = np.subtract(s.target.start, s.robot_start[:2])
+        heading = np.arctan2(*np.diff(path, axis=0)[:, ::-1].T)
+        off = np.abs(np.angle(np.exp(1j * (heading - math.atan2(direct[1], direct[0])))))
+        assert off.max() > math.radians(35), s.name  # a sharp turn away from the straight line
+
+
+def test_robustness_conditions(suites):
+    scenes = suites["robustness"]
+    assert [s.lighting for s in scenes[:3]] == ["low"] * 3
+    assert all(len(s.pushes) >= 1 for s in scenes[3:6]) and all(not s.pushes for s in scenes[6:])
+    for s in scenes[6:]:
+        (m,) = s.moving_obstacles
+        w, path = _plan(s)  # the crate, once pushed in, lands near the route planned without it
+        w.step(m.t + m.duration)
+        assert w.boxes[-1, :2].tolist() != list((m.obstacle.x, m.obstacle.y))
+        assert np.min(np.hypot(*(path - w.boxes[-1, :2]).T)) < 0.5
+
+
+def test_indoor_is_walled_and_out_of_distribution(suites):
+    for s in suites["indoor"]:
+        assert s.environment == "indoor" and sum(isinstance(o, Wall) for o in s.obstacles) >= 6
+    assert all(not isinstance(o, Wall) for s in outdoor(seed=0, n=10) for o in s.obstacles)
+
+
+def test_seeding():
+    assert make_suite("hard", seed=3) == make_suite("hard", seed=3)
+    assert make_suite("hard", seed=3) != make_suite("hard", seed=4)
+    train = {(s.robot_start, s.target.start) for s in outdoor(seed=0, n=30)}
+    test = {(s.robot_start, s.target.start) for s in make_suite("table1", seed=0)}
+    assert not train & test
+    with pytest.raises(ValueError, match="unknown suite"):
+        make_suite("impossible")
