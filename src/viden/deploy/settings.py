@@ -1,0 +1,154 @@
+"""What a deploy runner needs to know besides the network: time base, goal, memory, camera, robot scale.
+
+The same values that cut the training windows (``viden.data.windows.WindowConfig``) and preprocessed
+their depth must be used at deployment; :func:`settings_from_config` reads them from a checkpoint's run
+config, and the exported artifact stores them in ``runner.yaml``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+from viden.camera import Intrinsics
+
+
+@dataclass(frozen=True)
+class RunnerSettings:
+    """Deployment settings (seconds, metres).
+
+    Attributes:
+        context: C, past frames besides the current one.
+        spacing: camera frames between context frames in training.
+        rate_hz: camera frame rate of the training data (one waypoint per frame).
+        horizon: h, predicted steps.
+        execute: leading steps returned for execution (paper: 16 of 32).
+        num_steps: DDIM steps (paper: 5).
+        goal_lambda: lambda, largest distance of the intermediate goal (paper: 2.5 m).
+        memory_max_age: seconds; an older last detection gives "no memory" (``None`` = no limit).
+        image_size: (H, W) of the policy's depth input.
+        max_depth: metres mapped to 1.0.
+        camera: intrinsics at ``image_size`` (used to locate boxes; scaled to the input's resolution).
+        beta: the robot's largest motion per waypoint step (max speed / rate), metres.
+        max_frame_age: a frame whose stamp is older than this vs "now" is stale (stop), seconds.
+        timeout_ms: a step slower than this stops, milliseconds.
+        robot: robot name.
+        max_lin, max_ang: the robot's speed limits (m/s, rad/s).
+        holonomic: the robot can move sideways.
+    """
+
+    context: int = 4
+    spacing: int = 1
+    rate_hz: float = 10.0
+    horizon: int = 32
+    execute: int = 16
+    num_steps: int = 5
+    goal_lambda: float = 2.5
+    memory_max_age: float | None = 10.0
+    image_size: tuple[int, int] = (96, 96)
+    max_depth: float = 10.0
+    camera: Intrinsics = field(default_factory=Intrinsics.zed_mini)
+    beta: float = 0.1
+    max_frame_age: float = 0.5
+    timeout_ms: float = 200.0
+    robot: str = "go2"
+    max_lin: float = 1.0
+    max_ang: float = 1.5
+    holonomic: bool = True
+
+    def __post_init__(self):
+        object.__setattr__(self, "image_size", tuple(int(v) for v in self.image_size))
+        if isinstance(self.camera, dict):
+            object.__setattr__(self, "camera", Intrinsics.from_dict(self.camera))
+        checks = {
+            "context": self.context >= 0,
+            "spacing": self.spacing >= 1,
+            "rate_hz": self.rate_hz > 0,
+            "horizon": self.horizon >= 1,
+            "execute": 1 <= self.execute <= self.horizon,
+            "num_steps": self.num_steps >= 1,
+            "goal_lambda": self.goal_lambda > 0,
+            "beta": math.isfinite(self.beta) and self.beta > 0,
+            "max_frame_age": self.max_frame_age > 0,
+            "timeout_ms": self.timeout_ms > 0,
+            "max_lin": self.max_lin > 0,
+            "max_ang": self.max_ang > 0,
+        }
+        bad = [k for k, ok in checks.items() if not ok]
+        if bad:
+            raise ValueError(f"RunnerSettings: invalid {', '.join(f'{k}={getattr(self, k)!r}' for k in bad)}")
+        if (self.camera.height, self.camera.width) != self.image_size:
+            raise ValueError(
+                f"RunnerSettings: camera is {self.camera.width}x{self.camera.height} (W x H), "
+                f"image_size (H, W) is {self.image_size}"
+            )
+
+    @property
+    def frame_dt(self) -> float:
+        """Seconds between consecutive camera frames of the training data."""
+        return 1.0 / self.rate_hz
+
+    def context_offsets(self) -> list[float]:
+        """(C+1,) seconds before "now" of the context frames, oldest first, last 0."""
+        return [k * self.spacing * self.frame_dt for k in range(self.context, -1, -1)]
+
+    def to_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["camera"] = self.camera.to_dict()
+        d["image_size"] = list(self.image_size)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> RunnerSettings:
+        known = set(cls.__dataclass_fields__)
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise ValueError(f"RunnerSettings: unknown field(s) {unknown}; known: {sorted(known)}")
+        return cls(**d)
+
+
+def _get(cfg: dict, path: str, default: Any) -> Any:
+    node: Any = cfg
+    for part in path.split("."):
+        if not isinstance(node, dict) or part not in node or node[part] is None:
+            return default
+        node = node[part]
+    return node
+
+
+def settings_from_config(config: dict, model_config: Any, robot: Any, **overrides: Any) -> RunnerSettings:
+    """Settings for a policy trained with run config ``config`` deployed on ``robot``.
+
+    Args:
+        config: the run's resolved config as a plain dict (``load_policy``'s second value; ``{}`` = unknown,
+            then the training defaults apply).
+        model_config: the policy's config (``VidenConfig``): context, horizon, image size, DDIM steps.
+        robot: a ``viden.sim.robots.RobotSpec`` (name, max_lin, max_ang, holonomic).
+        **overrides: any :class:`RunnerSettings` field, e.g. ``goal_lambda=2.0``.
+    """
+    data = _get(config, "data", {})
+    window = _get(data, "window", {})
+    rate_hz = float(_get(data, "rate_hz", 10.0))
+    image_size = tuple(int(v) for v in model_config.image_size)
+    max_depth = float(_get(data, "max_depth", 10.0))
+    base = dict(
+        context=int(model_config.context),
+        spacing=int(_get(window, "spacing", 1)),
+        rate_hz=rate_hz,
+        horizon=int(model_config.horizon),
+        execute=min(16, int(model_config.horizon)),
+        num_steps=int(model_config.infer_steps),
+        goal_lambda=float(_get(window, "goal_lambda", 2.5)),
+        memory_max_age=_get(window, "memory_max_age", 10.0),
+        image_size=image_size,
+        max_depth=max_depth,
+        camera=Intrinsics.zed_mini(image_size[1], image_size[0], max_depth),
+        beta=float(robot.max_lin) / rate_hz,
+        robot=str(robot.name),
+        max_lin=float(robot.max_lin),
+        max_ang=float(robot.max_ang),
+        holonomic=bool(robot.holonomic),
+    )
+    base.update(overrides)
+    return RunnerSettings(**base)
