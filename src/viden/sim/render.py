@@ -73,7 +73,8 @@ def plot_scene(
         ax.add_patch(patches.Circle(walk[-1], tg.radius, fc="none", ec="tab:red"))
     rx, ry, ryaw = scene.robot_start
     ax.add_patch(patches.Circle((rx, ry), robot_radius, fc="tab:blue", ec="k", alpha=0.7))
-    ax.arrow(rx, ry, 0.6 * math.cos(ryaw), 0.6 * math.sin(ryaw), width=0.05, color="tab:blue")
+    tip = (rx + (robot_radius + 0.5) * math.cos(ryaw), ry + (robot_radius + 0.5) * math.sin(ryaw))
+    ax.annotate("", tip, (rx, ry), arrowprops={"arrowstyle": "-|>", "color": "navy", "lw": 1.5})
     for p in scene.pushes:
         ax.text(rx, ry - 0.6, f"push t={p.t:g}s ({p.dx:+.2f}, {p.dy:+.2f})", fontsize=7, color="purple")
         ry -= 0.3

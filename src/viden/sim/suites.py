@@ -239,7 +239,7 @@ def hard(seed: int = 0, n: int = 5) -> list[Scene]:
 
 
 def _crate_in_path(rng: np.random.Generator, scene: Scene) -> Scene | None:
-    """Adds a crate that is pushed across the planned path in front of the robot."""
+    """Adds a crate pushed 2 m sideways (1 m/s) onto the planned path, landing ~2.5 m ahead of a 1 m/s robot."""
     world = World(scene)
     path = plan_path(world, np.array(scene.robot_start[:2]), world.target_xy, CHECK_RADIUS, 0.1, 0.9)
     if path is None or len(path) < 10:
@@ -252,7 +252,9 @@ def _crate_in_path(rng: np.random.Generator, scene: Scene) -> Scene | None:
     if world.clearance(from0) < 0.6:
         return None
     s = float(np.linalg.norm(np.diff(path[: i + 1], axis=0), axis=1).sum())
-    move = MovingObstacle(crate, _r(max(1.0, s / 0.7 - 3.0)), (_r(-0.5 * n[0]), _r(-0.5 * n[1])), 4.0)
+    if s < 4.0:
+        return None
+    move = MovingObstacle(crate, _r(max(0.5, s - 2.5 - 2.0)), (_r(-n[0]), _r(-n[1])), 2.0)
     return dataclasses.replace(scene, moving_obstacles=(move,))
 
 
