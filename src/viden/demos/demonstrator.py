@@ -52,6 +52,7 @@ class WalkerParams:
         corner_clearance: least clearance kept when rounding the route's corners (m).
         dwell: time held still at the end (s).
         duration_range: desired demo durations (s), used to choose how far from the goal a walk starts.
+        via_max_angle_deg: a detour's via point lies within this angle of the direction to the human.
         max_time: a walk that has not ended by then fails (s).
     """
 
@@ -76,6 +77,7 @@ class WalkerParams:
     corner_clearance: float = 0.25
     dwell: float = 0.5
     duration_range: tuple[float, float] = (15.0, 40.0)
+    via_max_angle_deg: float = 70.0
     max_time: float = 90.0
 
 
@@ -166,16 +168,15 @@ class Demonstrator:
         return pts[world.clearance(pts) > clearance][:n]
 
     def choose_start(
-        self, world: World, rng: np.random.Generator, cruise: float, n_candidates: int = 6
+        self, world: World, rng: np.random.Generator, want: float, n_candidates: int = 6
     ) -> tuple[np.ndarray, np.ndarray] | None:
-        """A start pose whose route to the human best matches a random desired duration.
+        """A start pose whose route to the human is closest to ``want`` metres long (at least 3 m away).
 
         Returns:
             (pose (3,), route (N, 2)) or None when no candidate reaches the human.
         """
         p = self.p
         human = world.target_xy
-        want = rng.uniform(*p.duration_range) * cruise * 0.8
         cands = self.free_points(world, rng, 4 * n_candidates)
         cands = cands[np.hypot(*(cands - human).T) > 3.0][:n_candidates]
         best, best_err = None, np.inf
@@ -189,6 +190,32 @@ class Demonstrator:
         ahead = point_at(route, arc_length(route), p.lookahead)
         yaw = math.atan2(ahead[1] - c[1], ahead[0] - c[0]) + rng.normal(0.0, math.radians(15.0))
         return np.array([c[0], c[1], wrap_angle(yaw)]), route
+
+    def choose_via(
+        self, world: World, rng: np.random.Generator, start: np.ndarray, want: float, n_candidates: int = 6
+    ) -> np.ndarray | None:
+        """A via point that makes the walk start -> via -> human about ``want`` metres long, or None.
+
+        The arena may be too small for the desired duration on a direct route; the demonstrator then takes a
+        detour through another part of the scene, as a person exploring on the way would, while still heading
+        roughly towards the human (the via point within ``via_max_angle_deg`` of the human's direction).
+        """
+        human = world.target_xy
+        pts = self.free_points(world, rng, 8 * n_candidates)
+        euclid = np.hypot(*(pts - start[:2]).T) + np.hypot(*(pts - human).T)
+        to_h, to_v = human - start[:2], pts - start[:2]
+        cos = (to_v @ to_h) / np.maximum(np.hypot(*to_v.T) * np.hypot(*to_h), 1e-9)
+        ok = (euclid > 0.6 * want) & (euclid < 1.2 * want) & (np.hypot(*(pts - human).T) > 2.0)
+        pts = pts[ok & (cos > math.cos(math.radians(self.p.via_max_angle_deg)))][:n_candidates]
+        best, best_err = None, np.inf
+        for v in pts:
+            a = self.plan(world, start[:2], v)
+            if a is None or np.hypot(*(resample_path(a, 0.1) - human).T).min() < 1.5:
+                continue  # unreachable, or passing by the human before coming back to it
+            b = self.plan(world, v, human, self.p.stop_distance_range[1])
+            if b is not None and abs(path_length(a) + path_length(b) - want) < best_err:
+                best, best_err = v, abs(path_length(a) + path_length(b) - want)
+        return best
 
     # ---- walks ------------------------------------------------------------------------------------------------
 
@@ -207,12 +234,16 @@ class Demonstrator:
         world.step(0.0)
         cruise = float(rng.uniform(*p.cruise_range))
         stop = float(rng.uniform(*p.stop_distance_range))
+        want = rng.uniform(*p.duration_range) * cruise * 0.8
+        via = None
         if start is None:
-            chosen = self.choose_start(world, rng, cruise)
+            chosen = self.choose_start(world, rng, want)
             if chosen is None:
                 return None
-            start = chosen[0]
-        return self._walk(world, rng, np.asarray(start, dtype=np.float64), cruise, stop, legs=None)
+            start, route = chosen
+            if path_length(route) < 0.7 * want:
+                via = self.choose_via(world, rng, start, want)
+        return self._walk(world, rng, np.asarray(start, dtype=np.float64), cruise, stop, legs=None, via=via)
 
     def wander(
         self, world: World, rng: np.random.Generator, start: np.ndarray | None = None, n_legs: int | None = None
@@ -264,6 +295,7 @@ class Demonstrator:
         cruise: float,
         stop: float,
         legs: list[np.ndarray] | None,
+        via: np.ndarray | None = None,
     ) -> Walk | None:
         """The walking loop shared by both kinds of walk (``legs`` None = towards the human, replanning)."""
         p, dt = self.p, self.dt
@@ -274,13 +306,18 @@ class Demonstrator:
         h0 = float(rng.uniform(lo + 2 * p.height_var, hi - 2 * p.height_var))
         pos, yaw, v = start[:2].copy(), float(start[2]), 0.0
         if legs is not None:
-            route_pts = np.concatenate([legs[0], *[leg[1:] for leg in legs[1:]]])
+            route_pts = round_corners(
+                world, np.concatenate([legs[0], *[leg[1:] for leg in legs[1:]]]), p.corner_clearance
+            )
             routes = list(legs)
         else:
-            route_pts = self.plan(world, pos, world.target_xy, stop)
+            first = self.plan(world, pos, via) if via is not None else None
+            route_pts = self.plan(world, pos if first is None else via, world.target_xy, stop)
             if route_pts is None:
                 return None
-            routes = [route_pts]
+            routes = [route_pts] if first is None else [first, route_pts]
+            if first is not None:
+                route_pts = round_corners(world, np.concatenate([first, route_pts[1:]]), p.corner_clearance)
         route = _Route(route_pts, cruise, 0.0, p)
         planned_for, t_plan, s = world.target_xy.copy(), 0.0, 0.0
         rows, dwell = [], 0.0
@@ -308,6 +345,7 @@ class Demonstrator:
                 )
             )
             at_end = s >= route.length - 1e-3 and v < 0.05
+            still = True
             if human is not None:
                 still = np.hypot(*(world.target_at(t + 1.0) - human)) < 1e-3
                 facing = abs(wrap_angle(math.atan2(*(human - pos)[::-1]) - yaw)) < math.radians(10.0)
@@ -329,8 +367,8 @@ class Demonstrator:
             if s < route.length - 1e-3:
                 v_want = max(v_want, 0.1)
             v = float(np.clip(v_want, max(0.0, v - p.decel * dt), v + p.accel * dt))
-            if human is not None and np.hypot(*(human - pos)) < 0.6:
-                v = 0.0  # the human came too close: wait
+            if human is not None and not still and np.hypot(*(human - pos)) < 0.6:
+                v = 0.0  # a walking human came too close: wait (routes keep clear of a standing one)
             s = min(s + v * dt, route.length)
             if s >= route.length:
                 v = min(v, 0.04)

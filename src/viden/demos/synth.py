@@ -1,0 +1,300 @@
+"""Synthesis of the demonstration dataset in the simulator (the embedded stand-in for the paper's 120 demos).
+
+Each demo: a scene from the simulator's ``outdoor`` (training, default) or ``indoor`` (generalization study)
+generator, seeded per demo from a range disjoint from the evaluation suites' seeds; the hand-held
+demonstrator walks it (:mod:`viden.demos.demonstrator`); every frame at ``rate_hz`` records
+
+- depth from the simulator's depth camera at the walk's camera height, with the scene's depth noise;
+- the human's box from the simulated detector and the target s_t extracted from it on the noisy depth by
+  :func:`viden.demos.target.target_from_box` (NaN and ``target_visible`` False when there is no detection);
+- odometry with visual-inertial-like drift w.r.t. the demo's start pose (``viden.sim.robots.Odometry``).
+
+Task-agnostic demos (share ``explore_fraction``, the paper's kappa) wander with the human removed from the
+scene (moved far beyond the camera's range), so no target is ever in view. The task of every index and every
+random draw derive from ``(seed, index)`` only, so the file is identical for any number of ``workers``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import multiprocessing
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from viden.camera import Intrinsics
+from viden.data.demo import Demo
+from viden.data.demofile import DemoWriter
+from viden.demos.demonstrator import Demonstrator, Walk, WalkerParams
+from viden.demos.simdetector import SimDetector
+from viden.demos.target import target_from_box
+from viden.sim.camera import DepthCamera, DepthNoise
+from viden.sim.robots import Odometry, OdometryNoise
+from viden.sim.scene import Scene, Target
+from viden.sim.suites import indoor, outdoor
+from viden.sim.world import World
+
+log = logging.getLogger(__name__)
+
+ENVIRONMENTS = ("outdoor", "indoor")
+SCENE_SEED_BASE = 1_000_000  # demo scenes use seeds from here on; the evaluation suites use small seeds
+VIO_DRIFT = OdometryNoise(scale_std=0.01, yaw_bias_std=0.005, xy_walk=0.005, yaw_walk=0.003)
+HEIGHT_STEP = 0.005  # camera heights are rendered in steps of 5 mm (cameras are cached per height)
+MAX_ATTEMPTS = 20
+
+
+@dataclass(frozen=True)
+class SynthSettings:
+    """Everything that shapes a synthetic demo besides its seed and index.
+
+    Attributes:
+        env: "outdoor" or "indoor" scene generator.
+        camera: the depth camera's intrinsics (the policy resolution).
+        rate_hz: frame rate.
+        walker: the demonstrator's walking parameters.
+        miss_prob, jitter_px, max_range: the simulated detector's flaws and range.
+        odometry: drift of the recorded odometry.
+    """
+
+    env: str = "outdoor"
+    camera: Intrinsics = dataclasses.field(default_factory=Intrinsics.zed_mini)
+    rate_hz: float = 10.0
+    walker: WalkerParams = dataclasses.field(default_factory=WalkerParams)
+    miss_prob: float = 0.07
+    jitter_px: float = 1.0
+    max_range: float = 8.0
+    odometry: OdometryNoise = VIO_DRIFT
+
+    def __post_init__(self) -> None:
+        if self.env not in ENVIRONMENTS:
+            raise ValueError(f"synth env must be one of {ENVIRONMENTS}, got {self.env!r}")
+
+
+@dataclass
+class GroundTruth:
+    """What the simulator knows about a synthesized demo (for tests and plots; not stored in the file).
+
+    Attributes:
+        walk: the true walk (world camera poses, heights, the human's centre).
+        scene: the scene walked (with the human removed for task-agnostic demos).
+        target_true: (T, 2) the human's nearest surface point in the body frame (what box-on-depth measures),
+            NaN for task-agnostic demos.
+    """
+
+    walk: Walk
+    scene: Scene
+    target_true: np.ndarray
+
+
+def demo_tasks(n_demos: int, explore_fraction: float, seed: int) -> list[str]:
+    """The task of each demo index: ``round(explore_fraction * n_demos)`` "explore", spread by ``seed``."""
+    if not 0.0 <= explore_fraction <= 1.0:
+        raise ValueError(f"explore_fraction must be in [0, 1], got {explore_fraction}")
+    n_explore = round(explore_fraction * n_demos)
+    order = np.random.default_rng(np.random.SeedSequence([seed, 0x5EED])).permutation(n_demos)
+    tasks = ["target"] * n_demos
+    for i in order[:n_explore]:
+        tasks[int(i)] = "explore"
+    return tasks
+
+
+def without_human(scene: Scene) -> Scene:
+    """The scene with the human moved far beyond any camera's range (the World always holds one human)."""
+    far = (scene.bounds[2] + 1000.0, scene.bounds[3] + 1000.0)
+    return dataclasses.replace(scene, target=Target(start=far, radius=scene.target.radius, height=scene.target.height))
+
+
+def demo_scene(env: str, seed: int, index: int, attempt: int, explore: bool) -> tuple[Scene, int]:
+    """The scene of one demo attempt and its generator seed (disjoint from the evaluation suites' seeds)."""
+    scene_seed = SCENE_SEED_BASE + int(np.random.SeedSequence([seed, index, attempt]).generate_state(1)[0] >> 1)
+    scene = (outdoor if env == "outdoor" else indoor)(scene_seed, 1)[0]
+    # demos are walked in a static scene: no pushes (they act on robots), no moving obstacles
+    scene = dataclasses.replace(scene, pushes=(), moving_obstacles=())
+    return (without_human(scene) if explore else scene), scene_seed
+
+
+class _Cameras:
+    """Depth cameras of one intrinsics and noise, cached per height (heights quantised to ``HEIGHT_STEP``)."""
+
+    def __init__(self, intrinsics: Intrinsics, noise: DepthNoise) -> None:
+        self.intrinsics, self.noise, self._cache = intrinsics, noise, {}
+
+    def at(self, height: float) -> DepthCamera:
+        key = round(height / HEIGHT_STEP)
+        if key not in self._cache:
+            self._cache[key] = DepthCamera(self.intrinsics, key * HEIGHT_STEP, 0.0, self.noise)
+        return self._cache[key]
+
+
+def record(walk: Walk, world: World, settings: SynthSettings, rngs: list[np.random.Generator]) -> dict:
+    """The recorded arrays of a walk: depth, drifting odometry, detections and extracted targets.
+
+    Args:
+        walk: the ground-truth walk.
+        world: its world.
+        settings: camera, detector and odometry settings.
+        rngs: three generators: depth noise, detector, odometry.
+
+    Returns:
+        Dict of depth (T, H, W) float32, pose (T, 3), target (T, 2) float32, target_visible (T,),
+        bbox (T, 4) float32, stamp (T,), target_true (T, 2).
+    """
+    k = settings.camera
+    rng_depth, rng_det, rng_odo = rngs
+    cams = _Cameras(k, DepthNoise.for_lighting(world.scene.lighting))
+    detector = SimDetector(k, settings.max_range, settings.miss_prob, settings.jitter_px)
+    n = len(walk)
+    depth = np.zeros((n, k.height, k.width), np.float32)
+    target = np.full((n, 2), np.nan, np.float32)
+    bbox = np.full((n, 4), np.nan, np.float32)
+    true = np.full((n, 2), np.nan)
+    odo = Odometry(walk.pose[0], settings.odometry, rng_odo)
+    pose = np.zeros((n, 3))
+    explore = walk.task == "explore"
+    for i in range(n):
+        world.step(float(walk.stamp[i]))
+        p, h = walk.pose[i], float(walk.height[i])
+        depth[i] = cams.at(h).render(world, p, rng_depth)
+        pose[i] = odo.update(p) if i else 0.0  # the start pose is the origin by definition
+        if explore:
+            continue
+        rel = walk.human[i] - p[:2]
+        dist = float(np.hypot(*rel))
+        c, s = np.cos(p[2]), np.sin(p[2])
+        near = rel * (1.0 - world.circles[-1, 2] / max(dist, 1e-9))  # nearest surface point, world-aligned
+        true[i] = (c * near[0] + s * near[1], -s * near[0] + c * near[1])
+        det = detector.detect(world, p, h, rng_det)
+        if det is None:
+            continue
+        est = target_from_box(det.box, depth[i], k)
+        if est is not None:
+            target[i], bbox[i] = est.position, det.box
+    visible = np.isfinite(target[:, 0])
+    return {
+        "depth": depth,
+        "pose": pose,
+        "target": target,
+        "target_visible": visible,
+        "bbox": bbox,
+        "stamp": walk.stamp.astype(np.float64),
+        "target_true": true,
+    }
+
+
+def make_demo(seed: int, index: int, task: str, settings: SynthSettings) -> tuple[Demo, GroundTruth]:
+    """Synthesizes demo ``index`` of a dataset seeded ``seed``; the same arguments always give the same demo.
+
+    Args:
+        seed: the dataset's seed.
+        index: the demo's index (its id is ``sim_<index>``).
+        task: "target" (walk to the human) or "explore" (wander, no human).
+        settings: scene generator, camera, walking, detector and odometry settings.
+
+    Returns:
+        (the recorded demo, its ground truth).
+    """
+    demonstrator = Demonstrator(settings.walker, settings.rate_hz)
+    explore = task == "explore"
+    for attempt in range(MAX_ATTEMPTS):
+        rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([seed, index, attempt, 1]).spawn(4)]
+        scene, scene_seed = demo_scene(settings.env, seed, index, attempt, explore)
+        world = World(scene)
+        walk = demonstrator.wander(world, rngs[0]) if explore else demonstrator.walk_to_target(world, rngs[0])
+        if walk is not None:
+            break
+        log.debug("demo %d: attempt %d in scene %s failed, trying another scene", index, attempt, scene.name)
+    else:
+        raise RuntimeError(f"demo {index} (seed {seed}, {task}): no walkable scene in {MAX_ATTEMPTS} attempts")
+    rec = record(walk, world, settings, rngs[1:])
+    demo = Demo(
+        demo_id=f"sim_{index:04d}",
+        depth=rec["depth"],
+        pose=rec["pose"],
+        target=rec["target"],
+        target_visible=rec["target_visible"],
+        stamp=rec["stamp"],
+        task=task,
+        environment=settings.env,
+        source="sim",
+        bbox=rec["bbox"],
+        attrs={
+            "scene": scene.name,
+            "scene_seed": int(scene_seed),
+            "seed": int(seed),
+            "index": int(index),
+            "cruise_speed": float(walk.cruise),
+            "camera_height": float(np.mean(walk.height)),
+        },
+    )
+    return demo, GroundTruth(walk=walk, scene=scene, target_true=rec["target_true"])
+
+
+def _make(job: tuple[int, int, str, SynthSettings]) -> Demo:
+    return make_demo(*job)[0]
+
+
+def synthesize(
+    path: str | Path,
+    n_demos: int,
+    seed: int = 0,
+    explore_fraction: float = 0.2,
+    env: str = "outdoor",
+    workers: int = 1,
+    image_size: tuple[int, int] = (96, 96),
+    rate_hz: float = 10.0,
+    progress: bool = True,
+) -> Path:
+    """Synthesizes a demo file of ``n_demos`` demonstrations (the paper: 120 demos of ~30 s, kappa = 20 %).
+
+    Args:
+        path: the demo file to write (atomically; replaced if it exists).
+        n_demos: number of demos.
+        seed: dataset seed; demo i depends only on (seed, i).
+        explore_fraction: share of task-agnostic demos (kappa).
+        env: "outdoor" (training scenes) or "indoor" (generalization study).
+        workers: processes; > 1 uses a multiprocessing pool (same output for any count).
+        image_size: (H, W) of the depth images.
+        rate_hz: frame rate.
+        progress: show a progress bar.
+
+    Returns:
+        The path written.
+    """
+    if n_demos < 1:
+        raise ValueError(f"n_demos must be >= 1, got {n_demos}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    settings = SynthSettings(
+        env=env, camera=Intrinsics.zed_mini(int(image_size[1]), int(image_size[0])), rate_hz=float(rate_hz)
+    )
+    jobs = [(seed, i, task, settings) for i, task in enumerate(demo_tasks(n_demos, explore_fraction, seed))]
+    log.info(
+        "synthesizing %d %s demos (seed %d, kappa %.2f) into %s with %d worker(s)",
+        n_demos,
+        env,
+        seed,
+        explore_fraction,
+        path,
+        workers,
+    )
+    frames = 0
+    with DemoWriter(path, settings.camera, settings.rate_hz, source="sim") as writer:
+        bar = tqdm(total=n_demos, desc="synth", unit="demo", disable=not progress)
+        if workers > 1:
+            with multiprocessing.get_context().Pool(min(workers, n_demos)) as pool:
+                for demo in pool.imap(_make, jobs):
+                    writer.add(demo)
+                    frames += len(demo)
+                    bar.update()
+        else:
+            for job in jobs:
+                demo = _make(job)
+                writer.add(demo)
+                frames += len(demo)
+                bar.update()
+        bar.close()
+    log.info("wrote %d demos, %d frames (%.1f min) to %s", n_demos, frames, frames / rate_hz / 60, path)
+    return path

@@ -1,0 +1,104 @@
+"""Synthesis of the dataset: valid file, requested counts and task mix, determinism across worker counts,
+collision-free walks that end at the human, and recorded targets that agree with the ground truth."""
+
+from __future__ import annotations
+
+import inspect
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from viden.camera import Intrinsics
+from viden.data.demofile import DemoFile
+from viden.demos.synth import SCENE_SEED_BASE, SynthSettings, demo_tasks, make_demo, synthesize
+from viden.geometry import to_body
+from viden.sim.world import World
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture(scope="module")
+def synth_file(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("synth") / "demos.h5"
+    return synthesize(path, 5, seed=7, explore_fraction=0.4, image_size=(32, 32), progress=False)
+
+
+def test_file_validates_with_requested_counts_and_mix(synth_file):
+    with DemoFile(synth_file) as f:
+        assert len(f) == 5 and f.source == "sim" and f.rate_hz == 10.0
+        assert (f.camera.width, f.camera.height) == (32, 32)
+        metas = [f.meta(d) for d in f.demo_ids]
+        assert [m["task"] for m in metas].count("explore") == 2
+        assert {m["environment"] for m in metas} == {"outdoor"}
+        for did in f.demo_ids:
+            d = f[did]
+            assert 10.0 <= d.duration_s <= 60.0
+            assert np.allclose(np.diff(d.stamp), 0.1)
+            assert np.array_equal(d.pose[0], np.zeros(3))
+            assert d.attrs["scene_seed"] >= SCENE_SEED_BASE  # disjoint from the evaluation suites' seeds
+            assert np.array_equal(np.isfinite(d.target[:, 0]), d.target_visible)
+            assert np.array_equal(np.isfinite(d.bbox[:, 0]), d.target_visible)
+            if d.task == "explore":
+                assert not d.target_visible.any()
+            else:
+                assert d.target_visible.mean() > 0.1
+
+
+def test_same_file_for_any_worker_count(synth_file, tmp_path):
+    other = synthesize(
+        tmp_path / "w2.h5", 5, seed=7, explore_fraction=0.4, image_size=(32, 32), workers=2, progress=False
+    )
+    with DemoFile(synth_file) as a, DemoFile(other) as b:
+        assert a.demo_ids == b.demo_ids
+        for did in a.demo_ids:
+            da, db = a[did], b[did]
+            assert da.attrs == db.attrs and da.task == db.task
+            for key in ("depth", "pose", "target", "target_visible", "stamp", "bbox"):
+                assert np.array_equal(getattr(da, key), getattr(db, key), equal_nan=key != "target_visible")
+
+
+def test_task_mix_is_exact_and_seeded():
+    tasks = demo_tasks(120, 0.2, seed=0)
+    assert tasks.count("explore") == 24
+    assert tasks == demo_tasks(120, 0.2, seed=0) and tasks != demo_tasks(120, 0.2, seed=1)
+
+
+@pytest.mark.parametrize("index", [1, 2, 3])
+def test_target_demo_is_collision_free_ends_at_human_and_targets_agree(index):
+    settings = SynthSettings(camera=Intrinsics.zed_mini(48, 48))
+    demo, gt = make_demo(11, index, "target", settings)
+    world = World(gt.scene)
+    walk = gt.walk
+    for t, xy in zip(walk.stamp, walk.pose[:, :2]):
+        world.step(float(t))
+        assert world.clearance(xy) > 0.2  # camera carrier ~0.2 m, human included
+    assert np.hypot(*(walk.human[-1] - walk.pose[-1, :2])) <= gt.scene.goal_radius
+    # recorded s_t vs the truth, where the human is nearer than 6 m
+    near = np.hypot(*gt.target_true.T) < 6.0
+    seen = demo.target_visible & near
+    assert seen.sum() >= 10
+    surface_err = np.hypot(*(demo.target[seen] - gt.target_true[seen]).T)
+    centre_err = np.hypot(*(demo.target[seen] - to_body(walk.pose, walk.human)[seen]).T)
+    assert np.median(surface_err) < 0.1  # box on depth measures the body's front surface ...
+    assert np.median(centre_err) < 0.3  # ... 0.25 m (its radius) in front of its centre
+
+
+def test_explore_demo_has_no_human_in_range():
+    demo, gt = make_demo(11, 0, "explore", SynthSettings(camera=Intrinsics.zed_mini(32, 32)))
+    assert demo.task == "explore" and not demo.target_visible.any()
+    far = np.hypot(*(np.array(gt.scene.target.start) - gt.walk.pose[:, :2]).T)
+    assert far.min() > 100.0
+    world = World(gt.scene)
+    assert (world.clearance(gt.walk.pose[:, :2]) > 0.2).all()
+
+
+def test_indoor_demo():
+    demo, gt = make_demo(0, 0, "target", SynthSettings(env="indoor", camera=Intrinsics.zed_mini(32, 32)))
+    assert demo.environment == "indoor" and gt.scene.environment == "indoor"
+
+
+def test_data_sim_config_matches_the_signature(tmp_path):
+    synth = yaml.safe_load((REPO / "conf" / "data" / "sim.yaml").read_text())["synth"]
+    inspect.signature(synthesize).bind(path=tmp_path / "x.h5", **synth)  # raises on an unknown or missing key
