@@ -162,11 +162,66 @@ def add_import_folder(sub) -> None:
     p.set_defaults(func=cmd_import_folder)
 
 
-# --- synth, show --------------------------------------------------------------------------------------------
-# Room for ``viden synth`` (simulated demonstrations) and ``viden show`` (plots / videos of demos): add an
-# ``add_synth`` / ``add_show`` function like the ones above and list it in COMMANDS.
+# --- synth --------------------------------------------------------------------------------------------------
+def cmd_synth(args) -> int:
+    from viden.demos.synth import synthesize
 
-COMMANDS = [add_info, add_import_bag, add_import_folder]
+    if not 0.0 <= args.explore_fraction <= 1.0:
+        raise UserError(f"--explore-fraction must be in [0, 1], got {args.explore_fraction}")
+    if args.demos < 1 or args.workers < 1 or args.size < 8:
+        raise UserError(f"need --demos, --workers >= 1 and --size >= 8; got {args.demos}, {args.workers}, {args.size}")
+    synthesize(
+        args.out,
+        args.demos,
+        seed=args.seed,
+        explore_fraction=args.explore_fraction,
+        env=args.env,
+        workers=args.workers,
+        image_size=(args.size, args.size),
+        progress=True,
+    )
+    s = summarize(args.out)
+    tasks = ", ".join(f"{k} {v}" for k, v in sorted(s["tasks"].items()))
+    print(
+        f"{args.out}: {s['demos']} demos ({tasks}), {s['frames']} frames, {s['minutes']:.2f} min; "
+        f"target visible in {100 * s['target_visible_fraction']:.1f} % of frames"
+    )
+    return 0
+
+
+def add_synth(sub) -> None:
+    p = sub.add_parser("synth", help="synthesize hand-held demonstrations in the simulator")
+    p.add_argument("--out", type=Path, required=True, help="demo file to write (replaced if it exists)")
+    p.add_argument("--demos", type=int, required=True, help="number of demos (the paper: 120)")
+    p.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
+    p.add_argument("--explore-fraction", type=float, default=0.2, help="share of task-agnostic demos (default 0.2)")
+    p.add_argument("--env", choices=("outdoor", "indoor"), default="outdoor", help="scene generator (default outdoor)")
+    p.add_argument("--workers", type=int, default=1, help="processes (the output is the same for any count)")
+    p.add_argument("--size", type=int, default=96, help="depth image width and height in pixels (default 96)")
+    p.set_defaults(func=cmd_synth)
+
+
+# --- show ---------------------------------------------------------------------------------------------------
+def cmd_show(args) -> int:
+    from viden.demos.show import show_demo
+
+    try:
+        out = show_demo(args.file, args.demo, args.out)
+    except KeyError as e:
+        raise UserError(e.args[0]) from e
+    print(f"{out}: demo {args.demo} of {args.file}")
+    return 0
+
+
+def add_show(sub) -> None:
+    p = sub.add_parser("show", help="draw a demo: top-down path and target track + depth frames (PNG or GIF)")
+    p.add_argument("file", type=Path, help="demo file (HDF5)")
+    p.add_argument("--demo", required=True, help="demo id or 0-based index")
+    p.add_argument("--out", type=Path, default=None, help="image to write (.png or .gif; default beside the file)")
+    p.set_defaults(func=cmd_show)
+
+
+COMMANDS = [add_info, add_import_bag, add_import_folder, add_synth, add_show]
 
 
 def build_parser() -> argparse.ArgumentParser:
