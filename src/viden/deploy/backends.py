@@ -1,0 +1,96 @@
+"""The runner's backend interface and its ONNX Runtime implementation (numpy and onnxruntime only).
+
+A backend runs the two halves of the policy (see :mod:`viden.deploy.graphs`):
+
+- ``encode(depth (N, 1, H, W), target (N, 2), target_seen (N,)) -> (N, D)`` frame tokens, run once per
+  new frame (N = 1) by the caching runner;
+- ``plan(inputs) -> (action (h, 4), waypoints (h, 3))``: transformer condition, the fixed-step DDIM loop
+  from the given noise, and the normaliser with the robot's beta. ``inputs`` holds
+  :data:`PLANNER_INPUTS` with batch 1.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Protocol
+
+import numpy as np
+
+ENCODER_INPUTS = ("depth", "target", "target_seen")
+"""(1, 1, 1, H, W), (1, 1, 2), (1, 1) float32: one frame."""
+ENCODER_OUTPUTS = ("frame_tokens",)
+"""(1, 1, D) float32."""
+PLANNER_INPUTS = (
+    "frame_tokens",  # (1, C+1, D) oldest first
+    "goal",  # (1, 2) metres, body frame
+    "goal_mask",  # (1,) 1 = hidden
+    "memory_depth",  # (1, 1, H, W) normalised depth of the last detection
+    "memory_target",  # (1, 2) its target in the current body frame
+    "memory_age",  # (1,) seconds
+    "memory_valid",  # (1,) 1 = a memory exists
+    "noise",  # (1, h, 4) initial DDIM sample
+    "beta",  # (1,) the robot's metres per waypoint step
+)
+PLANNER_OUTPUTS = ("action", "waypoints")
+"""(1, h, 4) normalised actions and (1, h, 3) (x, y, yaw) metres in the body frame."""
+
+
+class Backend(Protocol):
+    """What :class:`viden.deploy.runner.PolicyRunner` calls."""
+
+    name: str
+
+    def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray) -> np.ndarray: ...
+
+    def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+def ort_session(path: str | Path, threads: int = 2, spin: bool = False):
+    """An ONNX Runtime CPU session with all graph optimisations and ``threads`` intra-op threads.
+
+    ``spin=False`` stops idle worker threads from busy-waiting between runs: a robot's computer shares
+    its cores with the camera driver and the other nodes (spinning saves a little latency when it does not).
+    """
+    import onnxruntime as ort
+
+    opts = ort.SessionOptions()
+    opts.intra_op_num_threads = threads
+    opts.inter_op_num_threads = 1
+    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
+    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
+    opts.log_severity_level = 3  # constant folding warns about Mish (no CPU kernel); harmless
+    return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+
+
+class OnnxBackend:
+    """The exported encoder and planner graphs in ONNX Runtime.
+
+    Args:
+        encoder: path of ``encoder.onnx``.
+        planner: path of ``planner.onnx``.
+        threads: intra-op threads of each session.
+        spin: let idle ORT threads busy-wait (see :func:`ort_session`).
+    """
+
+    name = "onnx"
+
+    def __init__(self, encoder: str | Path, planner: str | Path, threads: int = 2, spin: bool = False):
+        self.encoder = ort_session(encoder, threads, spin)
+        self.planner = ort_session(planner, threads, spin)
+        names = [i.name for i in self.planner.get_inputs()]
+        if tuple(names) != PLANNER_INPUTS:
+            raise ValueError(f"{planner}: planner inputs are {names}, expected {list(PLANNER_INPUTS)}")
+
+    def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray) -> np.ndarray:
+        out = []
+        for i in range(depth.shape[0]):  # the graph is exported for one frame
+            feeds = dict(zip(ENCODER_INPUTS, (depth[i], target[i], target_seen[i])))
+            feeds = {k: np.ascontiguousarray(v[None, None], np.float32) for k, v in feeds.items()}
+            out.append(self.encoder.run(None, feeds)[0][0, 0])
+        return np.stack(out)
+
+    def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        feeds = {k: np.ascontiguousarray(inputs[k], np.float32) for k in PLANNER_INPUTS}
+        action, waypoints = self.planner.run(list(PLANNER_OUTPUTS), feeds)
+        return action[0], waypoints[0]

@@ -1,0 +1,180 @@
+"""Export a policy into a self-contained artifact folder, and ``deploy.py``'s entry point.
+
+The encoder graph is exported for one frame (1, 1, 1, H, W); the planner graph for batch 1 with the
+DDIM loop unrolled over its fixed timesteps. ONNX uses torch's dynamo exporter (onnxscript); the
+TorchScript-based ONNX exporter mis-converts the transformer's key-padding mask, so it is not used.
+TorchScript graphs come from ``torch.jit.trace`` of the same modules. The transformer's fused "fast path"
+kernel cannot be exported and is switched off while exporting.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import logging
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+from torch import nn
+
+from viden.deploy.artifact import FORMAT, RUNNER_YAML, sha256
+from viden.deploy.backends import ENCODER_INPUTS, ENCODER_OUTPUTS, PLANNER_INPUTS, PLANNER_OUTPUTS
+from viden.deploy.graphs import FrameEncoder, Planner
+from viden.deploy.settings import RunnerSettings
+
+log = logging.getLogger(__name__)
+
+OPSET = 18
+
+
+@contextlib.contextmanager
+def _no_fastpath():
+    previous = torch.backends.mha.get_fastpath_enabled()
+    torch.backends.mha.set_fastpath_enabled(False)
+    try:
+        yield
+    finally:
+        torch.backends.mha.set_fastpath_enabled(previous)
+
+
+def example_inputs(policy: nn.Module, settings: RunnerSettings) -> tuple[tuple, tuple]:
+    """Example (encoder, planner) inputs with the artifact's shapes (batch 1)."""
+    h, w = settings.image_size
+    d = policy.config.token_dim
+    g = torch.Generator().manual_seed(0)
+    enc = (torch.rand(1, 1, 1, h, w, generator=g), torch.randn(1, 1, 2, generator=g), torch.ones(1, 1))
+    plan = (
+        torch.randn(1, settings.context + 1, d, generator=g),
+        torch.randn(1, 2, generator=g),
+        torch.zeros(1),
+        torch.rand(1, 1, h, w, generator=g),
+        torch.randn(1, 2, generator=g),
+        torch.ones(1),
+        torch.ones(1),
+        torch.randn(1, settings.horizon, 4, generator=g),
+        torch.tensor([settings.beta]),
+    )
+    return enc, plan
+
+
+def _shapes(names: tuple[str, ...], tensors: tuple) -> dict[str, list[int]]:
+    return {n: list(t.shape) for n, t in zip(names, tensors)}
+
+
+def export_artifact(
+    policy: nn.Module, settings: RunnerSettings, out: str | Path, formats: tuple[str, ...] = ("onnx", "torchscript")
+) -> Path:
+    """Writes the artifact of ``policy`` for ``settings`` into ``out`` (created) and returns the folder.
+
+    Args:
+        policy: a ViDEN policy (``encode_frames`` / ``condition`` / ``sample``, owns ``normalizer``).
+        settings: deployment settings, saved as ``runner.yaml``.
+        out: folder.
+        formats: "onnx" and / or "torchscript".
+    """
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    policy = policy.eval()
+    encoder, planner = FrameEncoder(policy).eval(), Planner(policy, settings.num_steps).eval()
+    enc_in, plan_in = example_inputs(policy, settings)
+    graphs: dict[str, dict[str, Any]] = {}
+    with _no_fastpath(), torch.no_grad(), warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        if "onnx" in formats:
+            for name, module, args, ins, outs in (
+                ("encoder", encoder, enc_in, ENCODER_INPUTS, ENCODER_OUTPUTS),
+                ("planner", planner, plan_in, PLANNER_INPUTS, PLANNER_OUTPUTS),
+            ):
+                torch.onnx.export(
+                    module, args, str(out / f"{name}.onnx"), input_names=list(ins), output_names=list(outs),
+                    opset_version=OPSET, dynamo=True, external_data=False, optimize=True, verbose=False,
+                )  # fmt: skip
+            graphs["onnx"] = {"encoder": "encoder.onnx", "planner": "planner.onnx", "opset": OPSET}
+        if "torchscript" in formats:
+            torch.jit.trace(encoder, enc_in, check_trace=False).save(str(out / "encoder.pt"))
+            torch.jit.trace(planner, plan_in, check_trace=False).save(str(out / "planner.pt"))
+            graphs["torchscript"] = {"encoder": "encoder.pt", "planner": "planner.pt"}
+    files = [f for g in graphs.values() for k, f in g.items() if k in ("encoder", "planner")]
+    norm = policy.normalizer
+    manifest = {
+        "format": FORMAT,
+        "settings": settings.to_dict(),
+        "normalizer": {
+            "beta_min": norm.beta_min.tolist(),
+            "beta_max": norm.beta_max.tolist(),
+            "speed": float(norm.speed),
+        },
+        "token_dim": int(policy.config.token_dim),
+        "graphs": graphs,
+        "inputs": {"encoder": _shapes(ENCODER_INPUTS, enc_in), "planner": _shapes(PLANNER_INPUTS, plan_in)},
+        "outputs": {
+            "encoder": {"frame_tokens": [1, 1, int(policy.config.token_dim)]},
+            "planner": {"action": [1, settings.horizon, 4], "waypoints": [1, settings.horizon, 3]},
+        },
+        "checksums": {f: sha256(out / f) for f in files},
+    }
+    (out / RUNNER_YAML).write_text(yaml.safe_dump(manifest, sort_keys=False))
+    log.info("wrote the %s artifact to %s", "+".join(graphs), out)
+    return out
+
+
+def latency_stats(samples_ms: list[float]) -> dict[str, float]:
+    """p50 / p95 / p99 / mean (ms) of latencies."""
+    a = np.asarray(samples_ms, dtype=np.float64)
+    return {
+        "p50_ms": float(np.percentile(a, 50)),
+        "p95_ms": float(np.percentile(a, 95)),
+        "p99_ms": float(np.percentile(a, 99)),
+        "mean_ms": float(a.mean()),
+    }
+
+
+def bench_runner(runner, steps: int = 50, warmup: int = 5, seed: int = 0) -> dict[str, float]:
+    """Latency of ``runner.step`` on random 10 Hz frames with a visible target (ms percentiles)."""
+    s = runner.settings
+    rng = np.random.default_rng(seed)
+    runner.reset()
+    lat = []
+    for i in range(warmup + steps):
+        depth = rng.uniform(0.5, s.max_depth, s.image_size).astype(np.float32)
+        res = runner.step(depth, i * s.frame_dt, target=np.array([3.0, 0.5]), odom=np.array([0.1 * i, 0.0, 0.0]))
+        if i >= warmup:
+            lat.append(res.latency_ms)
+    return latency_stats(lat)
+
+
+def deploy(cfg) -> Path:
+    """``deploy.py``: export ``cfg.checkpoint`` for ``cfg.robot`` into ``cfg.out`` (default the run folder).
+
+    With ``cfg.bench`` the exported ONNX runner, its TorchScript twin and the eager policy are timed and
+    the figures printed as JSON.
+    """
+    from hydra.utils import instantiate
+
+    from viden.deploy.runner import PolicyRunner
+    from viden.deploy.settings import settings_from_config
+    from viden.models.io import load_policy
+
+    robot = instantiate(cfg.robot)
+    policy, config = load_policy(cfg.checkpoint, ema=bool(cfg.get("ema", True)))
+    overrides = dict(cfg.get("runner") or {})
+    settings = settings_from_config(config, policy.config, robot, **overrides)
+    out = Path(cfg.get("out") or cfg.paths.output_dir)
+    export_artifact(policy, settings, out, tuple(cfg.get("formats", ("onnx", "torchscript"))))
+    if cfg.get("bench", False):
+        threads = int(cfg.get("threads", 2))
+        torch.set_num_threads(threads)
+        figures = {}
+        for name, runner in (
+            ("onnx", PolicyRunner.from_artifact(out, "onnx", threads)),
+            ("torchscript", PolicyRunner.from_artifact(out, "torchscript", threads)),
+            ("eager", PolicyRunner.from_policy(policy, settings)),
+        ):
+            figures.update({f"{name}_{k}": v for k, v in bench_runner(runner).items()})
+        print(json.dumps(figures, indent=2))  # CLI output for people
+    print(f"artifact: {out}")
+    return out

@@ -1,0 +1,283 @@
+"""PolicyRunner: camera frames + detections in, executable trajectories (or explicit stops) out.
+
+Per frame the runner preprocesses the depth exactly as the training data was (``viden.data.depth``:
+resize ignoring invalid pixels, ``depth / max_depth`` clipped to [0, 1]), locates a detection box in
+the depth when no target is given (``viden.demos.target.target_from_box``), encodes the new frame once
+and buffers its features, picks the context frames at the trained spacing, updates the memory of the
+last detection, sets the intermediate goal (:mod:`viden.deploy.context`), runs the 5-step DDIM planner
+and denormalises with the robot's beta. Everything that is unsafe ends in ``stop=True`` with a reason.
+
+Backends: eager PyTorch (``from_policy`` / ``from_checkpoint``) or an exported artifact
+(``from_artifact``: ONNX Runtime, needing neither torch nor the training code, or TorchScript).
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from viden.data.depth import normalize_depth, resize_depth
+from viden.demos.target import target_from_box
+from viden.deploy.backends import Backend
+from viden.deploy.context import ContextBuffer, DetectionMemory, Frame, deploy_goal
+from viden.deploy.safety import check_inputs, check_outputs, check_stamp, clip_steps
+from viden.deploy.settings import RunnerSettings
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class RunnerOutput:
+    """One step's result.
+
+    Attributes:
+        waypoints: (execute, 3) float32 (x, y, yaw) metres in the body frame, to be executed; zeros on stop.
+        full: (h, 3) float32 the whole predicted trajectory; zeros on stop.
+        stop: True = do not move (see ``reason``).
+        reason: "ok" or why the runner stopped.
+        latency_ms: time spent in ``step``.
+        action: (h, 4) normalised network output (None on stop before planning).
+        goal: (2,) intermediate goal given to the network; goal_mask: 1.0 = hidden.
+        target: (2,) the target used this step (None = not seen).
+    """
+
+    waypoints: np.ndarray
+    full: np.ndarray
+    stop: bool
+    reason: str
+    latency_ms: float
+    action: np.ndarray | None = None
+    goal: np.ndarray = field(default_factory=lambda: np.zeros(2, np.float32))
+    goal_mask: float = 1.0
+    target: np.ndarray | None = None
+
+
+class PolicyRunner:
+    """Runs a policy frame by frame with cached encoder features.
+
+    Args:
+        backend: eager, TorchScript or ONNX (see :mod:`viden.deploy.backends`).
+        settings: deployment settings (robot beta, context, goal lambda, camera ...).
+        cache_features: encode each frame once when it arrives (True) or re-encode all C + 1 context
+            frames every step (False: the naive baseline; same outputs).
+        seed: of the initial DDIM noise when ``step`` gets none.
+        clock: "now" for the staleness check when ``step`` gets no ``now`` (e.g. ``time.time`` on a robot
+            whose stamps use that clock); None = no staleness check unless ``now`` is given.
+        warmup: run the backend twice on blank inputs now, so that the first real step is not slowed
+            by one-off graph optimisation (TorchScript's profiling runs, ORT's first allocations).
+    """
+
+    def __init__(
+        self,
+        backend: Backend,
+        settings: RunnerSettings,
+        cache_features: bool = True,
+        seed: int = 0,
+        clock=None,
+        warmup: bool = True,
+    ):
+        self.backend, self.settings, self.cache_features = backend, settings, cache_features
+        self.seed, self.clock = seed, clock
+        self.buffer = ContextBuffer(settings.context_offsets(), tolerance=0.5 * settings.frame_dt)
+        self.memory = DetectionMemory(settings.image_size, settings.memory_max_age)
+        self.reset()
+        if warmup:
+            self.warmup()
+
+    # ---- construction ----
+
+    @classmethod
+    def from_policy(cls, policy, settings: RunnerSettings, **kwargs) -> PolicyRunner:
+        """An eager-PyTorch runner of a ViDEN ``nn.Module``."""
+        from viden.deploy.torch_backends import TorchBackend
+
+        return cls(TorchBackend.from_policy(policy, settings.num_steps), settings, **kwargs)
+
+    @classmethod
+    def from_checkpoint(cls, ckpt: str | Path, robot, ema: bool = True, settings: dict | None = None, **kwargs):
+        """An eager runner of a checkpoint (``viden.models.io.load_policy``) for ``robot`` (a ``RobotSpec``).
+
+        Args:
+            ckpt: checkpoint path.
+            robot: the robot it drives (its max speed sets beta).
+            ema: use the EMA weights when present.
+            settings: overrides of :class:`RunnerSettings` fields.
+            **kwargs: of the constructor (``cache_features``, ``seed``, ``clock``).
+        """
+        from viden.deploy.settings import settings_from_config
+        from viden.models.io import load_policy
+
+        policy, config = load_policy(ckpt, ema=ema)
+        return cls.from_policy(policy, settings_from_config(config, policy.config, robot, **(settings or {})), **kwargs)
+
+    @classmethod
+    def from_artifact(
+        cls,
+        folder: str | Path,
+        backend: str = "onnx",
+        threads: int = 2,
+        spin: bool = False,
+        settings: dict | None = None,
+        **kwargs,
+    ) -> PolicyRunner:
+        """A runner of an exported artifact folder (``runner.yaml`` + graphs).
+
+        Args:
+            folder: the artifact.
+            backend: "onnx" (numpy + onnxruntime only) or "torchscript".
+            threads: CPU threads of the backend.
+            spin: ORT idle threads busy-wait between runs.
+            settings: overrides of the saved :class:`RunnerSettings` fields.
+            **kwargs: of the constructor (``cache_features``, ``seed``, ``clock``).
+        """
+        from viden.deploy.artifact import load_artifact
+
+        be, s = load_artifact(folder, backend, threads, spin, settings)
+        return cls(be, s, **kwargs)
+
+    def reset(self) -> None:
+        """Forgets the context, the memory and the noise generator's state (a new episode)."""
+        self.buffer.reset()
+        self.memory.reset()
+        self.rng = np.random.default_rng(self.seed)
+
+    def warmup(self, runs: int = 2) -> None:
+        """Runs the backend on blank inputs (the runner's state is untouched)."""
+        s = self.settings
+        x = np.zeros((1, 1, *s.image_size), np.float32)
+        for _ in range(runs):
+            tok = self.backend.encode(x, np.zeros((1, 2), np.float32), np.zeros(1, np.float32))
+            self.backend.plan(
+                self._inputs(
+                    np.repeat(tok, s.context + 1, 0),
+                    np.zeros(2, np.float32),
+                    1.0,
+                    self.memory.query(0.0, None),
+                    np.zeros((s.horizon, 4), np.float32),
+                )
+            )
+
+    def _inputs(self, tokens, goal, goal_mask, mem, noise) -> dict[str, np.ndarray]:
+        """The planner's inputs (batch 1) from one step's parts."""
+        return {
+            "frame_tokens": tokens[None],
+            "goal": goal[None],
+            "goal_mask": np.array([goal_mask], np.float32),
+            "memory_depth": mem.depth[None],
+            "memory_target": mem.target[None],
+            "memory_age": np.array([mem.age], np.float32),
+            "memory_valid": np.array([mem.valid], np.float32),
+            "noise": noise[None],
+            "beta": np.array([self.settings.beta], np.float32),
+        }
+
+    # ---- one frame ----
+
+    def preprocess(self, depth_m: np.ndarray) -> np.ndarray:
+        """(H', W') metres at any resolution -> (1, H, W) float32 network input, as in training."""
+        s = self.settings
+        return normalize_depth(resize_depth(depth_m, s.image_size), s.max_depth)[None]
+
+    def _stop(self, reason: str, start: float, target=None) -> RunnerOutput:
+        s = self.settings
+        log.warning("runner stop: %s", reason)
+        return RunnerOutput(
+            waypoints=np.zeros((s.execute, 3), np.float32),
+            full=np.zeros((s.horizon, 3), np.float32),
+            stop=True,
+            reason=reason,
+            latency_ms=(time.perf_counter() - start) * 1e3,
+            target=target,
+        )
+
+    def step(
+        self,
+        depth: np.ndarray,
+        stamp: float,
+        target: np.ndarray | None = None,
+        box: np.ndarray | None = None,
+        odom: np.ndarray | None = None,
+        noise: np.ndarray | None = None,
+        now: float | None = None,
+        rgb_size: tuple[int, int] | None = None,
+    ) -> RunnerOutput:
+        """Plans from one camera frame.
+
+        Args:
+            depth: (H', W') float depth in metres (0 = invalid; NaN / inf stop), any resolution.
+            stamp: the frame's time (s).
+            target: (2,) body-frame target detected in this frame, or None.
+            box: (4,) detection box (u_min, v_min, u_max, v_max) in the depth image (or the RGB image
+                of size ``rgb_size``), used when ``target`` is None.
+            odom: (3,) odometry pose (x, y, yaw) at this frame, or None (memory then assumes no motion).
+            noise: (h, 4) initial DDIM sample; default drawn from the runner's seeded generator.
+            now: current time for the staleness check (default ``clock()`` when a clock was given).
+            rgb_size: (W, H) of the image ``box`` refers to, when not the depth image.
+
+        Returns:
+            A :class:`RunnerOutput`; ``stop=True`` with a reason for stale / non-monotonic stamps,
+            non-finite inputs or outputs and steps slower than ``timeout_ms``.
+        """
+        start = time.perf_counter()
+        s = self.settings
+        stamp = float(stamp)
+        if now is None and self.clock is not None:
+            now = float(self.clock())
+        depth = np.asarray(depth, dtype=np.float32)
+        arrays = [None if a is None else np.asarray(a, dtype=np.float64).reshape(-1) for a in (target, box, odom)]
+        target, box, odom = arrays
+        reason = check_stamp(stamp, self.buffer.last_stamp, now, s.max_frame_age) or check_inputs(depth, *arrays)
+        if reason:
+            return self._stop(reason, start)
+        if target is None and box is not None:
+            camera = s.camera.scaled(depth.shape[1], depth.shape[0])
+            est = target_from_box(box, depth, camera, rgb_size=rgb_size)
+            target = None if est is None else est.position
+        x = self.preprocess(depth)  # (1, H, W)
+        seen = target is not None
+        tgt = np.zeros(2, np.float32) if target is None else target.astype(np.float32)
+        frame = Frame(stamp, x, tgt, seen)
+        if self.cache_features:
+            frame.features = self.backend.encode(x[None], tgt[None], np.array([float(seen)], np.float32))[0]
+        self.buffer.add(frame)
+        if seen:
+            self.memory.update(stamp, x, tgt, odom)
+        ctx = self.buffer.select(stamp)
+        if self.cache_features:
+            tokens = np.stack([f.features for f in ctx])  # (C+1, D)
+        else:
+            tokens = self.backend.encode(
+                np.stack([f.depth for f in ctx]),
+                np.stack([f.target for f in ctx]),
+                np.array([float(f.seen) for f in ctx], np.float32),
+            )
+        mem = self.memory.query(stamp, odom)
+        goal, goal_mask = deploy_goal(None if target is None else tgt, mem, s.goal_lambda)
+        if noise is None:
+            noise = self.rng.standard_normal((s.horizon, 4)).astype(np.float32)
+        noise = np.asarray(noise, np.float32)
+        if noise.shape != (s.horizon, 4) or not np.isfinite(noise).all():
+            return self._stop(f"noise must be finite with shape ({s.horizon}, 4), got {noise.shape}", start, target)
+        action, waypoints = self.backend.plan(self._inputs(tokens, goal, goal_mask, mem, noise))
+        reason = check_outputs(action, waypoints)
+        if reason:
+            return self._stop(reason, start, target)
+        full = clip_steps(waypoints, s.beta)
+        latency = (time.perf_counter() - start) * 1e3
+        if latency > s.timeout_ms:
+            return self._stop(f"timeout: step took {latency:.1f} ms (limit {s.timeout_ms:.1f} ms)", start, target)
+        return RunnerOutput(
+            waypoints=full[: s.execute],
+            full=full,
+            stop=False,
+            reason="ok",
+            latency_ms=latency,
+            action=action,
+            goal=goal,
+            goal_mask=goal_mask,
+            target=None if target is None else tgt,
+        )

@@ -1,0 +1,51 @@
+"""Backends that run torch modules: the eager policy, or the TorchScript graphs of an exported artifact."""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import nn
+
+from viden.deploy.backends import PLANNER_INPUTS
+from viden.deploy.graphs import FrameEncoder, Planner
+
+
+class TorchBackend:
+    """Runs an encoder and a planner module (eager ``nn.Module`` or TorchScript) on CPU numpy inputs.
+
+    Args:
+        encoder: module (B, N, 1, H, W), (B, N, 2), (B, N) -> (B, N, D).
+        planner: module taking :data:`PLANNER_INPUTS` -> (action, waypoints).
+        name: "eager" or "torchscript".
+    """
+
+    def __init__(self, encoder: nn.Module, planner: nn.Module, name: str):
+        self.encoder, self.planner, self.name = encoder, planner, name
+
+    @classmethod
+    def from_policy(cls, policy: nn.Module, num_steps: int) -> TorchBackend:
+        """The eager backend of a ViDEN policy (put in eval mode)."""
+        policy.eval()
+        return cls(FrameEncoder(policy).eval(), Planner(policy, num_steps).eval(), "eager")
+
+    @classmethod
+    def from_torchscript(cls, encoder: str | Path, planner: str | Path) -> TorchBackend:
+        """The TorchScript graphs ``encoder.pt`` / ``planner.pt`` of an artifact."""
+        with warnings.catch_warnings():  # torch >= 2.9 deprecates TorchScript; it is still the C++-loadable format
+            warnings.simplefilter("ignore", DeprecationWarning)
+            enc, plan = torch.jit.load(str(encoder)), torch.jit.load(str(planner))
+        return cls(enc.eval(), plan.eval(), "torchscript")
+
+    @torch.inference_mode()
+    def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray) -> np.ndarray:
+        t = [torch.from_numpy(np.ascontiguousarray(a, np.float32))[None] for a in (depth, target, target_seen)]
+        return self.encoder(*t)[0].numpy()
+
+    @torch.inference_mode()
+    def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        args = [torch.from_numpy(np.ascontiguousarray(inputs[k], np.float32)) for k in PLANNER_INPUTS]
+        action, waypoints = self.planner(*args)
+        return action[0].numpy(), waypoints[0].numpy()

@@ -1,0 +1,77 @@
+"""Fixtures of the deploy tests: a tiny ViDEN with a fitted-looking normaliser, saved as a checkpoint."""
+
+from __future__ import annotations
+
+from dataclasses import asdict
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+TINY = dict(
+    context=2,
+    horizon=32,
+    image_size=(32, 32),
+    token_dim=32,
+    cnn_channels=(8, 8, 16, 16),
+    target_dim=8,
+    n_layers=1,
+    n_heads=2,
+    unet_channels=(16, 32),
+    step_embed_dim=16,
+    unet_groups=8,
+)
+
+
+def tiny_policy(seed: int = 0):
+    """A randomly initialised tiny ViDEN whose normaliser looks fitted on walking demos (10 Hz)."""
+    from viden.data.normalize import Normalizer
+    from viden.models.viden import ViDEN, VidenConfig
+
+    torch.manual_seed(seed)
+    policy = ViDEN(VidenConfig(**TINY), Normalizer(torch.tensor([-0.03, -0.12]), torch.tensor([0.15, 0.12]), 0.15))
+    return policy.eval()
+
+
+def model_cfg() -> dict:
+    from viden.models.viden import VidenConfig
+
+    cfg = asdict(VidenConfig(**TINY))
+    cfg = {k: list(v) if isinstance(v, tuple) else v for k, v in cfg.items()}
+    return {"_target_": "viden.models.viden.ViDEN", "config": {"_target_": "viden.models.viden.VidenConfig", **cfg}}
+
+
+@pytest.fixture(scope="session")
+def tiny_ckpt(tmp_path_factory) -> Path:
+    """A ``save_policy`` checkpoint of :func:`tiny_policy`, with a run config giving the data settings."""
+    from viden.models.io import save_policy
+
+    path = tmp_path_factory.mktemp("ckpt") / "tiny.ckpt"
+    window = {"spacing": 2, "goal_lambda": 2.5, "memory_max_age": 5.0}
+    config = {"data": {"rate_hz": 10.0, "max_depth": 10.0, "window": window}}
+    return save_policy(path, tiny_policy(), model_cfg(), config)
+
+
+@pytest.fixture(scope="session")
+def go2():
+    from viden.sim.robots import RobotSpec
+
+    return RobotSpec("go2", radius=0.35, max_lin=1.0, max_ang=1.5, holonomic=True, camera_height=0.28)
+
+
+@pytest.fixture(scope="session")
+def artifact(tiny_ckpt, go2, tmp_path_factory) -> Path:
+    """The tiny checkpoint exported (ONNX + TorchScript) for the Go2."""
+    from viden.deploy.export import export_artifact
+    from viden.deploy.settings import settings_from_config
+    from viden.models.io import load_policy
+
+    policy, config = load_policy(tiny_ckpt)
+    settings = settings_from_config(config, policy.config, go2)
+    return export_artifact(policy, settings, tmp_path_factory.mktemp("artifact"))
+
+
+def wall_depth(distance: float, size: tuple[int, int] = (32, 32)) -> np.ndarray:
+    """A flat wall ``distance`` metres ahead, in metres."""
+    return np.full(size, distance, np.float32)

@@ -1,0 +1,100 @@
+"""The exported artifact: ONNX, TorchScript and eager agree; it runs without torch or the training code."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import textwrap
+
+import numpy as np
+import pytest
+import yaml
+
+from viden.deploy.artifact import read_manifest
+from viden.deploy.runner import PolicyRunner
+
+TOL = 1e-4  # normalised action units
+
+
+def drive(runner: PolicyRunner, n: int = 6):
+    rng = np.random.default_rng(7)
+    outs = []
+    for i in range(n):
+        depth = rng.uniform(0.3, 9.0, (32, 32)).astype(np.float32)
+        target = np.array([3.0 + i, -1.0]) if i in (0, 1, 4) else None  # seen, unseen (memory), seen
+        outs.append(runner.step(depth, 0.1 * i, target=target, odom=np.array([0.1 * i, 0.0, 0.0])))
+    return outs
+
+
+def test_onnx_torchscript_and_eager_agree(artifact, tiny_ckpt, go2, record_property):
+    slow_ok = {"timeout_ms": 1e6}  # a busy test machine must not turn the comparison into stops
+    eager = drive(PolicyRunner.from_checkpoint(tiny_ckpt, robot=go2, seed=3, settings=slow_ok))
+    diffs = {}
+    for backend in ("onnx", "torchscript"):
+        outs = drive(PolicyRunner.from_artifact(artifact, backend, seed=3, settings=slow_ok))
+        assert [o.reason for o in outs] == ["ok"] * len(outs)
+        diffs[backend] = max(float(np.abs(a.action - b.action).max()) for a, b in zip(outs, eager))
+        for a, b in zip(outs, eager):
+            np.testing.assert_allclose(a.full, b.full, atol=1e-4)
+    record_property("max_abs_diff", diffs)
+    print(f"max |exported - eager| (normalised): {diffs}")
+    assert max(diffs.values()) <= TOL
+    goal_masks = [o.goal_mask for o in eager]
+    assert goal_masks[2] == 0.0 and eager[2].target is None  # the memory's goal was exercised
+
+
+def test_runner_yaml_describes_the_artifact(artifact):
+    m = read_manifest(artifact)
+    s = m["settings"]
+    assert (s["robot"], s["beta"], s["goal_lambda"], s["context"], s["spacing"]) == ("go2", 0.1, 2.5, 2, 2)
+    assert (s["horizon"], s["execute"], s["num_steps"], s["image_size"]) == (32, 16, 5, [32, 32])
+    assert m["inputs"]["planner"]["frame_tokens"] == [1, 3, 32]
+    assert m["inputs"]["encoder"]["depth"] == [1, 1, 1, 32, 32]
+    assert m["outputs"]["planner"]["waypoints"] == [1, 32, 3]
+    assert m["graphs"]["onnx"]["opset"] >= 17
+    assert m["normalizer"]["speed"] == pytest.approx(0.15)
+    assert set(m["checksums"]) == {"encoder.onnx", "planner.onnx", "encoder.pt", "planner.pt"}
+
+
+def test_a_changed_graph_is_refused(artifact, tmp_path):
+    import shutil
+
+    copy = shutil.copytree(artifact, tmp_path / "copy")
+    with open(copy / "planner.onnx", "ab") as f:
+        f.write(b"x")
+    with pytest.raises(ValueError, match=r"checksum of planner\.onnx"):
+        read_manifest(copy)
+    m = yaml.safe_load((copy / "runner.yaml").read_text())
+    m["format"] = 99
+    (copy / "runner.yaml").write_text(yaml.safe_dump(m))
+    with pytest.raises(ValueError, match="format"):
+        read_manifest(copy)
+
+
+BLOCKED = ("torch", "lightning", "pytorch_lightning", "viden.training", "viden.data.windows", "viden.data.datamodule",
+           "viden.data.dataset", "viden.models", "hydra", "diffusers")  # fmt: skip
+
+
+def test_onnx_runner_runs_without_torch_lightning_or_training_code(artifact):
+    script = textwrap.dedent(
+        f"""
+        import sys, numpy as np
+        BLOCKED = {BLOCKED!r}
+        class Blocker:
+            def find_spec(self, name, path=None, target=None):
+                if any(name == b or name.startswith(b + ".") for b in BLOCKED):
+                    raise ImportError(f"blocked for this test: {{name}}")
+        sys.meta_path.insert(0, Blocker())
+        from viden.deploy.runner import PolicyRunner
+        runner = PolicyRunner.from_artifact({str(artifact)!r}, "onnx")
+        out = runner.step(np.full((32, 32), 3.0, np.float32), 0.0, target=np.array([4.0, 0.5]))
+        assert not out.stop, out.reason
+        assert out.waypoints.shape == (16, 3)
+        loaded = [m for m in sys.modules if any(m == b or m.startswith(b + ".") for b in BLOCKED)]
+        assert not loaded, loaded
+        print("OK", out.waypoints[0].tolist())
+        """
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.startswith("OK")
