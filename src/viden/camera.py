@@ -1,6 +1,10 @@
 """Pinhole camera intrinsics shared by the simulator, the target extractor, the demo file and deployment.
 
 Camera optical frame: u to the right, v down. Body frame (REP-103): x forward, y left, z up.
+Pixel coordinates are continuous with the centre of pixel ``[row i, col j]`` at ``(u, v) = (j + 0.5, i + 0.5)``,
+so ``from_fov``'s ``cx = W / 2`` is the exact image centre (the simulator renders with this convention).
+Intrinsics calibrated with OpenCV put pixel centres on integers; the half-pixel difference (0.6 deg at the
+default 96 px, 90 deg FoV) is below the detector's noise and is ignored.
 A pixel (u, v) with z-depth d (metres along the optical axis = body x for a level camera) maps to the
 body point x = d, y = -(u - cx) d / fx, z = -(v - cy) d / fy (relative to the camera centre).
 """
