@@ -63,3 +63,14 @@ def batch() -> dict[str, torch.Tensor]:
 @pytest.fixture
 def normalizer(batch) -> Normalizer:
     return Normalizer.fit(batch[keys.WAYPOINTS], batch[keys.WAYPOINTS_MASK])
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Tiny models gain nothing from threads, and 2 shared cores oversubscribed slow everyone down."""
+    import torch
+
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)

@@ -1,0 +1,19 @@
+# lightning.Trainer; the paper trains 30 epochs (batch 64: data.batch_size).
+_target_: lightning.pytorch.Trainer
+default_root_dir: ${paths.output_dir}
+max_epochs: 30
+max_steps: -1
+accelerator: auto
+devices: auto
+num_nodes: 1
+precision: 32-true
+gradient_clip_val: 1.0
+gradient_clip_algorithm: norm
+accumulate_grad_batches: 1
+log_every_n_steps: 10
+check_val_every_n_epoch: 1
+limit_val_batches: 1.0
+num_sanity_val_steps: 0
+deterministic: false
+enable_progress_bar: true
+enable_model_summary: true

@@ -1,0 +1,39 @@
+"""Resuming from last.ckpt, and loading checkpoints without Lightning."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import torch
+
+from viden.training.train import train
+
+
+def test_resume_continues_from_last_checkpoint(tiny_demo_file, tmp_path, compose_train, tiny_overrides):
+    first = compose_train(tmp_path / "a", tiny_overrides(tiny_demo_file, "viden", "trainer.max_steps=4"))
+    _, objects = train(first)
+    assert objects["trainer"].global_step == 4
+    last = tmp_path / "a" / "run" / "checkpoints" / "last.ckpt"
+    assert torch.load(last, weights_only=True)["global_step"] == 4  # stopped in the middle of epoch 2
+    second = compose_train(tmp_path / "b", tiny_overrides(tiny_demo_file, "viden", f"ckpt_path={last}"))
+    _, objects = train(second)
+    assert objects["trainer"].global_step == 6  # 2 epochs x 3 steps in all, not 6 more
+    assert int(objects["module"].ema.step) == 6  # EMA state restored and still counting
+    resumed = torch.load(tmp_path / "b" / "run" / "checkpoints" / "last.ckpt", weights_only=True)
+    assert resumed["global_step"] == 6 and resumed["epoch"] == 1
+    assert resumed["lr_schedulers"][0]["last_epoch"] == 6
+
+
+def test_checkpoint_loads_without_lightning(tiny_demo_file, tmp_path, compose_train, tiny_overrides):
+    cfg = compose_train(tmp_path, tiny_overrides(tiny_demo_file, "viden", "trainer.max_steps=2", "logger=none"))
+    train(cfg)
+    ckpt = tmp_path / "run" / "checkpoints" / "last.ckpt"
+    code = (
+        "import sys; from viden.models.io import load_policy; p, c = load_policy(sys.argv[1]); "
+        "bad = [m for m in sys.modules if m.split('.')[0] in ('lightning', 'pytorch_lightning') "
+        "or m.startswith('viden.training') or m.startswith('viden.data.datamodule')]; "
+        "assert not bad, bad; print(type(p).__name__)"
+    )
+    out = subprocess.run([sys.executable, "-c", code, str(ckpt)], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "ViDEN"
