@@ -1,13 +1,30 @@
-# python eval.py checkpoint=<ckpt> suite=<table1|robustness|generalization|offline|path/to/scenes> [robot=go2]
+# python eval.py checkpoint=<ckpt> suite=<table1|robustness|generalization|offline> [robot=go2]
+# Own courses: suite=scenes suite.path=<scene file | folder of scene files | suite YAML>.
 defaults:
   - _self_
+  - suite: table1
   - paths: default
   - robot: go2
   - hydra: default
 
 task_name: eval
 seed: 0
-# One checkpoint, or several in one table with checkpoints=[a.ckpt,b.ckpt].
+# One checkpoint, or several in one table with checkpoints=[a.ckpt,b.ckpt]; "straight" = the reference
+# policy that always drives straight ahead at the robot's max speed (a sanity check of the scorer).
 checkpoint: null
 checkpoints: []
-suite: table1
+# The suite is the config group conf/suite (levels -> scene generators or paths; see viden.evaluation.suites).
+runs: null            # runs per scene of every level (null = the suite's)
+max_scenes: null      # at most this many scenes per level (null = all)
+workers: null         # trial processes (null = min(2, CPUs))
+gifs: 3               # rollout GIFs per model: the first run of the first scene of the first N levels
+trajectory_plots: true  # top-down trajectories per scene (PNG)
+progress: true        # tqdm bar over trials
+# Generalization: fine-tuning minutes of each checkpoint, aligned with checkpoints (null = read
+# finetune.minutes from each checkpoint's config where recorded).
+minutes: null
+offline:
+  path: null          # demo file to score (null = the checkpoint's validation demos)
+  steps: null         # score the first N predicted steps (null = the whole horizon)
+  max_windows: 512    # evenly spaced subsample of the windows
+  batch_size: 32

@@ -1,0 +1,173 @@
+"""Offline metrics: predicted vs demonstrated trajectories on held-out demos.
+
+For each window of the demos (cut exactly as in training, no augmentation) the policy predicts a
+trajectory (seeded diffusion noise, the deployment number of DDIM steps), unnormalised at the dataset's
+scale. Over the valid (unpadded) label steps of the first ``steps`` steps:
+
+- ADE: mean distance between predicted and demonstrated waypoints (m),
+- FDE: distance at the last valid step (m),
+- heading error: mean absolute wrapped yaw difference (degrees).
+
+Demos without targets (real imports without detections) still give these: the policy then runs with
+the target unseen and the goal masked, as it would on the robot.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+from viden import keys
+from viden.data.datamodule import split_demos
+from viden.data.dataset import DemoRef, WindowDataset
+from viden.data.demofile import DemoFile
+from viden.data.windows import WindowConfig
+from viden.geometry import wrap_angle
+
+log = logging.getLogger(__name__)
+
+
+def _get(cfg: dict, path: str, default: Any) -> Any:
+    node: Any = cfg
+    for part in path.split("."):
+        if not isinstance(node, dict) or node.get(part) is None:
+            return default
+        node = node[part]
+    return node
+
+
+def held_out_demos(config: dict, path: str | Path | None = None) -> tuple[list[Path], list[DemoRef] | None]:
+    """The demo files and demos to score.
+
+    Args:
+        config: the checkpoint's run config (``data.path``, ``data.val_fraction``, ``data.seed`` or ``seed``).
+        path: a demo file to score entirely; None = the run's validation demos (same split as training).
+
+    Returns:
+        (files, demos): demos as (file index, demo id), or None = every demo of ``files``.
+    """
+    if path is not None:
+        return [Path(path)], None
+    data_path = _get(config, "data.path", None)
+    if data_path is None:
+        raise ValueError("offline: the checkpoint's config has no data.path; give offline.path=<demos.h5>")
+    files = [Path(p) for p in ([data_path] if isinstance(data_path, str) else data_path)]
+    missing = [str(f) for f in files if not f.is_file()]
+    if missing:
+        raise FileNotFoundError(f"offline: the training demo file(s) {missing} are gone; give offline.path=<demos.h5>")
+    demos, tasks = [], []
+    for i, f in enumerate(files):
+        with DemoFile(f) as df:
+            demos += [(i, d) for d in df.demo_ids]
+            tasks += [df.meta(d)["task"] for d in df.demo_ids]
+    seed = int(_get(config, "data.seed", _get(config, "seed", 0)))
+    _, val = split_demos(demos, tasks, float(_get(config, "data.val_fraction", 0.1)), seed)
+    if not val:
+        raise ValueError(f"offline: the run's split of {[str(f) for f in files]} has no validation demos")
+    return files, val
+
+
+def trajectory_errors(pred: torch.Tensor, true: torch.Tensor, mask: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Per-window errors.
+
+    Args:
+        pred: (B, h, 3) predicted (x, y, yaw). true: (B, h, 3) demonstrated. mask: (B, h) 1 = valid step.
+
+    Returns:
+        ``ade`` (B,) m, ``fde`` (B,) m, ``heading`` (B,) rad; windows without a valid step give NaN.
+    """
+    dist = torch.linalg.norm(pred[..., :2] - true[..., :2], dim=-1)  # (B, h)
+    yaw = wrap_angle(pred[..., 2] - true[..., 2]).abs()  # (B, h)
+    n = mask.sum(-1)
+    last = (mask * torch.arange(1, mask.shape[-1] + 1)).argmax(-1)  # (B,) index of the last valid step
+    nan = torch.full_like(n, float("nan"))
+    ok = n > 0
+    return {
+        "ade": torch.where(ok, (dist * mask).sum(-1) / n.clamp_min(1), nan),
+        "fde": torch.where(ok, dist.gather(-1, last[:, None])[:, 0], nan),
+        "heading": torch.where(ok, (yaw * mask).sum(-1) / n.clamp_min(1), nan),
+    }
+
+
+@torch.inference_mode()
+def offline_metrics(
+    policy: nn.Module,
+    config: dict,
+    files: Sequence[Path],
+    demos: Sequence[DemoRef] | None,
+    steps: int | None = None,
+    max_windows: int | None = 512,
+    batch_size: int = 32,
+    seed: int = 0,
+    num_steps: int | None = None,
+) -> dict[str, Any]:
+    """ADE / FDE / heading error of ``policy`` on the windows of ``demos``.
+
+    Args:
+        policy: a policy with ``predict`` and ``normalizer`` (eval mode).
+        config: the run config (window settings under ``data``; defaults otherwise).
+        files, demos: see :func:`held_out_demos`.
+        steps: score the first ``steps`` predicted steps (None = the whole horizon).
+        max_windows: evenly spaced subsample of at most this many windows (None = all).
+        batch_size: windows per forward pass.
+        seed: of the diffusion noise.
+        num_steps: DDIM steps (None = the policy's default, 5 for ViDEN).
+
+    Returns:
+        ``{"windows", "demos", "ade", "fde", "heading_deg", "steps"}`` (means over windows).
+    """
+    pc = policy.config
+    window = WindowConfig(
+        context=int(pc.context),
+        spacing=int(_get(config, "data.spacing", 1)),
+        horizon=int(pc.horizon),
+        min_future=min(int(_get(config, "data.min_future", 8)), int(pc.horizon)),
+        goal_lambda=float(_get(config, "data.goal_lambda", 2.5)),
+        memory_max_age=_get(config, "data.memory_max_age", 10.0),
+    )
+    ds = WindowDataset(
+        files,
+        demos,
+        window,
+        tuple(pc.image_size),
+        float(_get(config, "data.max_depth", 10.0)),
+        augment=None,
+        deterministic=True,
+        seed=seed,
+    )
+    if len(ds) == 0:
+        raise ValueError(f"offline: no windows in {[str(f) for f in files]} (demos too short for the horizon?)")
+    idx = np.arange(len(ds))
+    if max_windows is not None and len(idx) > max_windows:
+        idx = np.unique(np.linspace(0, len(ds) - 1, max_windows).round().astype(int))
+    steps = int(pc.horizon) if steps is None else min(int(steps), int(pc.horizon))
+    gen = torch.Generator().manual_seed(seed)
+    errs: dict[str, list[torch.Tensor]] = {"ade": [], "fde": [], "heading": []}
+    for start in range(0, len(idx), batch_size):
+        items = [ds[int(i)] for i in idx[start : start + batch_size]]
+        batch = {k: torch.stack([it[k] for it in items]) for k in items[0]}
+        obs = {k: batch[k] for k in keys.OBSERVATION_KEYS}
+        noise = torch.randn(len(items), int(pc.horizon), 4, generator=gen)
+        pred = policy.normalizer.unnormalize(policy.predict(obs, num_steps=num_steps, noise=noise))
+        e = trajectory_errors(pred[:, :steps], batch[keys.WAYPOINTS][:, :steps], batch[keys.WAYPOINTS_MASK][:, :steps])
+        for k, v in e.items():
+            errs[k].append(v)
+    cat = {k: torch.cat(v) for k, v in errs.items()}
+    mean = {k: float(torch.nanmean(v)) for k, v in cat.items()}
+    n_demos = len({ds.sample_ref(int(i))[0] for i in idx})
+    log.info("offline: %d windows of %d demos: ADE %.3f m, FDE %.3f m", len(idx), n_demos, mean["ade"], mean["fde"])
+    return {
+        "windows": len(idx),
+        "demos": n_demos,
+        "steps": steps,
+        "ade": mean["ade"],
+        "fde": mean["fde"],
+        "heading_deg": math.degrees(mean["heading"]),
+    }

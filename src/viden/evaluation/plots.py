@@ -1,0 +1,80 @@
+"""Figures of an evaluation: success bars per level, the fine-tuning curve and top-down trajectories per scene."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from viden.sim.render import plot_scene
+from viden.sim.scene import Scene
+
+
+def success_bars(results: dict[str, Any], path: str | Path) -> Path:
+    """Grouped bars: success rate (%) per level, one bar per model; the paper's numbers as black ticks."""
+    levels, models = results["levels"], results["models"]
+    published = results.get("published") or {}
+    fig, ax = plt.subplots(figsize=(1.8 + 1.6 * len(levels), 3.6))
+    width = 0.8 / max(1, len(models))
+    x = np.arange(len(levels))
+    for i, (label, m) in enumerate(models.items()):
+        rates = [100 * m["levels"][lv]["rate"] for lv in levels]
+        bars = ax.bar(x + (i - (len(models) - 1) / 2) * width, rates, width, label=label)
+        paper = published.get(m.get("name"), {})
+        for b, lv in zip(bars, levels):
+            if paper.get(lv) is not None:
+                ax.plot([b.get_x(), b.get_x() + b.get_width()], [paper[lv]] * 2, color="k", lw=2)
+    if any(p for p in published.values()):
+        ax.plot([], [], color="k", lw=2, label="paper (same model)")
+    ax.set_xticks(x, levels)
+    ax.set_ylim(0, 105)
+    ax.set_ylabel("success rate (%)")
+    ax.set_title(f"{results['suite']} on {results.get('robot', {}).get('name', '?')}", fontsize=10)
+    ax.grid(axis="y", alpha=0.3)
+    ax.legend(fontsize=7, loc="upper right")
+    return _save(fig, path)
+
+
+def finetune_curve(results: dict[str, Any], path: str | Path) -> Path | None:
+    """Success rate (%) vs minutes of fine-tuning demos, for the models whose minutes are known.
+
+    Returns None (no figure) when no model has minutes.
+    """
+    pts = sorted((m["minutes"], m) for m in results["models"].values() if m.get("minutes") is not None)
+    if not pts:
+        return None
+    levels = results["levels"]
+    fig, ax = plt.subplots(figsize=(4.5, 3.4))
+    for lv in levels:
+        ax.plot([p[0] for p in pts], [100 * p[1]["levels"][lv]["rate"] for p in pts], "o-", label=f"ours ({lv})")
+    zero = [p.get(lv) for p in (results.get("published") or {}).values() for lv in levels if p.get(lv) is not None]
+    if zero:
+        ax.plot([0], zero[:1], "k*", ms=10, label="paper zero-shot")
+    ax.set_xlabel("fine-tuning demonstrations (minutes)")
+    ax.set_ylabel("success rate (%)")
+    ax.set_ylim(0, 105)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7)
+    return _save(fig, path)
+
+
+def scene_trajectories(
+    scene: Scene, trajectories: Sequence[np.ndarray], labels: Sequence[str], path: str | Path, robot_radius: float
+) -> Path:
+    """Top-down picture of a scene (the sim's drawing) with the robot's paths of every run."""
+    fig = plot_scene(scene, list(trajectories), robot_radius=robot_radius, labels=list(labels))
+    return _save(fig, path)
+
+
+def _save(fig: plt.Figure, path: str | Path) -> Path:
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=110, bbox_inches="tight")
+    plt.close(fig)
+    return path

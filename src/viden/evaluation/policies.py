@@ -1,0 +1,94 @@
+"""What the closed loop drives: a ``PolicyRunner`` per checkpoint (or the reference ``straight``), and row labels."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from viden.evaluation.reference import STRAIGHT, StraightPolicy
+
+log = logging.getLogger(__name__)
+
+# The simulator is not wall-clock bound: a step slower than the runner's real-time limit (a busy CPU)
+# must not count as a stop, so evaluation lifts that limit. Every other safety check stays.
+SIM_SETTINGS = {"timeout_ms": 1e9}
+
+
+def load_runner(checkpoint: str, robot, settings: dict[str, Any] | None = None):
+    """The deploy runner of ``checkpoint`` for ``robot`` (a ``RobotSpec``), or the straight reference policy.
+
+    Args:
+        checkpoint: a checkpoint path, or ``"straight"``.
+        robot: the robot it drives (sets beta).
+        settings: extra ``RunnerSettings`` overrides.
+
+    Returns:
+        An object with ``settings``, ``reset()`` and ``step(depth, stamp, target=, odom=, noise=)``.
+    """
+    if str(checkpoint) == STRAIGHT:
+        return StraightPolicy.for_robot(robot)
+    from viden.deploy.runner import PolicyRunner
+
+    return PolicyRunner.from_checkpoint(checkpoint, robot=robot, settings={**SIM_SETTINGS, **(settings or {})})
+
+
+def checkpoint_config(checkpoint: str) -> dict[str, Any]:
+    """The run config stored in a checkpoint (``{}`` for ``straight`` or when unknown)."""
+    if str(checkpoint) == STRAIGHT:
+        return {}
+    import torch
+
+    ckpt = torch.load(Path(checkpoint), map_location="cpu", weights_only=True)
+    meta = ckpt.get("viden") if isinstance(ckpt, dict) else None
+    if not meta:
+        raise ValueError(f"{checkpoint}: not a viden checkpoint (no 'viden' entry)")
+    return {"config": meta.get("config") or {}, "model_cfg": meta.get("model_cfg") or {}}
+
+
+def _hydra_choice(checkpoint: Path, group: str) -> str | None:
+    """The Hydra choice of ``group`` of the run that wrote ``<run>/checkpoints/<ckpt>``, if recorded."""
+    for run in (checkpoint.parent.parent, checkpoint.parent):
+        f = run / ".hydra" / "hydra.yaml"
+        if f.is_file():
+            choice = (yaml.safe_load(f.read_text()) or {}).get("hydra", {}).get("runtime", {}).get("choices", {})
+            return choice.get(group)
+    return None
+
+
+def model_name(checkpoint: str, meta: dict[str, Any] | None = None) -> str:
+    """A checkpoint's model name: ``model_name`` or ``model.name`` of its run config, else the run's Hydra
+    ``model=`` choice (``<run>/.hydra/hydra.yaml``), else the policy class name (lower case), else the file stem."""
+    if str(checkpoint) == STRAIGHT:
+        return STRAIGHT
+    meta = checkpoint_config(checkpoint) if meta is None else meta
+    config = meta.get("config") or {}
+    if config.get("model_name"):
+        return str(config["model_name"])
+    model = config.get("model") or {}
+    if isinstance(model, dict) and model.get("name"):
+        return str(model["name"])
+    choice = _hydra_choice(Path(checkpoint), "model")
+    if choice:
+        return str(choice)
+    target = (meta.get("model_cfg") or {}).get("_target_")
+    return str(target).rsplit(".", 1)[-1].lower() if target else Path(checkpoint).stem
+
+
+def row_labels(checkpoints: list[str], names: list[str]) -> list[str]:
+    """Row labels: the model names, disambiguated by run folder (then by index) where they repeat."""
+    labels = list(names)
+    for name in set(names):
+        idx = [i for i, n in enumerate(names) if n == name]
+        if len(idx) < 2:
+            continue
+        for i in idx:
+            p = Path(checkpoints[i])
+            run = p.parent.parent if p.parent.name == "checkpoints" else p.parent
+            labels[i] = f"{name} ({run.name or p.stem})"
+        if len({labels[i] for i in idx}) < len(idx):
+            for k, i in enumerate(idx):
+                labels[i] = f"{name} ({k + 1})"
+    return labels

@@ -1,0 +1,158 @@
+"""Reports: per-model, per-level counts (``results.json``) and the paper-style table (``results.md``).
+
+``results.json``::
+
+    {"suite": str, "kind": "closed_loop" | "offline", "seed": int, "robot": {RobotSpec fields},
+     "levels": [level, ...], "published": {model name: {"label": str, level: percent}},
+     "models": {row label: {"name": str, "checkpoint": str, "minutes": float | null,
+                            "levels": {level: {"successes", "trials", "rate", "collisions", "timeouts",
+                                               "mean_time_to_goal", "mean_path_length", "mean_min_clearance"}},
+                            "offline": {...} (offline suites)}},
+     "trials": [per-trial rows, see TrialResult.row], "wall_s": float, "trials_per_s": float}
+
+Cells read "84% (21/25)" like the paper's Table I; rows are models, columns are levels.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+
+def level_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Counts and means of one model's trials on one level (rows of ``TrialResult.row()``)."""
+    n = len(rows)
+    ok = [r for r in rows if r["success"]]
+
+    def mean(key: str, sel: Sequence[dict[str, Any]]) -> float | None:
+        vals = [r[key] for r in sel if r[key] is not None]
+        return round(sum(vals) / len(vals), 4) if vals else None
+
+    return {
+        "successes": len(ok),
+        "trials": n,
+        "rate": round(len(ok) / n, 4) if n else 0.0,
+        "collisions": sum(bool(r["collision"]) for r in rows),
+        "timeouts": sum(bool(r["timeout"]) for r in rows),
+        "mean_time_to_goal": mean("time_to_goal", ok),
+        "mean_path_length": mean("path_length", rows),
+        "mean_min_clearance": mean("min_clearance", rows),
+    }
+
+
+def summarize(rows: Iterable[dict[str, Any]], labels: Sequence[str], levels: Sequence[str]) -> dict[str, dict]:
+    """``{label: {level: level_summary}}`` from trial rows (``row["model"]`` indexes ``labels``)."""
+    rows = list(rows)
+    return {
+        label: {lv: level_summary([r for r in rows if r["model"] == m and r["level"] == lv]) for lv in levels}
+        for m, label in enumerate(labels)
+    }
+
+
+def cell(s: dict[str, Any]) -> str:
+    """ "84% (21/25)"."""
+    return f"{round(100 * s['successes'] / s['trials']) if s['trials'] else 0}% ({s['successes']}/{s['trials']})"
+
+
+def _table(header: Sequence[str], body: Iterable[Sequence[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + " --- |" * len(header)]
+    return out + ["| " + " | ".join(str(c) for c in r) + " |" for r in body]
+
+
+def markdown(results: dict[str, Any]) -> str:
+    """The ``results.md`` text of a results dict (closed-loop or offline)."""
+    levels, models = results["levels"], results["models"]
+    robot = results.get("robot", {}).get("name", "?")
+    kind = results["kind"].replace("_", "-")
+    lines = [f"# {results['suite']}: {kind} evaluation (robot {robot}, seed {results['seed']})", ""]
+    if results["kind"] == "offline":
+        body = [
+            [
+                lab,
+                m["offline"]["demos"],
+                m["offline"]["windows"],
+                f"{m['offline']['ade']:.3f}",
+                f"{m['offline']['fde']:.3f}",
+                f"{m['offline']['heading_deg']:.1f}",
+            ]
+            for lab, m in models.items()
+        ]
+        lines += _table(["Model", "demos", "windows", "ADE (m)", "FDE (m)", "heading error (deg)"], body)
+        return "\n".join(lines) + "\n"
+    curve = any(m.get("minutes") is not None for m in models.values())
+    head = ["Model", *(["fine-tuning (min)"] if curve else []), *levels]
+    body = [
+        [lab, *([_num(m.get("minutes"))] if curve else []), *(cell(m["levels"][lv]) for lv in levels)]
+        for lab, m in models.items()
+    ]
+    lines += _table(head, body)
+    lines += ["", "Details: collisions / timeouts / mean time to goal (s) / mean minimum clearance (m).", ""]
+    details = [[lab, *(_detail(m["levels"][lv]) for lv in levels)] for lab, m in models.items()]
+    lines += _table(["Model", *levels], details)
+    published = results.get("published") or {}
+    if published:
+        lines += ["", "The paper's published numbers (real Go2; for reference):", ""]
+        body = [[p.get("label", name), *(_pct(p.get(lv)) for lv in levels)] for name, p in published.items()]
+        lines += _table(["Model (paper)", *levels], body)
+    if results.get("trials_per_s"):
+        lines += [
+            "",
+            f"{len(results.get('trials', []))} trials in {results['wall_s']:.1f} s "
+            f"({results['trials_per_s']:.2f} trials/s, {results.get('workers', 1)} workers).",
+        ]
+    return "\n".join(lines) + "\n"
+
+
+def _num(x: float | None) -> str:
+    return "-" if x is None else f"{x:g}"
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{x:g}%"
+
+
+def _detail(s: dict[str, Any]) -> str:
+    t = "-" if s["mean_time_to_goal"] is None else f"{s['mean_time_to_goal']:.1f}"
+    c = "-" if s["mean_min_clearance"] is None else f"{s['mean_min_clearance']:.2f}"
+    return f"{s['collisions']} / {s['timeouts']} / {t} / {c}"
+
+
+def write_results(results: dict[str, Any], folder: str | Path) -> tuple[Path, Path]:
+    """Writes ``results.json`` and ``results.md`` into ``folder``; returns both paths."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    js, md = folder / "results.json", folder / "results.md"
+    js.write_text(json.dumps(results, indent=1, default=float))
+    md.write_text(markdown(results))
+    return js, md
+
+
+def merge_results(paths: Iterable[str | Path]) -> dict[str, Any]:
+    """One results dict of several runs of the same suite (e.g. the jobs of a ``-m`` sweep).
+
+    Rows keep their labels; a label seen twice gets the run folder's name appended. Trial rows are
+    re-indexed to the merged model order.
+    """
+    merged: dict[str, Any] | None = None
+    for p in sorted(Path(x) for x in paths):
+        r = json.loads(Path(p).read_text())
+        if merged is None:
+            merged = {**r, "models": {}, "trials": [], "checkpoints": [], "sources": []}
+        if r["suite"] != merged["suite"] or r["kind"] != merged["kind"]:
+            raise ValueError(f"{p}: suite {r['suite']!r} ({r['kind']}) differs from {merged['suite']!r}")
+        offset = len(merged["models"])
+        for label, m in r["models"].items():
+            key = label if label not in merged["models"] else f"{label} ({Path(p).parent.name})"
+            merged["models"][key] = m
+            merged["checkpoints"].append(m.get("checkpoint"))
+        merged["trials"] += [{**t, "model": t["model"] + offset} for t in r.get("trials", [])]
+        merged["sources"].append(str(p))
+        for lv in r["levels"]:
+            if lv not in merged["levels"]:
+                merged["levels"].append(lv)
+    if merged is None:
+        raise FileNotFoundError("merge_results: no results.json given")
+    merged.pop("trials_per_s", None)
+    return merged

@@ -1,0 +1,191 @@
+"""``evaluate(cfg)``: the body of ``eval.py`` (closed-loop suites and the offline suite).
+
+Writes into the Hydra run folder: ``results.json``, ``results.md``, ``success.png`` (bars per level),
+``finetune.png`` (when fine-tuning minutes are known), ``trajectories/<scene>.png`` and ``gifs/*.gif``.
+In a ``-m`` sweep every job also refreshes ``results.json`` / ``results.md`` in the sweep folder with all
+jobs finished so far, so several models end up in one table.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from viden.evaluation.closed_loop import TrialResult, default_workers, run_trials
+from viden.evaluation.plots import finetune_curve, scene_trajectories, success_bars
+from viden.evaluation.policies import checkpoint_config, model_name, row_labels
+from viden.evaluation.report import markdown, merge_results, summarize, write_results
+from viden.evaluation.suites import Suite, load_suite, make_trials
+
+log = logging.getLogger(__name__)
+
+
+def _minutes(minutes: list | None, metas: list[dict], n: int) -> list[float | None]:
+    if minutes is not None:
+        if len(minutes) != n:
+            raise ValueError(f"minutes={list(minutes)} must have one entry per checkpoint ({n})")
+        return [None if m is None else float(m) for m in minutes]
+    out = []
+    for meta in metas:
+        m = ((meta.get("config") or {}).get("finetune") or {}).get("minutes")
+        out.append(None if m is None else float(m))
+    return out
+
+
+def evaluate_closed_loop(
+    suite: Suite,
+    checkpoints: list[str],
+    labels: list[str],
+    robot,
+    seed: int,
+    out: Path,
+    workers: int,
+    gifs: int = 0,
+    trajectory_plots: bool = True,
+    progress: bool = True,
+) -> tuple[dict[str, dict], list[TrialResult], float]:
+    """Runs every trial of ``suite`` for every checkpoint; returns (summary, results, wall seconds)."""
+    trials = make_trials(suite, len(checkpoints), seed, gifs)
+    log.info(
+        "%s: %d trials (%d models x %s) on %s with %d workers",
+        suite.name,
+        len(trials),
+        len(checkpoints),
+        {lv.name: len(lv.scenes) * lv.runs for lv in suite.levels},
+        robot.name,
+        workers,
+    )
+    start = time.perf_counter()
+    results = []
+    bar = tqdm(total=len(trials), desc=f"eval {suite.name}", unit="trial", disable=not progress)
+    for r in run_trials(trials, checkpoints, robot, workers, out / "gifs" if gifs else None):
+        results.append(r)
+        bar.update()
+        bar.set_postfix(ok=sum(x.outcome == "success" for x in results))
+    bar.close()
+    wall = time.perf_counter() - start
+    results.sort(key=lambda r: (r.model, [lv.name for lv in suite.levels].index(r.level), r.scene, r.run))
+    summary = summarize([r.row() for r in results], labels, [lv.name for lv in suite.levels])
+    if trajectory_plots:
+        for lv in suite.levels:
+            for scene in lv.scenes:
+                mine = [r for r in results if r.scene == scene.name and r.level == lv.name]
+                names = [f"{labels[r.model]} run {r.run}: {r.outcome}" for r in mine]
+                scene_trajectories(
+                    scene,
+                    [r.trajectory for r in mine],
+                    names,
+                    out / "trajectories" / f"{lv.name}_{scene.name}.png",
+                    robot.radius,
+                )
+    return summary, results, wall
+
+
+def evaluate(cfg: DictConfig) -> dict[str, Any]:
+    """Evaluates ``cfg.checkpoint`` / ``cfg.checkpoints`` on ``cfg.suite`` (see ``conf/eval.yaml``).
+
+    Returns:
+        The results dict written to ``results.json``.
+    """
+    out = Path(cfg.paths.output_dir)
+    checkpoints = [str(c) for c in (cfg.checkpoints or [])] or ([str(cfg.checkpoint)] if cfg.checkpoint else [])
+    if not checkpoints:
+        raise ValueError("eval: give checkpoint=<path|straight> or checkpoints=[a,b,...]")
+    robot = instantiate(cfg.robot)
+    spec = OmegaConf.to_container(cfg.suite, resolve=True) if isinstance(cfg.suite, DictConfig) else str(cfg.suite)
+    suite = load_suite(spec, cfg.runs, cfg.max_scenes)
+    metas = [checkpoint_config(c) for c in checkpoints]
+    names = [model_name(c, m) for c, m in zip(checkpoints, metas)]
+    minutes = _minutes(None if cfg.minutes is None else list(cfg.minutes), metas, len(checkpoints))
+    shown = [n if m is None else f"{n} ({m:g} min)" for n, m in zip(names, minutes)]
+    labels = row_labels(checkpoints, shown)
+    results: dict[str, Any] = {
+        "suite": suite.name,
+        "kind": suite.kind,
+        "seed": int(cfg.seed),
+        "robot": asdict(robot),
+        "checkpoints": checkpoints,
+        "levels": [lv.name for lv in suite.levels],
+        "published": suite.published,
+        "models": {},
+        "trials": [],
+    }
+    if suite.kind == "offline":
+        results["models"] = _offline(cfg, checkpoints, names, labels)
+    else:
+        workers = int(cfg.workers) if cfg.workers else default_workers()
+        summary, trials, wall = evaluate_closed_loop(
+            suite,
+            checkpoints,
+            labels,
+            robot,
+            int(cfg.seed),
+            out,
+            workers,
+            int(cfg.gifs),
+            bool(cfg.trajectory_plots),
+            bool(cfg.progress),
+        )
+        for i, label in enumerate(labels):
+            results["models"][label] = {
+                "name": names[i],
+                "checkpoint": checkpoints[i],
+                "minutes": minutes[i],
+                "levels": summary[label],
+            }
+        results["trials"] = [r.row() for r in trials]
+        results.update(wall_s=round(wall, 3), trials_per_s=round(len(trials) / max(wall, 1e-9), 4), workers=workers)
+    write_results(results, out)
+    _figures(results, out)
+    _sweep_summary(out)
+    print(markdown(results))  # the table, for people at the terminal
+    return results
+
+
+def _figures(results: dict[str, Any], folder: Path) -> None:
+    if results["kind"] != "closed_loop":
+        return
+    success_bars(results, folder / "success.png")
+    finetune_curve(results, folder / "finetune.png")
+
+
+def _offline(cfg: DictConfig, checkpoints: list[str], names: list[str], labels: list[str]) -> dict:
+    from viden.evaluation.offline import held_out_demos, offline_metrics
+    from viden.models.io import load_policy
+
+    o = cfg.offline
+    models = {}
+    for ckpt, name, label in zip(checkpoints, names, labels):
+        if ckpt == "straight":
+            raise ValueError("offline: the straight reference policy has no trajectory predictions to score")
+        policy, config = load_policy(ckpt)
+        files, demos = held_out_demos(config, o.path)
+        metrics = offline_metrics(
+            policy, config, files, demos, o.steps, o.max_windows, int(o.batch_size), int(cfg.seed)
+        )
+        metrics["files"] = [str(f) for f in files]
+        models[label] = {"name": name, "checkpoint": ckpt, "minutes": None, "offline": metrics}
+    return models
+
+
+def _sweep_summary(out: Path) -> None:
+    """In a ``-m`` sweep, merges the finished jobs' results into the sweep folder (one table)."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized() or str(HydraConfig.get().mode) != "RunMode.MULTIRUN":
+        return
+    sweep = Path(HydraConfig.get().sweep.dir)
+    found = sorted(sweep.glob("*/results.json"))
+    if not found:
+        return
+    merged = merge_results(found)
+    write_results(merged, sweep)
+    _figures(merged, sweep)
+    log.info("sweep summary of %d jobs: %s", len(found), sweep / "results.md")

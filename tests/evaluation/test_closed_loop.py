@@ -1,0 +1,70 @@
+"""Closed-loop trials: the scorer is not rubber-stamping (straight policy), and results do not depend on workers."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from viden.evaluation.closed_loop import run_trial, run_trials
+from viden.evaluation.policies import load_runner
+from viden.evaluation.reference import StraightPolicy
+from viden.evaluation.suites import Trial, trial_seed
+
+
+def _trial(scene, run=0, model=0):
+    return Trial(model, scene.level, scene, run, trial_seed(0, scene.name, run))
+
+
+def test_straight_policy_plans_max_speed_straight_ahead(go2):
+    out = StraightPolicy.for_robot(go2).step(np.zeros((96, 96), np.float32), 0.0)
+    assert out.waypoints.shape == (16, 3) and not out.stop
+    np.testing.assert_allclose(out.waypoints[:, 0], 0.1 * np.arange(1, 17), rtol=1e-6)
+    np.testing.assert_array_equal(out.waypoints[:, 1:], 0.0)
+
+
+def test_straight_reaches_a_human_straight_ahead(go2, scenes):
+    r = run_trial(StraightPolicy.for_robot(go2), _trial(scenes.straight_ahead(distance=4.0)), go2)
+    assert r.outcome == "success" and r.row()["success"] and not r.row()["collision"]
+    # 3 m to the goal radius at up to max_lin after accelerating at max_lin_acc from rest, plus tracking lag.
+    fastest = 3.0 / go2.max_lin + go2.max_lin / (2 * go2.max_lin_acc)
+    assert fastest - 0.05 <= r.time_to_goal <= fastest + 1.0
+    assert 2.95 <= r.path_length <= 3.2
+    assert r.final_distance <= 1.0 and r.min_clearance is None  # no obstacle in the scene
+    np.testing.assert_allclose(r.trajectory[:, 1], 0.0, atol=0.02)  # a straight line (up to odometry drift)
+
+
+def test_straight_collides_with_an_obstacle_in_the_way(go2, scenes):
+    r = run_trial(StraightPolicy.for_robot(go2), _trial(scenes.blocked()), go2)
+    assert r.outcome == "collision" and r.time_to_goal is None
+    assert r.min_clearance <= go2.radius
+    # the crate's near face is 2.7 m ahead: the footprint (0.35 m) touches it after 2.35 m, detected
+    # at the next 30 Hz control step (<= 1/30 m later at 1 m/s).
+    assert 2.35 <= r.path_length <= 2.35 + go2.max_lin / 30 + 1e-6
+
+
+def test_straight_times_out_when_the_human_is_aside(go2, scenes):
+    r = run_trial(StraightPolicy.for_robot(go2), _trial(scenes.aside(time_limit=3.0)), go2)
+    assert r.outcome == "timeout" and r.frames == 30 and abs(r.time - 3.0) < 1e-6
+
+
+def test_runner_stop_commands_standing_still(go2, scenes):
+    class Stopper(StraightPolicy):
+        def step(self, depth, stamp, **kw):
+            out = super().step(depth, stamp)
+            out.stop, out.reason = True, "test stop"
+            return out
+
+    r = run_trial(Stopper.for_robot(go2), _trial(scenes.straight_ahead(time_limit=1.0)), go2)
+    assert r.outcome == "timeout" and r.stops == r.frames == 10 and r.path_length == 0.0
+
+
+def test_tiny_viden_through_the_runner_is_deterministic_across_workers(tiny_ckpt, go2, scenes):
+    runner = load_runner(str(tiny_ckpt), go2)
+    assert type(runner).__name__ == "PolicyRunner" and runner.settings.image_size == (32, 32)
+    todo = [scenes.straight_ahead(time_limit=1.5), scenes.blocked(time_limit=1.5)]
+    trials = [_trial(s, run) for s in todo for run in range(2)]
+    serial = sorted((r.row() for r in run_trials(trials, [str(tiny_ckpt)], go2, workers=1)), key=str)
+    parallel = sorted((r.row() for r in run_trials(trials, [str(tiny_ckpt)], go2, workers=2)), key=str)
+    assert len(serial) == 4 and all(r["frames"] == 15 or r["outcome"] != "timeout" for r in serial)
+    assert serial == parallel
+    a, b = (r for r in serial if r["scene"] == "ahead")
+    assert a["seed"] != b["seed"] and a["path_length"] != b["path_length"]  # runs differ by their noise

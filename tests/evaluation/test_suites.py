@@ -1,0 +1,65 @@
+"""Suites: configs, scene folders and per-trial seeds."""
+
+from __future__ import annotations
+
+import pytest
+
+from viden.evaluation.suites import load_suite, make_trials, trial_seed
+from viden.sim.scene import save_scene
+from viden.sim.suites import make_suite, write_suite
+
+
+def test_table1_config_is_five_scenes_times_five_runs_per_level():
+    suite = load_suite("table1")
+    assert [lv.name for lv in suite.levels] == ["easy", "moderate", "hard"]
+    assert all(len(lv.scenes) == 5 and lv.runs == 5 for lv in suite.levels)
+    assert [s.name for s in suite.levels[1].scenes] == [f"moderate_{i}" for i in range(5)]
+    assert suite.published["viden"]["hard"] == 84
+    assert len(make_trials(suite, n_models=2, seed=0)) == 2 * 75
+
+
+def test_robustness_levels_split_by_disturbance():
+    suite = load_suite("robustness")
+    names = {lv.name: [s.name for s in lv.scenes] for lv in suite.levels}
+    assert names == {"low_light": ["lowlight_0", "lowlight_1", "lowlight_2"], "pushes": ["push_0", "push_1", "push_2"],
+                     "dynamic_obstacles": ["dynamic_0", "dynamic_1", "dynamic_2"]}  # fmt: skip
+    assert all(s.lighting == "low" for s in suite.levels[0].scenes)
+    assert all(s.pushes for s in suite.levels[1].scenes) and all(s.moving_obstacles for s in suite.levels[2].scenes)
+
+
+def test_folder_of_scene_files_groups_levels_by_scene_level(tmp_path, scenes):
+    write_suite(make_suite("easy", n=2) + make_suite("moderate", n=1), tmp_path / "mine")
+    suite = load_suite({"name": "scenes", "kind": "closed_loop", "runs": 3, "path": str(tmp_path / "mine")})
+    assert [(lv.name, len(lv.scenes), lv.runs) for lv in suite.levels] == [("easy", 2, 3), ("moderate", 1, 3)]
+    one = load_suite(str(save_scene(scenes.aside(), tmp_path / "one.yaml")), runs=2)
+    assert [(lv.name, [s.name for s in lv.scenes], lv.runs) for lv in one.levels] == [("easy", ["aside"], 2)]
+
+
+def test_suite_yaml_with_relative_paths_and_overrides(tmp_path):
+    write_suite(make_suite("easy", n=3), tmp_path / "courses")
+    (tmp_path / "my_suite.yaml").write_text("name: mine\nruns: 2\nlevels:\n  flat: {path: courses, runs: 4}\n")
+    suite = load_suite(str(tmp_path / "my_suite.yaml"), max_scenes=2)
+    assert suite.name == "mine" and [(lv.name, len(lv.scenes), lv.runs) for lv in suite.levels] == [("flat", 2, 4)]
+    assert load_suite(str(tmp_path / "my_suite.yaml"), runs=1).levels[0].runs == 1
+
+
+def test_bad_suites_name_the_problem(tmp_path):
+    with pytest.raises(FileNotFoundError, match="no_such_suite"):
+        load_suite("no_such_suite")
+    with pytest.raises(ValueError, match="levels.x has no scenes"):
+        load_suite({"name": "t", "levels": {"x": {"scenes": {"_target_": "viden.sim.suites.easy", "n": 1},
+                                                   "prefix": "nope"}}})  # fmt: skip
+    with pytest.raises(ValueError, match="exactly one of"):
+        load_suite({"name": "t", "levels": {"x": {"runs": 2}}})
+
+
+def test_trial_seeds_depend_on_seed_scene_and_run_only():
+    assert trial_seed(0, "easy_0", 1) == trial_seed(0, "easy_0", 1)
+    seeds = {trial_seed(s, n, r) for s in (0, 1) for n in ("easy_0", "easy_1") for r in range(5)}
+    assert len(seeds) == 20
+    suite = load_suite("table1", runs=2, max_scenes=1)
+    trials = make_trials(suite, n_models=2, seed=3, gifs=1)
+    assert len(trials) == 12
+    by_model = [[t.seed for t in trials if t.model == m] for m in (0, 1)]
+    assert by_model[0] == by_model[1]  # every model meets the same noise
+    assert [t.record for t in trials if t.model == 0] == [True, False, False, False, False, False]
