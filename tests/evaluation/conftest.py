@@ -64,6 +64,7 @@ def tiny_ckpt(tmp_path_factory) -> Path:
     norm = Normalizer(torch.tensor([-0.03, -0.12]), torch.tensor([0.15, 0.12]), 0.15)
     policy = ViDEN(VidenConfig(**TINY), norm).eval()
     cfg = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(VidenConfig(**TINY)).items()}
-    model_cfg = {"_target_": "viden.models.viden.ViDEN", "config": {"_target_": "viden.models.viden.VidenConfig", **cfg}}
+    model_cfg = {"_target_": "viden.models.viden.ViDEN",
+                 "config": {"_target_": "viden.models.viden.VidenConfig", **cfg}}  # fmt: skip
     path = tmp_path_factory.mktemp("ckpt") / "tiny.ckpt"
     return save_policy(path, policy, model_cfg, {"model_name": "viden", "data": {"rate_hz": 10.0}})

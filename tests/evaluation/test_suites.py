@@ -46,7 +46,7 @@ def test_suite_yaml_with_relative_paths_and_overrides(tmp_path):
 def test_bad_suites_name_the_problem(tmp_path):
     with pytest.raises(FileNotFoundError, match="no_such_suite"):
         load_suite("no_such_suite")
-    with pytest.raises(ValueError, match="levels.x has no scenes"):
+    with pytest.raises(ValueError, match=r"levels\.x has no scenes"):
         load_suite({"name": "t", "levels": {"x": {"scenes": {"_target_": "viden.sim.suites.easy", "n": 1},
                                                    "prefix": "nope"}}})  # fmt: skip
     with pytest.raises(ValueError, match="exactly one of"):
