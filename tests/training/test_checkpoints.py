@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import subprocess
 import sys
 
+import lightning as L
 import torch
+from omegaconf import open_dict
 
 from viden.training.train import train
 
@@ -37,3 +40,25 @@ def test_checkpoint_loads_without_lightning(tiny_demo_file, tmp_path, compose_tr
     )
     out = subprocess.run([sys.executable, "-c", code, str(ckpt)], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "ViDEN"
+
+
+class StopAt(L.Callback):
+    """Raises KeyboardInterrupt (as Ctrl-C would) once training reaches ``step`` optimizer steps."""
+
+    def __init__(self, step: int):
+        self.step = step
+
+    def on_train_batch_end(self, trainer, *args, **kwargs):
+        if trainer.global_step >= self.step:
+            raise KeyboardInterrupt
+
+
+def test_interrupt_leaves_last_checkpoint_where_it_stopped(tiny_demo_file, tmp_path, compose_train, tiny_overrides):
+    more = ["callbacks.last.every_n_train_steps=100", "logger=none"]  # only the interrupt writes last.ckpt
+    cfg = compose_train(tmp_path, tiny_overrides(tiny_demo_file, "viden", *more))
+    with open_dict(cfg):
+        cfg.callbacks.stop = {"_target_": f"{__name__}.StopAt", "step": 2}
+    with contextlib.suppress(KeyboardInterrupt, SystemExit):  # Lightning may re-raise or exit
+        train(cfg)
+    last = tmp_path / "run" / "checkpoints" / "last.ckpt"
+    assert torch.load(last, weights_only=True)["global_step"] == 2

@@ -39,3 +39,14 @@ def test_trajectory_errors_known_answer():
     torch.testing.assert_close(e["ade"], torch.tensor([1.0, 2.0 / 3.0]))
     torch.testing.assert_close(e["fde"], torch.tensor([1.0, 2.0]))
     torch.testing.assert_close(e["heading_err"], torch.tensor([0.5, 0.0]))
+
+
+def test_trajectory_figure_renders():
+    import numpy as np
+
+    from viden.training.plots import figure_to_array, trajectory_figure
+
+    wp = np.zeros((2, 8, 3))
+    wp[..., 0] = np.arange(1, 9) * 0.1
+    img = figure_to_array(trajectory_figure(wp, wp + 0.05, wp - 0.05, wp[:, -1, :2], np.array([0.0, 1.0])))
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3 and img.shape[1] > img.shape[0]

@@ -1,0 +1,38 @@
+"""Every experiment x model composes and builds; trainer configs point at the right Lightning pieces."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from hydra.utils import instantiate
+
+NAMES = ("viden", "viden_simplified", "viden_no_target", "bc_convmlp", "vint_relative")
+
+
+@pytest.mark.parametrize("experiment", ["tiny", "quick", "paper"])
+def test_every_model_builds(experiment, compose_train, tmp_path):
+    for name in NAMES:
+        cfg = compose_train(tmp_path, [f"model={name}", f"experiment={experiment}", "data=h5", "data.path=x.h5"])
+        policy = instantiate(cfg.model, _convert_="all")
+        assert policy.config.context == cfg.data.context and policy.config.image_size == tuple(cfg.data.image_size)
+        assert callable(policy.compute_loss) and isinstance(policy.normalizer, torch.nn.Module)
+    assert cfg.trainer.max_epochs == {"tiny": 2, "quick": 8, "paper": 30}[experiment]
+
+
+def test_variants_are_overrides_of_viden(compose_train, tmp_path):
+    def model(name):
+        return compose_train(tmp_path, [f"model={name}", "data=h5", "data.path=x.h5"]).model.config
+
+    base, simple, blind = model("viden"), model("viden_simplified"), model("viden_no_target")
+    assert (base.use_memory, base.goal_mask_prob, base.target_dropout) == (True, 0.7, 0.5)
+    assert (simple.use_memory, simple.goal_mask_prob, simple.target_dropout) == (False, 0.5, 0.0)
+    assert (blind.use_target, blind.use_memory) == (False, False)
+    assert base.token_dim == simple.token_dim == 256
+
+
+def test_trainer_configs(compose_train, tmp_path):
+    ddp = compose_train(tmp_path, ["trainer=ddp", "data=h5", "data.path=x.h5"]).trainer
+    assert ddp.strategy._target_ == "lightning.pytorch.strategies.DDPStrategy" and ddp.sync_batchnorm
+    cpu = compose_train(tmp_path, ["trainer=cpu", "data=h5", "data.path=x.h5"]).trainer
+    trainer = instantiate(cpu, logger=False, enable_checkpointing=False)
+    assert trainer.gradient_clip_val == 1.0 and trainer.max_epochs == 30
