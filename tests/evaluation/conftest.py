@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 from dataclasses import asdict
 from pathlib import Path
 from types import SimpleNamespace
@@ -11,6 +12,11 @@ import torch
 
 from viden.sim.robots import RobotSpec, get_robot
 from viden.sim.scene import Box, Scene, Target, save_scene
+
+_ROOT = Path(__file__).resolve().parents[1] / "conftest.py"
+_spec = importlib.util.spec_from_file_location("viden_tests_root_conftest", _ROOT)
+root = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(root)  # the lead's helpers: root.compose_config, root.make_tiny_demos
 
 TINY = dict(context=2, horizon=32, image_size=(32, 32), token_dim=32, cnn_channels=(8, 8, 16, 16), target_dim=8,
             n_layers=1, n_heads=2, unet_channels=(16, 32), step_embed_dim=16, unet_groups=8)  # fmt: skip
@@ -30,6 +36,12 @@ def blocked(name: str = "blocked", time_limit: float = 8.0, level: str = "modera
 def aside(name: str = "aside", time_limit: float = 4.0, level: str = "easy") -> Scene:
     """The human 3 m to the robot's left: driving straight never gets within the goal radius."""
     return Scene(name, (-2.0, 0.0, 0.0), Target((-2.0, 3.0)), level=level, time_limit=time_limit)
+
+
+@pytest.fixture(scope="session")
+def helpers():
+    """The lead's ``tests/conftest.py`` module (``compose_config``, ``make_tiny_demos``)."""
+    return root
 
 
 @pytest.fixture(scope="session")

@@ -1,0 +1,91 @@
+"""Acceptance: ``evaluate(cfg)`` of a checkpoint trained at ``experiment=tiny`` on a 2-scene suite, end to end."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from omegaconf import OmegaConf, open_dict
+
+from viden.evaluation.run import evaluate
+
+LEVEL_KEYS = {"successes", "trials", "rate", "collisions", "timeouts", "mean_time_to_goal", "mean_path_length",
+              "mean_min_clearance"}  # fmt: skip
+ROW_KEYS = {"model", "level", "scene", "run", "seed", "outcome", "success", "collision", "timeout", "time",
+            "time_to_goal", "path_length", "min_clearance", "final_distance", "frames", "stops", "gif"}  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def trained_ckpt(tmp_path_factory, helpers) -> Path:
+    """``train.py experiment=tiny data=h5`` on the tiny demo file (seconds); its last checkpoint."""
+    from viden.data.demofile import write_demos
+    from viden.training.train import train
+
+    tmp = tmp_path_factory.mktemp("train")
+    camera, demos = helpers.make_tiny_demos()
+    write_demos(tmp / "tiny.h5", demos, camera=camera, rate_hz=10.0, source="fixture")
+    overrides = ["experiment=tiny", "data=h5", f"data.path={tmp / 'tiny.h5'}", "logger=none", "model=viden"]
+    defaults = OmegaConf.load(helpers.REPO / "conf" / "train.yaml").defaults
+    if not any(isinstance(d, dict) and "module" in d for d in defaults):  # until train.yaml lists the module group
+        overrides.append("+module=default")
+    cfg = helpers.compose_config("train", overrides, tmp / "run")
+    tiny = OmegaConf.load(helpers.REPO / "conf" / "experiment" / "tiny.yaml")
+    with open_dict(cfg):
+        cfg.module = OmegaConf.merge(cfg.module, tiny.get("module", {}))
+    train(cfg)
+    return tmp / "run" / "checkpoints" / "last.ckpt"
+
+
+def _eval(helpers, tmp_path: Path, *overrides: str) -> tuple[dict, Path]:
+    out = tmp_path / "eval"
+    cfg = helpers.compose_config("eval", ["workers=1", "progress=false", *overrides], out)
+    return evaluate(cfg), out
+
+
+def test_tiny_checkpoint_and_straight_on_a_two_scene_suite(trained_ckpt, scene_folder, tmp_path, helpers):
+    results, out = _eval(helpers, tmp_path, f"checkpoints=[{trained_ckpt},straight]", "suite=scenes",
+                         f"suite.path={scene_folder}", "runs=2", "gifs=1", "seed=7")  # fmt: skip
+    on_disk = json.loads((out / "results.json").read_text())
+    assert on_disk == json.loads(json.dumps(results))
+    assert on_disk["seed"] == 7 and on_disk["robot"]["name"] == "go2" and on_disk["kind"] == "closed_loop"
+    assert on_disk["checkpoints"] == [str(trained_ckpt), "straight"]
+    assert on_disk["levels"] == ["easy", "moderate"]
+    assert list(on_disk["models"]) == ["viden", "straight"]
+    for m in on_disk["models"].values():
+        for lv in on_disk["levels"]:
+            s = m["levels"][lv]
+            assert set(s) == LEVEL_KEYS and s["trials"] == 2
+            assert s["successes"] + s["collisions"] + s["timeouts"] == s["trials"]
+            assert s["rate"] == s["successes"] / s["trials"]
+    rows = on_disk["trials"]
+    assert len(rows) == 8 and all(set(r) == ROW_KEYS for r in rows)
+    assert all(r["success"] + r["collision"] + r["timeout"] == 1 for r in rows)
+    straight = on_disk["models"]["straight"]["levels"]
+    assert (straight["easy"]["successes"], straight["moderate"]["collisions"]) == (2, 2)  # the scorer discriminates
+    md = (out / "results.md").read_text()
+    assert "| straight | 100% (2/2) | 0% (0/2) |" in md
+    assert (out / "success.png").stat().st_size > 0 and not (out / "finetune.png").exists()
+    assert sorted(p.name for p in (out / "trajectories").iterdir()) == ["easy_ahead.png", "moderate_blocked.png"]
+    assert sorted(p.name for p in (out / "gifs").iterdir()) == ["m0_ahead_run0.gif", "m1_ahead_run0.gif"]
+    assert [r["gif"] for r in rows if r["gif"]] == ["m0_ahead_run0.gif", "m1_ahead_run0.gif"]
+    # Same seed, same trials: the table is reproducible.
+    again, _ = _eval(helpers, tmp_path / "again", f"checkpoints=[{trained_ckpt},straight]", "suite=scenes",
+                     f"suite.path={scene_folder}", "runs=2", "gifs=0", "seed=7", "trajectory_plots=false")  # fmt: skip
+    assert [dict(r, gif=None) for r in again["trials"]] == [dict(r, gif=None) for r in rows]
+
+
+def test_offline_suite_scores_the_runs_validation_demos(trained_ckpt, tmp_path, helpers):
+    results, out = _eval(helpers, tmp_path, f"checkpoint={trained_ckpt}", "suite=offline", "offline.max_windows=16")
+    m = results["models"]["viden"]["offline"]
+    assert m["demos"] == 1 and m["windows"] == 16 and m["steps"] == 32  # val_fraction 0.25 of 4 demos
+    assert 0 < m["ade"] < m["fde"] + 1e-6 and 0 <= m["heading_deg"] <= 180
+    assert "ADE (m)" in (out / "results.md").read_text()
+
+
+def test_generalization_rows_are_keyed_by_minutes(tiny_ckpt, scene_folder, tmp_path, helpers):
+    results, out = _eval(helpers, tmp_path, f"checkpoints=[{tiny_ckpt},{tiny_ckpt}]", "minutes=[0,10]", "suite=scenes",
+                         f"suite.path={scene_folder}", "runs=1", "gifs=0", "max_scenes=1")  # fmt: skip
+    assert list(results["models"]) == ["viden (0 min)", "viden (10 min)"]
+    assert [m["minutes"] for m in results["models"].values()] == [0.0, 10.0]
+    assert (out / "finetune.png").stat().st_size > 0
