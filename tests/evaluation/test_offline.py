@@ -1,0 +1,71 @@
+"""Offline metrics: known answers on a straight demo, and real imported demos without depth or targets."""
+
+from __future__ import annotations
+
+import math
+from types import SimpleNamespace
+
+import pytest
+import torch
+from torch import nn
+
+from viden.data.normalize import Normalizer
+from viden.evaluation.offline import held_out_demos, offline_metrics, trajectory_errors
+from viden.models.io import load_policy
+
+
+class StandStill(nn.Module):
+    """Predicts zero motion and zero heading: its errors are the demonstrated trajectory's own size."""
+
+    def __init__(self, context: int = 2, horizon: int = 32, size: int = 32):
+        super().__init__()
+        self.config = SimpleNamespace(context=context, horizon=horizon, image_size=(size, size))
+        self.normalizer = Normalizer(torch.tensor([-1.0, -1.0]), torch.tensor([1.0, 1.0]), 1.0)  # 0 -> 0 m
+
+    def predict(self, obs, num_steps=None, noise=None):
+        b = obs["depth"].shape[0]
+        action = torch.zeros(b, self.config.horizon, 4)
+        action[..., 2] = 1.0  # cos = 1: yaw 0
+        return action
+
+
+def test_trajectory_errors_known_answers():
+    true = torch.zeros(2, 4, 3)
+    true[..., 0] = torch.arange(1.0, 5.0)
+    pred = true.clone()
+    pred[0, :, 1] += 1.0  # 1 m sideways everywhere
+    pred[1, :, 2] = math.pi / 2  # right position, heading 90 deg off
+    mask = torch.tensor([[1.0, 1, 1, 1], [1, 1, 0, 0]])
+    e = trajectory_errors(pred, true, mask)
+    torch.testing.assert_close(e["ade"], torch.tensor([1.0, 0.0]))
+    torch.testing.assert_close(e["fde"], torch.tensor([1.0, 0.0]))
+    torch.testing.assert_close(e["heading"], torch.tensor([0.0, math.pi / 2]))
+    assert torch.isnan(trajectory_errors(pred, true, torch.zeros(2, 4))["ade"]).all()
+
+
+def test_standing_still_on_a_straight_demo(tiny_demo_file):
+    # demo_001 walks straight at 0.8 m/s (10 Hz): the first 8 label steps lie 0.08, 0.16, ..., 0.64 m ahead.
+    m = offline_metrics(StandStill(), {}, [tiny_demo_file], [(0, "demo_001")], steps=8, max_windows=None)
+    assert m["demos"] == 1 and m["windows"] == 60 - 8 and m["steps"] == 8
+    assert m["ade"] == pytest.approx(0.08 * 4.5, abs=1e-5)
+    assert m["fde"] == pytest.approx(0.64, abs=1e-5)
+    assert m["heading_deg"] == pytest.approx(0.0, abs=1e-4)
+
+
+def test_held_out_demos_follow_the_training_split(tiny_demo_file):
+    files, demos = held_out_demos({"data": {"path": str(tiny_demo_file), "val_fraction": 0.25, "seed": 0}})
+    assert files == [tiny_demo_file] and len(demos) == 1
+    assert held_out_demos({}, tiny_demo_file) == ([tiny_demo_file], None)
+    with pytest.raises(ValueError, match=r"offline\.path"):
+        held_out_demos({})
+
+
+def test_real_turtlebot_demo_without_depth_or_targets(realdata, tiny_ckpt, tmp_path):
+    from viden.data.importers.viden_folder import import_folder
+
+    folder = realdata / "viden_turtlebot_2024-02-20" / "turtlebot_bag-2024-02-20-14-31-46-data"
+    import_folder(folder, tmp_path / "real.h5", allow_missing_depth=True)
+    policy, config = load_policy(tiny_ckpt)
+    m = offline_metrics(policy, config, [tmp_path / "real.h5"], None, max_windows=8)
+    assert m["demos"] == 1 and m["windows"] == 8
+    assert all(math.isfinite(m[k]) for k in ("ade", "fde", "heading_deg"))
