@@ -23,28 +23,31 @@ class MLP(nn.Sequential):
 class DepthCNN(nn.Module):
     """The paper's four-layer CNN: (B, 1, H, W) depth in [0, 1] -> (B, out_dim) features.
 
-    Each layer is a stride-2 conv -> GroupNorm -> SiLU; the last map is average-pooled to a fixed
-    ``pool`` grid (keeping where obstacles are, left / right / up / down) and projected linearly,
-    so any image size works (32x32 in tests, 96x96 in the paper).
+    Each layer is a stride-2 conv -> GroupNorm -> SiLU; the last map is average-pooled to a coarse
+    grid (keeping where obstacles are: left / right / up / down) and projected linearly. The pooling
+    kernel is fixed from ``image_size`` (a plain ``AvgPool2d``, so the network exports to ONNX); an axis
+    whose map size is not a multiple of the ``pool`` grid is kept at full resolution.
     """
 
     def __init__(
         self,
         out_dim: int,
+        image_size: tuple[int, int] = (96, 96),
         channels: tuple[int, ...] = (32, 64, 128, 256),
         pool: tuple[int, int] = (3, 3),
         in_channels: int = 1,
     ):
         super().__init__()
         layers: list[nn.Module] = []
-        c_in = in_channels
+        c_in, size = in_channels, list(image_size)
         for i, c in enumerate(channels):
             k = 5 if i == 0 else 3
             layers += [nn.Conv2d(c_in, c, k, stride=2, padding=k // 2), nn.GroupNorm(min(8, c), c), nn.SiLU()]
-            c_in = c
+            c_in, size = c, [(s + 1) // 2 for s in size]  # ceil(s / 2) for odd kernels, padding k // 2
         self.conv = nn.Sequential(*layers)
-        self.pool = nn.AdaptiveAvgPool2d(pool)
-        self.proj = nn.Linear(c_in * pool[0] * pool[1], out_dim)
+        grid = [p if s % p == 0 else s for s, p in zip(size, pool)]  # (gh, gw) output cells
+        self.pool = nn.AvgPool2d((size[0] // grid[0], size[1] // grid[1]))
+        self.proj = nn.Linear(c_in * grid[0] * grid[1], out_dim)
 
     def forward(self, x: Tensor) -> Tensor:  # (B, C_in, H, W) -> (B, out_dim)
         return self.proj(self.pool(self.conv(x)).flatten(1))

@@ -50,7 +50,8 @@ class VidenConfig:
         image_size: (H, W) of the depth input.
         token_dim: D, size of every token and of z_t.
         cnn_channels: output channels of the four stride-2 conv layers.
-        cnn_pool: grid the last conv map is pooled to before the linear projection.
+        cnn_pool: grid the last conv map is average-pooled to before the linear projection (an axis
+            whose map size is not a multiple of it stays at full resolution).
         target_dim: size of the target MLP's output (concatenated with the CNN features).
         n_layers, n_heads, dropout: transformer encoder.
         use_memory: add the memory token (requires ``use_target``).
@@ -155,7 +156,7 @@ class ViDEN(nn.Module):
         self.config = cfg = config
         d = cfg.token_dim
         self.normalizer = normalizer if normalizer is not None else Normalizer()
-        self.depth_cnn = DepthCNN(d, cfg.cnn_channels, cfg.cnn_pool)
+        self.depth_cnn = DepthCNN(d, cfg.image_size, cfg.cnn_channels, cfg.cnn_pool)
         self.target_mlp = MLP((3, cfg.target_dim, cfg.target_dim)) if cfg.use_target else None
         self.fusion = MLP((d + (cfg.target_dim if cfg.use_target else 0), d, d))
         self.goal_mlp = MLP((2, d, d)) if cfg.use_target else None
