@@ -4,7 +4,7 @@
 # lambda = 2.5 m, h = 32, context 2 (+ the current frame, from the authors' notes). Paper-size networks.
 # Table I rows: python train.py -m experiment=paper model=viden,viden_no_target,bc_convmlp,vint_relative
 #               python train.py experiment=paper model=viden_simplified data.explore_fraction=0
-# Several GPUs: add trainer=ddp (data.batch_size is per GPU).
+# Several GPUs: add trainer=ddp (data.batch_size is per GPU); on a CPU-only machine add trainer=cpu.
 defaults:
   - override /trainer: gpu
 
