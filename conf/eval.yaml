@@ -20,8 +20,8 @@ workers: null         # trial processes (null = min(2, CPUs))
 gifs: 3               # rollout GIFs per model: the first run of the first scene of the first N levels
 trajectory_plots: true  # top-down trajectories per scene (PNG)
 progress: true        # tqdm bar over trials
-# Generalization: fine-tuning minutes of each checkpoint, aligned with checkpoints (null = read
-# finetune.minutes from each checkpoint's config where recorded).
+# Generalization: fine-tuning minutes of each checkpoint, aligned with checkpoints; null = from each run's
+# config (finetune.minutes, else the duration of its fine-tuning demo file; no finetune block = 0 min).
 minutes: null
 offline:
   path: null          # demo file to score (null = the checkpoint's validation demos)

@@ -89,3 +89,17 @@ def test_generalization_rows_are_keyed_by_minutes(tiny_ckpt, scene_folder, tmp_p
     assert list(results["models"]) == ["viden (0 min)", "viden (10 min)"]
     assert [m["minutes"] for m in results["models"].values()] == [0.0, 10.0]
     assert (out / "finetune.png").stat().st_size > 0
+
+
+def test_fine_tuning_minutes_from_run_configs(tiny_demo_file):
+    from viden.evaluation.run import fine_tuning_minutes
+
+    zero = {"config": {"data": {"path": "outdoor.h5"}}}
+    tuned = {"config": {"finetune": {"init_ckpt": "x"}, "data": {"path": str(tiny_demo_file)}}}
+    given = {"config": {"finetune": {"minutes": 10}}}
+    # the tiny file holds 4 demos of 60 frames at 10 Hz: 24 s = 0.4 min
+    assert fine_tuning_minutes(None, [zero, tuned, given], curve=True) == [0.0, 0.4, 10.0]
+    assert fine_tuning_minutes(None, [zero], curve=False) == [None]
+    assert fine_tuning_minutes([5, None], [zero, tuned], curve=True) == [5.0, None]
+    with pytest.raises(ValueError, match="one entry per checkpoint"):
+        fine_tuning_minutes([5], [zero, tuned], curve=True)

@@ -27,15 +27,48 @@ from viden.evaluation.suites import Suite, load_suite, make_trials
 log = logging.getLogger(__name__)
 
 
-def _minutes(minutes: list | None, metas: list[dict], n: int) -> list[float | None]:
+def demo_minutes(paths: str | list[str]) -> float:
+    """Total duration of the demos of demo file(s), minutes (frames / rate)."""
+    from viden.data.demofile import DemoFile
+
+    total = 0.0
+    for p in [paths] if isinstance(paths, str) else paths:
+        with DemoFile(p) as f:
+            total += sum(f.meta(d)["length"] for d in f.demo_ids) / f.rate_hz
+    return round(total / 60.0, 2)
+
+
+def fine_tuning_minutes(minutes: list | None, metas: list[dict], curve: bool) -> list[float | None]:
+    """Fine-tuning minutes per checkpoint.
+
+    Args:
+        minutes: given on the command line (one per checkpoint), or None.
+        metas: ``checkpoint_config`` of each checkpoint.
+        curve: the suite plots a fine-tuning curve (generalization).
+
+    Returns:
+        Per checkpoint: the given value; else ``finetune.minutes`` of its run config; else, for a run with
+        a ``finetune`` block, the duration of its demo file (``data.path``); else 0 in a curve suite
+        (the zero-shot model) and None otherwise.
+    """
     if minutes is not None:
-        if len(minutes) != n:
-            raise ValueError(f"minutes={list(minutes)} must have one entry per checkpoint ({n})")
+        if len(minutes) != len(metas):
+            raise ValueError(f"minutes={list(minutes)} must have one entry per checkpoint ({len(metas)})")
         return [None if m is None else float(m) for m in minutes]
-    out = []
+    out: list[float | None] = []
     for meta in metas:
-        m = ((meta.get("config") or {}).get("finetune") or {}).get("minutes")
-        out.append(None if m is None else float(m))
+        config = meta.get("config") or {}
+        ft = config.get("finetune")
+        if isinstance(ft, dict) and ft.get("minutes") is not None:
+            out.append(float(ft["minutes"]))
+        elif isinstance(ft, dict) and (config.get("data") or {}).get("path"):
+            try:
+                out.append(demo_minutes(config["data"]["path"]))
+            except (OSError, ValueError) as e:
+                log.warning("fine-tuning minutes unknown (%s); pass minutes=[...]", e)
+                out.append(None)
+        else:
+            out.append(0.0 if curve else None)
     return out
 
 
@@ -103,7 +136,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     suite = load_suite(spec, cfg.runs, cfg.max_scenes)
     metas = [checkpoint_config(c) for c in checkpoints]
     names = [model_name(c, m) for c, m in zip(checkpoints, metas)]
-    minutes = _minutes(None if cfg.minutes is None else list(cfg.minutes), metas, len(checkpoints))
+    minutes = fine_tuning_minutes(None if cfg.minutes is None else list(cfg.minutes), metas, suite.curve)
     shown = [n if m is None else f"{n} ({m:g} min)" for n, m in zip(names, minutes)]
     labels = row_labels(checkpoints, shown)
     results: dict[str, Any] = {
