@@ -1,12 +1,16 @@
 """Export a trained policy for a robot: ``python deploy.py checkpoint=<ckpt> robot=go2 [bench=true]``.
 
-All logic lives in :mod:`viden.deploy`; this file only hands Hydra's config to it.
+``python deploy.py replay bag=<bag> checkpoint=<ckpt>|artifact=<dir>`` replays a ROS bag through the runner
+(``conf/replay.yaml``). All logic lives in :mod:`viden.deploy`; this file only hands Hydra's config to it.
 """
+
+import sys
 
 import hydra
 from omegaconf import DictConfig
 
 from viden.deploy.export import deploy
+from viden.deploy.replay import replay
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="deploy")
@@ -14,5 +18,14 @@ def main(cfg: DictConfig) -> None:
     deploy(cfg)
 
 
+@hydra.main(version_base="1.3", config_path="conf", config_name="replay")
+def replay_main(cfg: DictConfig) -> None:
+    replay(cfg)
+
+
 if __name__ == "__main__":
-    main()
+    if len(sys.argv) > 1 and sys.argv[1] == "replay":
+        sys.argv.pop(1)
+        replay_main()
+    else:
+        main()

@@ -1,4 +1,5 @@
 # python deploy.py checkpoint=<ckpt> robot=<go2|turtlebot3|...> [bench=true]
+# python deploy.py replay bag=<bag> ...  (see conf/replay.yaml)
 defaults:
   - _self_
   - paths: default
@@ -9,3 +10,8 @@ task_name: deploy
 seed: 0
 checkpoint: ???
 bench: false
+out: null                     # artifact folder; default the Hydra run folder
+ema: true                     # export the EMA weights when the checkpoint has them
+formats: [onnx, torchscript]
+threads: 2                    # CPU threads of the bench
+runner: {}                    # overrides of RunnerSettings fields, e.g. {goal_lambda: 2.0, timeout_ms: 100}

@@ -75,3 +75,13 @@ def artifact(tiny_ckpt, go2, tmp_path_factory) -> Path:
 def wall_depth(distance: float, size: tuple[int, int] = (32, 32)) -> np.ndarray:
     """A flat wall ``distance`` metres ahead, in metres."""
     return np.full(size, distance, np.float32)
+
+
+def compose(config_name: str, overrides: list[str], output_dir: Path):
+    """``tests/conftest.py``'s ``compose_config`` (that module is shadowed by this one's name here)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("_root_conftest", Path(__file__).parents[1] / "conftest.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.compose_config(config_name, overrides, output_dir)

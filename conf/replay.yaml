@@ -1,0 +1,26 @@
+# python deploy.py replay bag=<bag> checkpoint=<ckpt> | artifact=<folder> [topics.depth=...] [robot=go2]
+defaults:
+  - _self_
+  - paths: default
+  - robot: go2
+  - hydra: default
+
+task_name: replay
+bag: ???
+checkpoint: null          # eager PyTorch runner of a checkpoint, or
+artifact: null            # an exported folder (deploy.py) run with `backend`
+backend: onnx             # onnx | torchscript
+threads: 2
+out: null                 # default: the Hydra run folder
+topics:                   # as in the bag importer (viden.data.importers.rosbag.TopicMap)
+  depth: /zedm/zed_node/depth/depth_registered
+  odom: /zedm/zed_node/odom
+  detections: null        # vision_msgs/Detection2DArray
+  target: null            # geometry_msgs/PointStamped
+label: person             # detection class to follow (null = any)
+rgb_size: null            # [W, H] of the image the boxes refer to, when not the depth image
+camera_height: null       # metres, for drawing; default the robot's
+tolerance_s: 0.05         # detection <-> depth frame matching
+max_frames: null
+video: true
+runner: {}                # overrides of RunnerSettings fields, e.g. {goal_lambda: 2.0}
