@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
+import yaml
 from omegaconf import OmegaConf
 
 REPO = Path(__file__).resolve().parents[2]
@@ -26,6 +27,10 @@ def _compose_train(tmp_path: Path, overrides: list[str]):
         cfg.hydra.job.num = 0
         if not has_module:  # appended after the experiment: re-apply the experiment's module settings
             cfg.module = OmegaConf.merge(cfg.module, OmegaConf.load(REPO / "conf/experiment/tiny.yaml").module)
+            for o in overrides:  # ... and the caller's module overrides on top again
+                if o.startswith("module."):
+                    key, value = o.split("=", 1)
+                    OmegaConf.update(cfg, key, yaml.safe_load(value))
     HydraConfig.instance().set_config(cfg)
     return cfg
 

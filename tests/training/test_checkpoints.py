@@ -62,3 +62,21 @@ def test_interrupt_leaves_last_checkpoint_where_it_stopped(tiny_demo_file, tmp_p
         train(cfg)
     last = tmp_path / "run" / "checkpoints" / "last.ckpt"
     assert torch.load(last, weights_only=True)["global_step"] == 2
+
+
+def test_finetune_starts_from_ema_weights_and_normalizer(tiny_demo_file, tmp_path, compose_train, tiny_overrides):
+    from viden.models.io import load_policy
+
+    train(compose_train(tmp_path / "a", tiny_overrides(tiny_demo_file, "viden", "logger=none")))
+    source = tmp_path / "a" / "run" / "checkpoints" / "last.ckpt"
+    pretrained, _ = load_policy(source)
+    with torch.no_grad():
+        pretrained.normalizer.beta_max += 0.5  # as if fitted on other demos
+    ckpt = torch.load(source, weights_only=True)
+    ckpt["state_dict"].update({f"ema.ema_model.{k}": v for k, v in pretrained.state_dict().items()})
+    torch.save(ckpt, tmp_path / "src.ckpt")
+    init = f"+finetune.init_ckpt={tmp_path / 'src.ckpt'}"
+    more = ["logger=none", "trainer.max_steps=1", "module.optimizer.lr=0.0", init]
+    _, objects = train(compose_train(tmp_path / "b", tiny_overrides(tiny_demo_file, "viden", *more)))
+    for (k, a), b in zip(objects["policy"].state_dict().items(), pretrained.state_dict().values()):
+        torch.testing.assert_close(a, b, msg=k)  # lr = 0: still the pretrained EMA weights and normaliser

@@ -2,8 +2,11 @@
 
 The config groups used: ``data`` (a LightningDataModule), ``model`` (the policy), ``module``
 (``PolicyModule`` partial with its optimizer / scheduler partials and EMA settings), ``trainer``,
-``callbacks`` and ``logger`` (dicts of name -> object config; either may be empty), plus ``seed``
-and ``ckpt_path`` (resume from a checkpoint, e.g. ``<run>/checkpoints/last.ckpt``).
+``callbacks`` and ``logger`` (dicts of name -> object config; either may be empty), plus ``seed``,
+``ckpt_path`` (resume a run from its checkpoint, e.g. ``<run>/checkpoints/last.ckpt``: same config,
+continues the step count, optimizer and schedule) and the optional ``finetune.init_ckpt`` (start a
+new run from another run's EMA weights *and its normaliser*, so that the actions keep their scale;
+used by ``experiment=finetune_indoor``).
 """
 
 from __future__ import annotations
@@ -15,6 +18,8 @@ import lightning as L
 from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
+
+from viden.models.io import load_policy
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +54,14 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     policy = instantiate(cfg.model, _convert_="all")
     n_params = sum(p.numel() for p in policy.parameters())
     log.info("policy: %s, %.2f M parameters", type(policy).__name__, n_params / 1e6)
-    module = instantiate(cfg.module, _convert_="all")(policy=policy, config=config, model_cfg=model_cfg)
+    init_ckpt = OmegaConf.select(cfg, "finetune.init_ckpt")
+    if init_ckpt:
+        pretrained, _ = load_policy(init_ckpt, ema=True)
+        policy.load_state_dict(pretrained.state_dict())  # weights and normaliser
+        log.info("fine-tuning from %s (its normaliser is kept)", init_ckpt)
+    module_factory = instantiate(cfg.module, _convert_="all")
+    extra = {"adopt_normalizer": False} if init_ckpt else {}
+    module = module_factory(policy=policy, config=config, model_cfg=model_cfg, **extra)
 
     loggers = _instantiate_dict(cfg.get("logger"))
     callbacks = _instantiate_dict(cfg.get("callbacks"))
