@@ -7,6 +7,7 @@ defaults:
   - trainer: cpu
   - callbacks: default
   - logger: csv
+  - module: default
   - hydra: default
   - experiment: null
 

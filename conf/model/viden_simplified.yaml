@@ -1,10 +1,15 @@
-# Simplified ViDEN (Table I): no memory token, p_m = 0.5, no target dropout. kappa = 0 is a data
-# setting: run it with data.explore_fraction=0 (the ablation sweep in experiment/paper.yaml does).
+# @package _global_
+# Simplified ViDEN (Table I): kappa = 0 (no task-agnostic demos), no memory token, p_m = 0.5, no target
+# dropout. It is global so that its one data setting (kappa) travels with the model choice.
 defaults:
-  - viden
+  - /model/viden@model
   - _self_
 
-config:
-  use_memory: false
-  goal_mask_prob: 0.5
-  target_dropout: 0.0
+model:
+  config:
+    use_memory: false
+    goal_mask_prob: 0.5
+    target_dropout: 0.0
+
+data:
+  explore_fraction: 0.0

@@ -5,34 +5,15 @@ from __future__ import annotations
 from pathlib import Path
 
 import pytest
-import yaml
-from omegaconf import OmegaConf
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 def _compose_train(tmp_path: Path, overrides: list[str]):
     """conf/train.yaml composed as Hydra would for a run whose folder is ``tmp_path / "run"``."""
-    from hydra import compose, initialize_config_dir
-    from hydra.core.hydra_config import HydraConfig
-    from omegaconf import open_dict
+    from tests.conftest import compose_config
 
-    defaults = OmegaConf.load(REPO / "conf" / "train.yaml").defaults
-    has_module = any(isinstance(d, dict) and "module" in d for d in defaults)
-    extra = [] if has_module else ["+module=default"]  # until conf/train.yaml lists the module group
-    with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose("train", overrides=[*overrides, *extra], return_hydra_config=True)
-    with open_dict(cfg):
-        cfg.hydra.runtime.output_dir = str(tmp_path / "run")
-        cfg.hydra.job.num = 0
-        if not has_module:  # appended after the experiment: re-apply the experiment's module settings
-            cfg.module = OmegaConf.merge(cfg.module, OmegaConf.load(REPO / "conf/experiment/tiny.yaml").module)
-            for o in overrides:  # ... and the caller's module overrides on top again
-                if o.startswith("module."):
-                    key, value = o.split("=", 1)
-                    OmegaConf.update(cfg, key, yaml.safe_load(value))
-    HydraConfig.instance().set_config(cfg)
-    return cfg
+    return compose_config("train", overrides, tmp_path / "run")
 
 
 def _tiny_overrides(demo_file: Path, model: str, *more: str) -> list[str]:
