@@ -48,8 +48,7 @@ def tiny_ckpt(tmp_path_factory) -> Path:
     from viden.models.io import save_policy
 
     path = tmp_path_factory.mktemp("ckpt") / "tiny.ckpt"
-    window = {"spacing": 2, "goal_lambda": 2.5, "memory_max_age": 5.0}
-    config = {"data": {"rate_hz": 10.0, "max_depth": 10.0, "window": window}}
+    config = {"data": {"context": 2, "spacing": 2, "goal_lambda": 2.5, "memory_max_age": 5.0, "max_depth": 10.0}}
     return save_policy(path, tiny_policy(), model_cfg(), config)
 
 
@@ -70,6 +69,15 @@ def artifact(tiny_ckpt, go2, tmp_path_factory) -> Path:
     policy, config = load_policy(tiny_ckpt)
     settings = settings_from_config(config, policy.config, go2)
     return export_artifact(policy, settings, tmp_path_factory.mktemp("artifact"))
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    """Tiny models gain nothing from threads, and oversubscribed shared cores slow every developer down."""
+    n = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(n)
 
 
 def wall_depth(distance: float, size: tuple[int, int] = (32, 32)) -> np.ndarray:

@@ -136,3 +136,11 @@ def test_from_checkpoint_reads_the_training_settings(tiny_ckpt, go2):
     assert (s.context, s.spacing, s.memory_max_age, s.image_size) == (2, 2, 5.0, (32, 32))
     assert s.beta == pytest.approx(0.1) and s.num_steps == 5 and s.execute == 16
     assert s.context_offsets() == pytest.approx([0.4, 0.2, 0.0])
+
+
+def test_settings_follow_the_run_config(go2):
+    cfg = tiny_policy().config
+    s = settings_from_config({"data": {"memory_max_age": None, "spacing": 3, "goal_lambda": 1.5}}, cfg, go2)
+    assert (s.memory_max_age, s.spacing, s.goal_lambda) == (None, 3, 1.5)
+    with pytest.raises(ValueError, match=r"data\.context=4"):
+        settings_from_config({"data": {"context": 4}}, cfg, go2)

@@ -11,6 +11,8 @@ import math
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+import numpy as np
+
 from viden.camera import Intrinsics
 
 
@@ -108,13 +110,14 @@ class RunnerSettings:
         return cls(**d)
 
 
-def _get(cfg: dict, path: str, default: Any) -> Any:
-    node: Any = cfg
-    for part in path.split("."):
-        if not isinstance(node, dict) or part not in node or node[part] is None:
-            return default
-        node = node[part]
-    return node
+_MISSING = object()
+
+
+def _get(cfg: dict, key: str, default: Any, none_ok: bool = False) -> Any:
+    value = cfg.get(key, _MISSING) if isinstance(cfg, dict) else _MISSING
+    if value is _MISSING or (value is None and not none_ok):
+        return default
+    return value
 
 
 def settings_from_config(config: dict, model_config: Any, robot: Any, **overrides: Any) -> RunnerSettings:
@@ -122,25 +125,30 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
 
     Args:
         config: the run's resolved config as a plain dict (``load_policy``'s second value; ``{}`` = unknown,
-            then the training defaults apply).
+            then the training defaults apply). Read: ``data.spacing``, ``data.goal_lambda``,
+            ``data.memory_max_age``, ``data.max_depth`` (``conf/data/h5.yaml``) and ``data.rate_hz`` when
+            present (the demo files' rate is not part of the config; 10 Hz, the project's rate, otherwise).
         model_config: the policy's config (``VidenConfig``): context, horizon, image size, DDIM steps.
         robot: a ``viden.sim.robots.RobotSpec`` (name, max_lin, max_ang, holonomic).
         **overrides: any :class:`RunnerSettings` field, e.g. ``goal_lambda=2.0``.
     """
     data = _get(config, "data", {})
-    window = _get(data, "window", {})
+    for key in ("context", "image_size"):
+        trained, model = _get(data, key, None), getattr(model_config, key)
+        if trained is not None and tuple(np.atleast_1d(trained)) != tuple(np.atleast_1d(model)):
+            raise ValueError(f"run config: data.{key}={trained} but the policy's {key}={model}")
     rate_hz = float(_get(data, "rate_hz", 10.0))
     image_size = tuple(int(v) for v in model_config.image_size)
     max_depth = float(_get(data, "max_depth", 10.0))
     base = dict(
         context=int(model_config.context),
-        spacing=int(_get(window, "spacing", 1)),
+        spacing=int(_get(data, "spacing", 1)),
         rate_hz=rate_hz,
         horizon=int(model_config.horizon),
         execute=min(16, int(model_config.horizon)),
         num_steps=int(model_config.infer_steps),
-        goal_lambda=float(_get(window, "goal_lambda", 2.5)),
-        memory_max_age=_get(window, "memory_max_age", 10.0),
+        goal_lambda=float(_get(data, "goal_lambda", 2.5)),
+        memory_max_age=_get(data, "memory_max_age", 10.0, none_ok=True),
         image_size=image_size,
         max_depth=max_depth,
         camera=Intrinsics.zed_mini(image_size[1], image_size[0], max_depth),
