@@ -13,6 +13,7 @@ import contextlib
 import json
 import logging
 import warnings
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -168,11 +169,12 @@ def deploy(cfg) -> Path:
     if cfg.get("bench", False):
         threads = int(cfg.get("threads", 2))
         torch.set_num_threads(threads)
+        no_timeout = {"timeout_ms": 1e9}  # measure, do not stop
         figures = {}
         for name, runner in (
-            ("onnx", PolicyRunner.from_artifact(out, "onnx", threads)),
-            ("torchscript", PolicyRunner.from_artifact(out, "torchscript", threads)),
-            ("eager", PolicyRunner.from_policy(policy, settings)),
+            ("onnx", PolicyRunner.from_artifact(out, "onnx", threads, settings=no_timeout)),
+            ("torchscript", PolicyRunner.from_artifact(out, "torchscript", threads, settings=no_timeout)),
+            ("eager", PolicyRunner.from_policy(policy, replace(settings, **no_timeout))),
         ):
             figures.update({f"{name}_{k}": v for k, v in bench_runner(runner).items()})
         print(json.dumps(figures, indent=2))  # CLI output for people
