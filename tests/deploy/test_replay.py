@@ -109,3 +109,13 @@ def test_deploy_and_replay_entry_points(tiny_ckpt, bag, tmp_path):
                  f"out={tmp_path / 'replay'}", "video=false", "+runner.timeout_ms=1e6"]  # fmt: skip
     stats = replay(compose("replay", overrides, tmp_path))
     assert stats["frames"] == N_FRAMES and "video" not in stats
+
+
+@pytest.mark.realdata
+def test_replay_of_a_real_bag_without_depth_says_what_it_has(realdata, artifact, tmp_path):
+    """The real Husky ROS 1 bag has odometry but no depth: the replay names the bag's topics."""
+    runner = PolicyRunner.from_artifact(artifact, "onnx")
+    bag = realdata / "husky_odometry_bag" / "test1.bag"
+    topics = TopicMap(depth="/camera/depth", odom="/husky_velocity_controller/odom")
+    with pytest.raises(ValueError, match=r"depth topic '/camera/depth' not in the bag; its topics: .*/imu/data"):
+        replay_bag(runner, bag, topics, tmp_path)
