@@ -21,7 +21,7 @@ def drive(runner: PolicyRunner, n: int = 6):
     outs = []
     for i in range(n):
         depth = rng.uniform(0.3, 9.0, (32, 32)).astype(np.float32)
-        target = np.array([3.0 + i, -1.0]) if i in (0, 1, 4) else None  # seen, unseen (memory), seen
+        target = np.array([3.0 + i, -1.0]) if i in (2, 3, 5) else None  # no goal/memory, seen, memory, seen
         outs.append(runner.step(depth, 0.1 * i, target=target, odom=np.array([0.1 * i, 0.0, 0.0])))
     return outs
 
@@ -39,8 +39,8 @@ def test_onnx_torchscript_and_eager_agree(artifact, tiny_ckpt, go2, record_prope
     record_property("max_abs_diff", diffs)
     print(f"max |exported - eager| (normalised): {diffs}")
     assert max(diffs.values()) <= TOL
-    goal_masks = [o.goal_mask for o in eager]
-    assert goal_masks[2] == 0.0 and eager[2].target is None  # the memory's goal was exercised
+    assert [o.goal_mask for o in eager] == [1.0, 1.0, 0.0, 0.0, 0.0, 0.0]  # masks and memory both exercised
+    assert eager[4].target is None
 
 
 def test_runner_yaml_describes_the_artifact(artifact):
