@@ -17,6 +17,9 @@ checkpoints: []
 runs: null            # runs per scene of every level (null = the suite's)
 max_scenes: null      # at most this many scenes per level (null = all)
 workers: null         # trial processes (null = min(2, CPUs))
+# The deploy runner's backend: eager (the checkpoint in PyTorch) or onnx (exported once per checkpoint into
+# the run folder, as deploy.py ships it; several times faster on a CPU, outputs within ~1e-4 of eager).
+backend: onnx
 gifs: 3               # rollout GIFs per model: the first run of the first scene of the first N levels
 trajectory_plots: true  # top-down trajectories per scene (PNG)
 progress: true        # tqdm bar over trials

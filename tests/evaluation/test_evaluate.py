@@ -6,7 +6,6 @@ import json
 from pathlib import Path
 
 import pytest
-from omegaconf import OmegaConf, open_dict
 
 from viden.evaluation.run import evaluate
 
@@ -26,20 +25,14 @@ def trained_ckpt(tmp_path_factory, helpers) -> Path:
     camera, demos = helpers.make_tiny_demos()
     write_demos(tmp / "tiny.h5", demos, camera=camera, rate_hz=10.0, source="fixture")
     overrides = ["experiment=tiny", "data=h5", f"data.path={tmp / 'tiny.h5'}", "logger=none", "model=viden"]
-    defaults = OmegaConf.load(helpers.REPO / "conf" / "train.yaml").defaults
-    if not any(isinstance(d, dict) and "module" in d for d in defaults):  # until train.yaml lists the module group
-        overrides.append("+module=default")
     cfg = helpers.compose_config("train", overrides, tmp / "run")
-    tiny = OmegaConf.load(helpers.REPO / "conf" / "experiment" / "tiny.yaml")
-    with open_dict(cfg):
-        cfg.module = OmegaConf.merge(cfg.module, tiny.get("module", {}))
     train(cfg)
     return tmp / "run" / "checkpoints" / "last.ckpt"
 
 
 def _eval(helpers, tmp_path: Path, *overrides: str) -> tuple[dict, Path]:
     out = tmp_path / "eval"
-    cfg = helpers.compose_config("eval", ["workers=1", "progress=false", *overrides], out)
+    cfg = helpers.compose_config("eval", ["workers=1", "progress=false", "backend=eager", *overrides], out)
     return evaluate(cfg), out
 
 

@@ -143,17 +143,17 @@ def _frame(env: NavEnv, depth: np.ndarray, robot: RobotSpec, max_depth: float) -
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(checkpoints: list[str], robot: RobotSpec, gif_dir: str | None, threads: int) -> None:
+def _init_worker(checkpoints: list[str], artifacts: list, robot: RobotSpec, gif_dir: str | None, threads: int) -> None:
     import torch
 
     torch.set_num_threads(threads)
-    _WORKER.update(checkpoints=checkpoints, robot=robot, gif_dir=gif_dir, policies={})
+    _WORKER.update(checkpoints=checkpoints, artifacts=artifacts, robot=robot, gif_dir=gif_dir, policies={})
 
 
 def _policy(model: int):
     policies = _WORKER["policies"]
     if model not in policies:  # loaded once per worker, on first use
-        policies[model] = load_runner(_WORKER["checkpoints"][model], _WORKER["robot"])
+        policies[model] = load_runner(_WORKER["checkpoints"][model], _WORKER["robot"], _WORKER["artifacts"][model])
     return policies[model]
 
 
@@ -175,6 +175,7 @@ def run_trials(
     robot: RobotSpec,
     workers: int = 1,
     gif_dir: str | Path | None = None,
+    artifacts: list[str | Path | None] | None = None,
     start_method: str = "spawn",
 ) -> Iterator[TrialResult]:
     """Runs trials, in ``workers`` processes when more than one, yielding results as they finish.
@@ -185,12 +186,14 @@ def run_trials(
         robot: the robot.
         workers: processes; 1 = in this process (torch limited to one thread, like each worker).
         gif_dir: folder for the GIFs of trials with ``record``; None = no GIFs.
+        artifacts: per model, an ONNX artifact folder to run instead of the eager checkpoint (or None).
         start_method: multiprocessing start method of the workers ("spawn" is safe with torch threads).
 
     Yields:
         :class:`TrialResult` in completion order (sort by (model, level, scene, run) for a stable order).
     """
-    args = (list(checkpoints), robot, None if gif_dir is None else str(gif_dir), 1)
+    arts = [None if a is None else str(a) for a in (artifacts or [None] * len(checkpoints))]
+    args = (list(checkpoints), arts, robot, None if gif_dir is None else str(gif_dir), 1)
     if workers <= 1 or len(trials) <= 1:
         import torch
 

@@ -17,13 +17,17 @@ log = logging.getLogger(__name__)
 SIM_SETTINGS = {"timeout_ms": 1e9}
 
 
-def load_runner(checkpoint: str, robot, settings: dict[str, Any] | None = None):
+BACKENDS = ("eager", "onnx")
+
+
+def load_runner(checkpoint: str, robot, artifact: str | Path | None = None):
     """The deploy runner of ``checkpoint`` for ``robot`` (a ``RobotSpec``), or the straight reference policy.
 
     Args:
         checkpoint: a checkpoint path, or ``"straight"``.
         robot: the robot it drives (sets beta).
-        settings: extra ``RunnerSettings`` overrides.
+        artifact: an artifact folder exported by :func:`export_for_eval` to run with ONNX Runtime (one
+            thread), or None for the eager PyTorch runner of the checkpoint.
 
     Returns:
         An object with ``settings``, ``reset()`` and ``step(depth, stamp, target=, odom=, noise=)``.
@@ -32,7 +36,27 @@ def load_runner(checkpoint: str, robot, settings: dict[str, Any] | None = None):
         return StraightPolicy.for_robot(robot)
     from viden.deploy.runner import PolicyRunner
 
-    return PolicyRunner.from_checkpoint(checkpoint, robot=robot, settings={**SIM_SETTINGS, **(settings or {})})
+    if artifact is not None:
+        return PolicyRunner.from_artifact(artifact, "onnx", threads=1)
+    return PolicyRunner.from_checkpoint(checkpoint, robot=robot, settings=SIM_SETTINGS)
+
+
+def export_for_eval(checkpoint: str, robot, folder: str | Path) -> Path | None:
+    """Exports ``checkpoint`` for ``robot`` as an ONNX artifact (what ``deploy.py`` ships) into ``folder``.
+
+    The exported runner matches the eager one to about 1e-4 (the deploy tests) and runs several times
+    faster on a CPU. Returns None for ``straight``.
+    """
+    if str(checkpoint) == STRAIGHT:
+        return None
+    from viden.deploy.export import export_artifact
+    from viden.deploy.settings import settings_from_config
+    from viden.models.io import load_policy
+
+    policy, config = load_policy(checkpoint)
+    settings = settings_from_config(config, policy.config, robot, **SIM_SETTINGS)
+    log.info("exporting %s to %s (ONNX) for the closed loop", checkpoint, folder)
+    return export_artifact(policy, settings, folder, formats=("onnx",))
 
 
 def checkpoint_config(checkpoint: str) -> dict[str, Any]:

@@ -20,7 +20,7 @@ from tqdm import tqdm
 
 from viden.evaluation.closed_loop import TrialResult, default_workers, run_trials
 from viden.evaluation.plots import finetune_curve, scene_trajectories, success_bars
-from viden.evaluation.policies import checkpoint_config, model_name, row_labels
+from viden.evaluation.policies import BACKENDS, checkpoint_config, export_for_eval, model_name, row_labels
 from viden.evaluation.report import markdown, merge_results, summarize, write_results
 from viden.evaluation.suites import Suite, load_suite, make_trials
 
@@ -83,8 +83,17 @@ def evaluate_closed_loop(
     gifs: int = 0,
     trajectory_plots: bool = True,
     progress: bool = True,
+    backend: str = "eager",
 ) -> tuple[dict[str, dict], list[TrialResult], float]:
-    """Runs every trial of ``suite`` for every checkpoint; returns (summary, results, wall seconds)."""
+    """Runs every trial of ``suite`` for every checkpoint; returns (summary, results, wall seconds).
+
+    ``backend="onnx"`` first exports each checkpoint (``out/artifacts/m<i>``) and runs the exported runner.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    artifacts = [None] * len(checkpoints)
+    if backend == "onnx":
+        artifacts = [export_for_eval(c, robot, out / "artifacts" / f"m{i}") for i, c in enumerate(checkpoints)]
     trials = make_trials(suite, len(checkpoints), seed, gifs)
     log.info(
         "%s: %d trials (%d models x %s) on %s with %d workers",
@@ -98,7 +107,7 @@ def evaluate_closed_loop(
     start = time.perf_counter()
     results = []
     bar = tqdm(total=len(trials), desc=f"eval {suite.name}", unit="trial", disable=not progress)
-    for r in run_trials(trials, checkpoints, robot, workers, out / "gifs" if gifs else None):
+    for r in run_trials(trials, checkpoints, robot, workers, out / "gifs" if gifs else None, artifacts):
         results.append(r)
         bar.update()
         bar.set_postfix(ok=sum(x.outcome == "success" for x in results))
@@ -165,6 +174,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             int(cfg.gifs),
             bool(cfg.trajectory_plots),
             bool(cfg.progress),
+            str(cfg.backend),
         )
         for i, label in enumerate(labels):
             results["models"][label] = {
@@ -174,7 +184,12 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 "levels": summary[label],
             }
         results["trials"] = [r.row() for r in trials]
-        results.update(wall_s=round(wall, 3), trials_per_s=round(len(trials) / max(wall, 1e-9), 4), workers=workers)
+        results.update(
+            wall_s=round(wall, 3),
+            trials_per_s=round(len(trials) / max(wall, 1e-9), 4),
+            workers=workers,
+            backend=str(cfg.backend),
+        )
     write_results(results, out)
     _figures(results, out)
     _sweep_summary(out)
