@@ -47,7 +47,7 @@ def test_merge_results_of_a_sweep(tmp_path):
     for job in ("0_a", "1_b"):
         write_results(_results(), tmp_path / job)
     merged = merge_results(sorted(tmp_path.glob("*/results.json")))
-    assert list(merged["models"]) == ["viden", "straight", "viden (1_b)", "straight (1_b)"]
+    assert list(merged["models"]) == ["viden", "straight", "viden (job 1)", "straight (job 1)"]
     assert len(merged["trials"]) == 12 and {t["model"] for t in merged["trials"][6:]} == {2, 3}
     json.dumps(merged)
     other = _results() | {"suite": "other"}

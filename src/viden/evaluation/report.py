@@ -129,11 +129,16 @@ def write_results(results: dict[str, Any], folder: str | Path) -> tuple[Path, Pa
     return js, md
 
 
+def _job(folder: str) -> str:
+    num = folder.split("_", 1)[0]
+    return f"job {num}" if num.isdigit() else folder
+
+
 def merge_results(paths: Iterable[str | Path]) -> dict[str, Any]:
     """One results dict of several runs of the same suite (e.g. the jobs of a ``-m`` sweep).
 
-    Rows keep their labels; a label seen twice gets the run folder's name appended. Trial rows are
-    re-indexed to the merged model order.
+    Rows keep their labels; a label seen twice gets its job ("job 1" for a sweep's ``1_...`` folder) or
+    run folder name appended. Trial rows are re-indexed to the merged model order.
     """
     merged: dict[str, Any] | None = None
     for p in sorted(Path(x) for x in paths):
@@ -144,7 +149,7 @@ def merge_results(paths: Iterable[str | Path]) -> dict[str, Any]:
             raise ValueError(f"{p}: suite {r['suite']!r} ({r['kind']}) differs from {merged['suite']!r}")
         offset = len(merged["models"])
         for label, m in r["models"].items():
-            key = label if label not in merged["models"] else f"{label} ({Path(p).parent.name})"
+            key = label if label not in merged["models"] else f"{label} ({_job(Path(p).parent.name)})"
             merged["models"][key] = m
             merged["checkpoints"].append(m.get("checkpoint"))
         merged["trials"] += [{**t, "model": t["model"] + offset} for t in r.get("trials", [])]
