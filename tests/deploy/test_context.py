@@ -54,22 +54,22 @@ def test_buffer_forgets_old_frames_and_refuses_old_stamps():
 
 
 def test_memory_moves_the_target_into_the_current_body_frame():
-    mem = DetectionMemory((2, 2), max_age=5.0)
+    mem = DetectionMemory(max_age=5.0)
     assert mem.query(0.0, None).valid == 0.0
-    depth = np.ones((1, 2, 2), np.float32)
-    mem.update(1.0, depth, np.array([3.0, 0.0]), odom=np.array([0.0, 0.0, 0.0]))
+    seen = Frame(1.0, np.ones((1, 2, 2), np.float32), np.array([3.0, 0.0], np.float32), True)
+    mem.update(seen, odom=np.array([0.0, 0.0, 0.0]))
     # moved 1 m forward and turned left by 90 degrees: the target (3, 0) is now 2 m to the right
     m = mem.query(1.5, np.array([1.0, 0.0, np.pi / 2]))
     assert m.valid == 1.0 and m.age == pytest.approx(0.5)
     np.testing.assert_allclose(m.target, [0.0, -2.0], atol=1e-6)
-    assert m.depth is depth
+    assert m.frame is seen
     assert mem.query(6.1, None).valid == 0.0  # older than max_age
-    assert not mem.query(6.1, None).depth.any()
+    assert mem.query(6.1, None).frame is None and not mem.query(6.1, None).target.any()
 
 
 def test_memory_without_odometry_keeps_the_body_frame_target():
-    mem = DetectionMemory((2, 2), max_age=None)
-    mem.update(0.0, np.zeros((1, 2, 2), np.float32), np.array([2.0, 1.0]), odom=None)
+    mem = DetectionMemory(max_age=None)
+    mem.update(Frame(0.0, np.zeros((1, 2, 2), np.float32), np.array([2.0, 1.0], np.float32), True), odom=None)
     np.testing.assert_allclose(mem.query(100.0, np.array([5.0, 5.0, 1.0])).target, [2.0, 1.0])
 
 
@@ -87,26 +87,26 @@ def test_memory_matches_the_training_rule():
     visible = rng.random(n) < 0.3
     stamp = np.cumsum(rng.uniform(0.07, 0.13, n))
     track = DemoTrack(pose, np.where(visible[:, None], target, np.nan), visible, stamp)
-    mem = DetectionMemory((2, 2), max_age=1.0)
+    mem = DetectionMemory(max_age=1.0)
     for t in range(n):
         if visible[t]:
-            mem.update(stamp[t], np.full((1, 2, 2), t, np.float32), target[t], pose[t])
+            mem.update(Frame(stamp[t], np.full((1, 2, 2), t, np.float32), target[t], True), pose[t])
         got, want = mem.query(stamp[t], pose[t]), find_memory(track, t, 1.0)
         assert got.valid == want.valid
         assert got.age == pytest.approx(float(want.age), abs=1e-6)  # training stores float32
         np.testing.assert_allclose(got.target, want.target, atol=1e-5)
         if want.valid:
-            assert got.depth[0, 0, 0] == want.index
+            assert got.frame.depth[0, 0, 0] == want.index
 
 
 def test_goal_from_target_then_memory_then_masked():
-    no_mem = MemoryInputs(np.zeros((1, 2, 2), np.float32), np.zeros(2, np.float32), 0.0, 0.0)
+    no_mem = MemoryInputs(None, np.zeros(2, np.float32), 0.0, 0.0)
     goal, mask = deploy_goal(np.array([6.0, 8.0]), no_mem, 2.5)  # |s| = 10 -> 2.5 m along it
     np.testing.assert_allclose(goal, [1.5, 2.0], atol=1e-6)
     assert mask == 0.0
     goal, mask = deploy_goal(np.array([1.0, -1.0]), no_mem, 2.5)  # nearer than lambda: the target itself
     np.testing.assert_allclose(goal, [1.0, -1.0])
-    mem = MemoryInputs(no_mem.depth, np.array([0.0, 4.0], np.float32), 0.3, 1.0)
+    mem = MemoryInputs(frame(0.0), np.array([0.0, 4.0], np.float32), 0.3, 1.0)
     goal, mask = deploy_goal(None, mem, 2.5)
     np.testing.assert_allclose(goal, [0.0, 2.5])
     assert mask == 0.0

@@ -2,8 +2,9 @@
 
 A backend runs the two halves of the policy (see :mod:`viden.deploy.graphs`):
 
-- ``encode(depth (N, 1, H, W), target (N, 2), target_seen (N,)) -> (N, D)`` frame tokens, run once per
-  new frame (N = 1) by the caching runner;
+- ``encode(depth (N, 1, H, W), target (N, 2), target_seen (N,)) -> (tokens (N, D), features (N, D))``:
+  frame tokens and depth-CNN features (the memory token's input), run once per new frame (N = 1) by the
+  caching runner;
 - ``plan(inputs) -> (action (h, 4), waypoints (h, 3))``: transformer condition, the fixed-step DDIM loop
   from the given noise, and the normaliser with the robot's beta. ``inputs`` holds
   :data:`PLANNER_INPUTS` with batch 1.
@@ -18,13 +19,13 @@ import numpy as np
 
 ENCODER_INPUTS = ("depth", "target", "target_seen")
 """(1, 1, 1, H, W), (1, 1, 2), (1, 1) float32: one frame."""
-ENCODER_OUTPUTS = ("frame_tokens",)
-"""(1, 1, D) float32."""
+ENCODER_OUTPUTS = ("frame_tokens", "depth_features")
+"""(1, 1, D) float32 each."""
 PLANNER_INPUTS = (
     "frame_tokens",  # (1, C+1, D) oldest first
     "goal",  # (1, 2) metres, body frame
     "goal_mask",  # (1,) 1 = hidden
-    "memory_depth",  # (1, 1, H, W) normalised depth of the last detection
+    "memory_features",  # (1, D) depth-CNN features of the last detection's frame
     "memory_target",  # (1, 2) its target in the current body frame
     "memory_age",  # (1,) seconds
     "memory_valid",  # (1,) 1 = a memory exists
@@ -40,7 +41,9 @@ class Backend(Protocol):
 
     name: str
 
-    def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray) -> np.ndarray: ...
+    def encode(
+        self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]: ...
 
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]: ...
 
@@ -82,13 +85,15 @@ class OnnxBackend:
         if tuple(names) != PLANNER_INPUTS:
             raise ValueError(f"{planner}: planner inputs are {names}, expected {list(PLANNER_INPUTS)}")
 
-    def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray) -> np.ndarray:
-        out = []
+    def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        tokens, feats = [], []
         for i in range(depth.shape[0]):  # the graph is exported for one frame
             feeds = dict(zip(ENCODER_INPUTS, (depth[i], target[i], target_seen[i])))
             feeds = {k: np.ascontiguousarray(v[None, None], np.float32) for k, v in feeds.items()}
-            out.append(self.encoder.run(None, feeds)[0][0, 0])
-        return np.stack(out)
+            tok, feat = self.encoder.run(list(ENCODER_OUTPUTS), feeds)
+            tokens.append(tok[0, 0])
+            feats.append(feat[0, 0])
+        return np.stack(tokens), np.stack(feats)
 
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         feeds = {k: np.ascontiguousarray(inputs[k], np.float32) for k in PLANNER_INPUTS}

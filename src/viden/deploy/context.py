@@ -4,10 +4,11 @@
   (``viden.data.windows``). Live frames arrive late, early or not at all, so for each wanted past stamp
   ``t - k * spacing / rate`` the buffered frame with the nearest stamp is used; before enough history
   exists that is the oldest frame, as training clamps indices to frame 0. Each frame is stored with
-  its encoder features, computed once when it arrives.
+  its encoder outputs (token and depth-CNN features), computed once when it arrives.
 - **Memory**: the rule of ``viden.data.memory``: the latest frame at or before now in which the target
-  was detected, if at most ``max_age`` seconds old; its depth, its target expressed in the current body
-  frame (through odometry when given) and its age. Without one, every memory input is zero.
+  was detected, if at most ``max_age`` seconds old; its frame (depth and features), its target expressed
+  in the current body frame (through odometry when given) and its age. Without one, every memory input
+  is zero.
 - **Goal**: ``geometry.place_goal(s_t, lambda)`` when the target is seen now (``viden.data.goals``).
   When it is not seen now, training still gives a goal whenever the target is detected later in the
   demo (the goal's source frame is the detection nearest to t*, at or after t), so the runner's best
@@ -32,13 +33,15 @@ class Frame:
         depth: (1, H, W) float32 normalised depth (depth / max_depth, 0 = invalid).
         target: (2,) float32 target in this frame's body frame; zeros when unseen.
         seen: whether the target was detected in this frame.
-        features: (D,) float32 frame token from the encoder, or None when not cached.
+        tokens: (D,) float32 frame token from the encoder, or None when not cached.
+        features: (D,) float32 depth-CNN features from the encoder (the memory token's input), or None.
     """
 
     stamp: float
     depth: np.ndarray
     target: np.ndarray
     seen: bool
+    tokens: np.ndarray | None = None
     features: np.ndarray | None = None
 
 
@@ -91,56 +94,54 @@ class MemoryInputs:
     """The memory token's inputs at one step (float32).
 
     Attributes:
-        depth: (1, H, W) depth of the last detection's frame; zeros when none.
+        frame: the last detection's frame (its depth and features); None when there is no memory.
         target: (2,) its target in the current body frame; zeros when none.
         age: seconds since it; 0 when none.
         valid: 1.0 = a memory exists.
     """
 
-    depth: np.ndarray
+    frame: Frame | None
     target: np.ndarray
     age: float
     valid: float
 
 
 class DetectionMemory:
-    """The last detection (depth, body-frame target, odometry pose, stamp), queried with the training rule.
+    """The last detection (its frame, odometry pose and stamp), queried with the training rule.
 
     Args:
-        image_size: (H, W) of the depth.
         max_age: seconds; older memories are absent (``None`` = no limit).
     """
 
-    def __init__(self, image_size: tuple[int, int], max_age: float | None):
-        self.image_size = tuple(image_size)
+    def __init__(self, max_age: float | None):
         self.max_age = max_age
         self.reset()
 
     def reset(self) -> None:
-        self._depth: np.ndarray | None = None
+        self._frame: Frame | None = None
         self._target_world: np.ndarray | None = None  # in the odometry frame (or the body frame then)
         self._pose: np.ndarray | None = None
         self._stamp = 0.0
 
-    def update(self, stamp: float, depth: np.ndarray, target: np.ndarray, odom: np.ndarray | None) -> None:
-        """Remembers a detection: (1, H, W) normalised depth, (2,) body-frame target, (3,) odometry or None."""
-        self._depth = depth
+    def update(self, frame: Frame, odom: np.ndarray | None) -> None:
+        """Remembers a frame with a detection (its ``target`` in its body frame) and the (3,) odometry or None."""
+        self._frame = frame
         self._pose = None if odom is None else np.asarray(odom, dtype=np.float64)
-        t = np.asarray(target, dtype=np.float64)
+        t = np.asarray(frame.target, dtype=np.float64)
         self._target_world = t if self._pose is None else to_world(self._pose, t)
-        self._stamp = float(stamp)
+        self._stamp = float(frame.stamp)
 
     def query(self, stamp: float, odom: np.ndarray | None) -> MemoryInputs:
         """The memory inputs at ``stamp`` with the current odometry pose (None = assume no motion)."""
         age = float(stamp - self._stamp)
-        if self._depth is None or (self.max_age is not None and age > self.max_age):
-            return MemoryInputs(np.zeros((1, *self.image_size), np.float32), np.zeros(2, np.float32), 0.0, 0.0)
+        if self._frame is None or (self.max_age is not None and age > self.max_age):
+            return MemoryInputs(None, np.zeros(2, np.float32), 0.0, 0.0)
         target = self._target_world
         if self._pose is not None and odom is not None:
             target = to_body(np.asarray(odom, dtype=np.float64), self._target_world)
         elif self._pose is not None:  # odometry stopped: keep the detection's own body-frame position
             target = to_body(self._pose, self._target_world)
-        return MemoryInputs(self._depth, np.asarray(target, np.float32), age, 1.0)
+        return MemoryInputs(self._frame, np.asarray(target, np.float32), age, 1.0)
 
 
 def deploy_goal(target: np.ndarray | None, memory: MemoryInputs, lam: float) -> tuple[np.ndarray, float]:

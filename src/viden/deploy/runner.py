@@ -83,7 +83,7 @@ class PolicyRunner:
         self.backend, self.settings, self.cache_features = backend, settings, cache_features
         self.seed, self.clock = seed, clock
         self.buffer = ContextBuffer(settings.context_offsets(), tolerance=0.5 * settings.frame_dt)
-        self.memory = DetectionMemory(settings.image_size, settings.memory_max_age)
+        self.memory = DetectionMemory(settings.memory_max_age)
         self.reset()
         if warmup:
             self.warmup()
@@ -150,24 +150,19 @@ class PolicyRunner:
         s = self.settings
         x = np.zeros((1, 1, *s.image_size), np.float32)
         for _ in range(runs):
-            tok = self.backend.encode(x, np.zeros((1, 2), np.float32), np.zeros(1, np.float32))
+            tok, feat = self.backend.encode(x, np.zeros((1, 2), np.float32), np.zeros(1, np.float32))
+            mem, noise = self.memory.query(0.0, None), np.zeros((s.horizon, 4), np.float32)
             self.backend.plan(
-                self._inputs(
-                    np.repeat(tok, s.context + 1, 0),
-                    np.zeros(2, np.float32),
-                    1.0,
-                    self.memory.query(0.0, None),
-                    np.zeros((s.horizon, 4), np.float32),
-                )
+                self._inputs(np.repeat(tok, s.context + 1, 0), np.zeros(2, np.float32), 1.0, mem, feat[0], noise)
             )
 
-    def _inputs(self, tokens, goal, goal_mask, mem, noise) -> dict[str, np.ndarray]:
-        """The planner's inputs (batch 1) from one step's parts."""
+    def _inputs(self, tokens, goal, goal_mask, mem, mem_features, noise) -> dict[str, np.ndarray]:
+        """The planner's inputs (batch 1) from one step's parts (memory features are zeroed without a memory)."""
         return {
             "frame_tokens": tokens[None],
             "goal": goal[None],
             "goal_mask": np.array([goal_mask], np.float32),
-            "memory_depth": mem.depth[None],
+            "memory_features": (mem_features if mem.frame is not None else np.zeros_like(mem_features))[None],
             "memory_target": mem.target[None],
             "memory_age": np.array([mem.age], np.float32),
             "memory_valid": np.array([mem.valid], np.float32),
@@ -242,27 +237,31 @@ class PolicyRunner:
         tgt = np.zeros(2, np.float32) if target is None else target.astype(np.float32)
         frame = Frame(stamp, x, tgt, seen)
         if self.cache_features:
-            frame.features = self.backend.encode(x[None], tgt[None], np.array([float(seen)], np.float32))[0]
+            tok, feat = self.backend.encode(x[None], tgt[None], np.array([float(seen)], np.float32))
+            frame.tokens, frame.features = tok[0], feat[0]
         self.buffer.add(frame)
         if seen:
-            self.memory.update(stamp, x, tgt, odom)
+            self.memory.update(frame, odom)
         ctx = self.buffer.select(stamp)
-        if self.cache_features:
-            tokens = np.stack([f.features for f in ctx])  # (C+1, D)
-        else:
-            tokens = self.backend.encode(
-                np.stack([f.depth for f in ctx]),
-                np.stack([f.target for f in ctx]),
-                np.array([float(f.seen) for f in ctx], np.float32),
-            )
         mem = self.memory.query(stamp, odom)
+        if self.cache_features:
+            tokens = np.stack([f.tokens for f in ctx])  # (C+1, D)
+            mem_features = (mem.frame or frame).features  # (D,); zeroed by _inputs without a memory
+        else:  # the naive baseline: every context frame and the memory frame through the encoder again
+            again = [*ctx, mem.frame] if mem.frame is not None else ctx
+            tok, feat = self.backend.encode(
+                np.stack([f.depth for f in again]),
+                np.stack([f.target for f in again]),
+                np.array([float(f.seen) for f in again], np.float32),
+            )
+            tokens, mem_features = tok[: len(ctx)], feat[-1]
         goal, goal_mask = deploy_goal(None if target is None else tgt, mem, s.goal_lambda)
         if noise is None:
             noise = self.rng.standard_normal((s.horizon, 4)).astype(np.float32)
         noise = np.asarray(noise, np.float32)
         if noise.shape != (s.horizon, 4) or not np.isfinite(noise).all():
             return self._stop(f"noise must be finite with shape ({s.horizon}, 4), got {noise.shape}", start, target)
-        action, waypoints = self.backend.plan(self._inputs(tokens, goal, goal_mask, mem, noise))
+        action, waypoints = self.backend.plan(self._inputs(tokens, goal, goal_mask, mem, mem_features, noise))
         reason = check_outputs(action, waypoints)
         if reason:
             return self._stop(reason, start, target)

@@ -17,7 +17,7 @@ class TorchBackend:
     """Runs an encoder and a planner module (eager ``nn.Module`` or TorchScript) on CPU numpy inputs.
 
     Args:
-        encoder: module (B, N, 1, H, W), (B, N, 2), (B, N) -> (B, N, D).
+        encoder: module (B, N, 1, H, W), (B, N, 2), (B, N) -> (B, N, D) tokens, (B, N, D) features.
         planner: module taking :data:`PLANNER_INPUTS` -> (action, waypoints).
         name: "eager" or "torchscript".
     """
@@ -40,9 +40,10 @@ class TorchBackend:
         return cls(enc.eval(), plan.eval(), "torchscript")
 
     @torch.inference_mode()
-    def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray) -> np.ndarray:
+    def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         t = [torch.from_numpy(np.ascontiguousarray(a, np.float32))[None] for a in (depth, target, target_seen)]
-        return self.encoder(*t)[0].numpy()
+        tokens, feats = self.encoder(*t)
+        return tokens[0].numpy(), feats[0].numpy()
 
     @torch.inference_mode()
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
