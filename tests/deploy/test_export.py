@@ -98,3 +98,25 @@ def test_onnx_runner_runs_without_torch_lightning_or_training_code(artifact):
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.startswith("OK")
+
+
+def test_no_deploy_module_imports_lightning_or_the_training_code():
+    banned = ("lightning", "pytorch_lightning", "viden.training", "viden.data.windows", "viden.data.datamodule")
+    modules = ["artifact", "backends", "context", "export", "graphs", "messages", "replay", "ros2", "runner",
+               "safety", "settings", "torch_backends"]  # fmt: skip
+    script = textwrap.dedent(
+        f"""
+        import importlib, sys
+        BANNED = {banned!r}
+        class Blocker:
+            def find_spec(self, name, path=None, target=None):
+                if any(name == b or name.startswith(b + ".") for b in BANNED):
+                    raise ImportError(f"blocked for this test: {{name}}")
+        sys.meta_path.insert(0, Blocker())
+        for m in {modules!r}:
+            importlib.import_module("viden.deploy." + m)
+        print("OK")
+        """
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
