@@ -16,8 +16,24 @@ ROW_KEYS = {"model", "level", "scene", "run", "seed", "outcome", "success", "col
 
 
 @pytest.fixture(scope="module")
+def run_ckpt(tmp_path_factory, helpers, tiny_ckpt) -> Path:
+    """A tiny random ViDEN whose stored run config names its demo file (so the offline suite finds its
+    validation demos), as a training run's checkpoint would."""
+    from viden.data.demofile import write_demos
+    from viden.evaluation.policies import checkpoint_config
+    from viden.models.io import load_policy, save_policy
+
+    tmp = tmp_path_factory.mktemp("run")
+    camera, demos = helpers.make_tiny_demos()
+    write_demos(tmp / "tiny.h5", demos, camera=camera, rate_hz=10.0, source="fixture")
+    policy, _ = load_policy(tiny_ckpt)
+    config = {"seed": 0, "data": {"path": str(tmp / "tiny.h5"), "val_fraction": 0.25, "context": 2}}
+    return save_policy(tmp / "checkpoints" / "last.ckpt", policy, checkpoint_config(tiny_ckpt)["model_cfg"], config)
+
+
+@pytest.fixture(scope="module")
 def trained_ckpt(tmp_path_factory, helpers) -> Path:
-    """``train.py experiment=tiny data=h5`` on the tiny demo file (seconds); its last checkpoint."""
+    """``train.py experiment=tiny data=h5`` on the tiny demo file; its last checkpoint."""
     from viden.data.demofile import write_demos
     from viden.training.train import train
 
@@ -25,8 +41,7 @@ def trained_ckpt(tmp_path_factory, helpers) -> Path:
     camera, demos = helpers.make_tiny_demos()
     write_demos(tmp / "tiny.h5", demos, camera=camera, rate_hz=10.0, source="fixture")
     overrides = ["experiment=tiny", "data=h5", f"data.path={tmp / 'tiny.h5'}", "logger=none", "model=viden"]
-    cfg = helpers.compose_config("train", overrides, tmp / "run")
-    train(cfg)
+    train(helpers.compose_config("train", overrides, tmp / "run"))
     return tmp / "run" / "checkpoints" / "last.ckpt"
 
 
@@ -36,13 +51,13 @@ def _eval(helpers, tmp_path: Path, *overrides: str) -> tuple[dict, Path]:
     return evaluate(cfg), out
 
 
-def test_tiny_checkpoint_and_straight_on_a_two_scene_suite(trained_ckpt, scene_folder, tmp_path, helpers):
-    results, out = _eval(helpers, tmp_path, f"checkpoints=[{trained_ckpt},straight]", "suite=scenes",
+def test_tiny_checkpoint_and_straight_on_a_two_scene_suite(run_ckpt, scene_folder, tmp_path, helpers):
+    results, out = _eval(helpers, tmp_path, f"checkpoints=[{run_ckpt},straight]", "suite=scenes",
                          f"suite.path={scene_folder}", "runs=2", "gifs=1", "seed=7")  # fmt: skip
     on_disk = json.loads((out / "results.json").read_text())
     assert on_disk == json.loads(json.dumps(results))
     assert on_disk["seed"] == 7 and on_disk["robot"]["name"] == "go2" and on_disk["kind"] == "closed_loop"
-    assert on_disk["checkpoints"] == [str(trained_ckpt), "straight"]
+    assert on_disk["checkpoints"] == [str(run_ckpt), "straight"]
     assert on_disk["levels"] == ["easy", "moderate"]
     assert list(on_disk["models"]) == ["viden", "straight"]
     for m in on_disk["models"].values():
@@ -63,13 +78,13 @@ def test_tiny_checkpoint_and_straight_on_a_two_scene_suite(trained_ckpt, scene_f
     assert sorted(p.name for p in (out / "gifs").iterdir()) == ["m0_ahead_run0.gif", "m1_ahead_run0.gif"]
     assert [r["gif"] for r in rows if r["gif"]] == ["m0_ahead_run0.gif", "m1_ahead_run0.gif"]
     # Same seed, same trials: the table is reproducible.
-    again, _ = _eval(helpers, tmp_path / "again", f"checkpoints=[{trained_ckpt},straight]", "suite=scenes",
+    again, _ = _eval(helpers, tmp_path / "again", f"checkpoints=[{run_ckpt},straight]", "suite=scenes",
                      f"suite.path={scene_folder}", "runs=2", "gifs=0", "seed=7", "trajectory_plots=false")  # fmt: skip
     assert [dict(r, gif=None) for r in again["trials"]] == [dict(r, gif=None) for r in rows]
 
 
-def test_offline_suite_scores_the_runs_validation_demos(trained_ckpt, tmp_path, helpers):
-    results, out = _eval(helpers, tmp_path, f"checkpoint={trained_ckpt}", "suite=offline", "offline.max_windows=16")
+def test_offline_suite_scores_the_runs_validation_demos(run_ckpt, tmp_path, helpers):
+    results, out = _eval(helpers, tmp_path, f"checkpoint={run_ckpt}", "suite=offline", "offline.max_windows=16")
     m = results["models"]["viden"]["offline"]
     assert m["demos"] == 1 and m["windows"] == 16 and m["steps"] == 32  # val_fraction 0.25 of 4 demos
     assert 0 < m["ade"] < m["fde"] + 1e-6 and 0 <= m["heading_deg"] <= 180
@@ -96,3 +111,14 @@ def test_fine_tuning_minutes_from_run_configs(tiny_demo_file):
     assert fine_tuning_minutes([5, None], [zero, tuned], curve=True) == [5.0, None]
     with pytest.raises(ValueError, match="one entry per checkpoint"):
         fine_tuning_minutes([5], [zero, tuned], curve=True)
+
+
+@pytest.mark.slow
+def test_a_checkpoint_trained_at_experiment_tiny_end_to_end(trained_ckpt, scene_folder, tmp_path, helpers):
+    results, _ = _eval(helpers, tmp_path, f"checkpoint={trained_ckpt}", "suite=scenes", f"suite.path={scene_folder}",
+                         "runs=1", "gifs=0")  # fmt: skip
+    assert list(results["models"]) == ["viden"] and len(results["trials"]) == 2
+    s = results["models"]["viden"]["levels"]["easy"]
+    assert s["successes"] + s["collisions"] + s["timeouts"] == s["trials"] == 1
+    offline, _ = _eval(helpers, tmp_path / "offline", f"checkpoint={trained_ckpt}", "suite=offline")
+    assert offline["models"]["viden"]["offline"]["demos"] == 1  # the training run's validation demo

@@ -60,6 +60,7 @@ def test_held_out_demos_follow_the_training_split(tiny_demo_file):
         held_out_demos({})
 
 
+@pytest.mark.realdata
 def test_real_turtlebot_demo_without_depth_or_targets(realdata, tiny_ckpt, tmp_path):
     from viden.data.importers.viden_folder import import_folder
 
