@@ -18,7 +18,7 @@ import yaml
 
 from viden.deploy.settings import RunnerSettings
 
-FORMAT = 1
+FORMAT = 2  # 2: the encoder also returns depth features; the planner takes memory_features
 RUNNER_YAML = "runner.yaml"
 
 
