@@ -61,14 +61,15 @@ def go2():
 
 @pytest.fixture(scope="session")
 def artifact(tiny_ckpt, go2, tmp_path_factory) -> Path:
-    """The tiny checkpoint exported (ONNX + TorchScript) for the Go2."""
+    """The tiny checkpoint exported (ONNX + TorchScript) for the Go2; the ONNX graph optimiser (on by default)
+    is skipped to halve the export time (the slow ``test_trained`` and the entry-point test export with it)."""
     from viden.deploy.export import export_artifact
     from viden.deploy.settings import settings_from_config
     from viden.models.io import load_policy
 
     policy, config = load_policy(tiny_ckpt)
     settings = settings_from_config(config, policy.config, go2)
-    return export_artifact(policy, settings, tmp_path_factory.mktemp("artifact"))
+    return export_artifact(policy, settings, tmp_path_factory.mktemp("artifact"), optimize=False)
 
 
 @pytest.fixture(autouse=True)

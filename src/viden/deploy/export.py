@@ -67,7 +67,11 @@ def _shapes(names: tuple[str, ...], tensors: tuple) -> dict[str, list[int]]:
 
 
 def export_artifact(
-    policy: nn.Module, settings: RunnerSettings, out: str | Path, formats: tuple[str, ...] = ("onnx", "torchscript")
+    policy: nn.Module,
+    settings: RunnerSettings,
+    out: str | Path,
+    formats: tuple[str, ...] = ("onnx", "torchscript"),
+    optimize: bool = True,
 ) -> Path:
     """Writes the artifact of ``policy`` for ``settings`` into ``out`` (created) and returns the folder.
 
@@ -76,6 +80,8 @@ def export_artifact(
         settings: deployment settings, saved as ``runner.yaml``.
         out: folder.
         formats: "onnx" and / or "torchscript".
+        optimize: run onnxscript's graph optimiser on the ONNX graphs (about 10 % faster in ONNX Runtime
+            on the paper-size planner; doubles the export time).
     """
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -92,7 +98,7 @@ def export_artifact(
             ):
                 torch.onnx.export(
                     module, args, str(out / f"{name}.onnx"), input_names=list(ins), output_names=list(outs),
-                    opset_version=OPSET, dynamo=True, external_data=False, optimize=True, verbose=False,
+                    opset_version=OPSET, dynamo=True, external_data=False, optimize=optimize, verbose=False,
                 )  # fmt: skip
             graphs["onnx"] = {"encoder": "encoder.onnx", "planner": "planner.onnx", "opset": OPSET}
         if "torchscript" in formats:
