@@ -208,6 +208,7 @@ def run_trials(
         return
     ctx = mp.get_context(start_method)
     with ProcessPoolExecutor(workers, mp_context=ctx, initializer=_init_worker, initargs=args) as pool:
-        futures = [pool.submit(_run, t) for t in trials]
+        longest_first = sorted(trials, key=lambda t: -t.scene.time_limit)  # less idle tail at the end
+        futures = [pool.submit(_run, t) for t in longest_first]
         for f in as_completed(futures):
             yield f.result()
