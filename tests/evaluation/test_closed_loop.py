@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from viden.evaluation.closed_loop import run_trial, run_trials
 from viden.evaluation.policies import load_runner
@@ -68,3 +69,13 @@ def test_tiny_viden_through_the_runner_is_deterministic_across_workers(tiny_ckpt
     assert serial == parallel
     a, b = (r for r in serial if r["scene"] == "ahead")
     assert a["seed"] != b["seed"] and a["path_length"] != b["path_length"]  # runs differ by their noise
+
+
+def test_a_policy_the_runner_cannot_drive_is_refused_clearly(tmp_path):
+    from viden.evaluation.policies import check_runnable
+
+    meta = {"model_cfg": {"_target_": "viden.models.baselines.BCConvMLP"}}
+    with pytest.raises(ValueError, match="split encode_frames"):
+        check_runnable("bc.ckpt", meta)
+    check_runnable("v.ckpt", {"model_cfg": {"_target_": "viden.models.viden.ViDEN"}})
+    check_runnable("straight", {})

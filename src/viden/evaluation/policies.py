@@ -72,6 +72,24 @@ def checkpoint_config(checkpoint: str) -> dict[str, Any]:
     return {"config": meta.get("config") or {}, "model_cfg": meta.get("model_cfg") or {}}
 
 
+def check_runnable(checkpoint: str, meta: dict[str, Any]) -> None:
+    """Raises a clear error when the deploy runner cannot drive the checkpoint's policy class.
+
+    The runner (and so the closed loop) needs the split ``encode_frames`` / ``condition`` / ``sample`` API.
+    """
+    if str(checkpoint) == STRAIGHT:
+        return
+    from hydra.utils import get_class
+
+    target = (meta.get("model_cfg") or {}).get("_target_")
+    if target and not hasattr(get_class(target), "encode_frames"):
+        raise ValueError(
+            f"{checkpoint}: the deploy runner drives policies with the split encode_frames/condition/sample API "
+            f"(ViDEN and its variants); {target} has none, so it cannot be evaluated closed loop yet "
+            "(suite=offline works for it)"
+        )
+
+
 def _hydra_choice(checkpoint: Path, group: str) -> str | None:
     """The Hydra choice of ``group`` of the run that wrote ``<run>/checkpoints/<ckpt>``, if recorded."""
     for run in (checkpoint.parent.parent, checkpoint.parent):

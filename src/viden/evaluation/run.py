@@ -20,7 +20,14 @@ from tqdm import tqdm
 
 from viden.evaluation.closed_loop import TrialResult, default_workers, run_trials
 from viden.evaluation.plots import finetune_curve, scene_trajectories, success_bars
-from viden.evaluation.policies import BACKENDS, checkpoint_config, export_for_eval, model_name, row_labels
+from viden.evaluation.policies import (
+    BACKENDS,
+    check_runnable,
+    checkpoint_config,
+    export_for_eval,
+    model_name,
+    row_labels,
+)
 from viden.evaluation.report import markdown, merge_results, summarize, write_results
 from viden.evaluation.suites import Suite, load_suite, make_trials
 
@@ -162,6 +169,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     if suite.kind == "offline":
         results["models"] = _offline(cfg, checkpoints, names, labels)
     else:
+        for c, meta in zip(checkpoints, metas):
+            check_runnable(c, meta)
         workers = int(cfg.workers) if cfg.workers else default_workers()
         summary, trials, wall = evaluate_closed_loop(
             suite,
