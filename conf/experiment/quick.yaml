@@ -10,7 +10,7 @@ data:
   batch_size: 32
   normalizer_windows: 5000
   synth:
-    n_demos: 40
+    n_demos: 60
 
 size:
   token_dim: 128

@@ -69,12 +69,12 @@ def test_walk_replans_towards_a_walking_human():
     assert_person_like(walk)
 
 
-def test_chosen_starts_give_demos_of_about_15_to_40_s():
+def test_chosen_starts_give_demos_of_about_8_to_20_s():
     world = World(scene(Target(start=(3.5, 1.0))))
     walks = [Demonstrator().walk_to_target(world, np.random.default_rng(seed)) for seed in range(6)]
     assert all(w is not None for w in walks)
     durations = [w.stamp[-1] for w in walks]
-    assert 15.0 <= np.median(durations) <= 40.0 and max(durations) <= 60.0
+    assert 8.0 <= np.median(durations) <= 20.0 and max(durations) <= 40.0
     for w in walks:
         assert_collision_free(world, w)
         assert math.hypot(*(w.human[-1] - w.pose[-1, :2])) <= 1.0

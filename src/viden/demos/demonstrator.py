@@ -76,8 +76,8 @@ class WalkerParams:
     plan_radius: float = 0.3
     corner_clearance: float = 0.25
     dwell: float = 0.5
-    duration_range: tuple[float, float] = (15.0, 40.0)
-    via_max_angle_deg: float = 70.0
+    duration_range: tuple[float, float] = (8.0, 20.0)
+    via_max_angle_deg: float = 35.0
     max_time: float = 90.0
 
 
