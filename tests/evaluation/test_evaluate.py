@@ -59,6 +59,8 @@ def test_tiny_checkpoint_and_straight_on_a_two_scene_suite(run_ckpt, scene_folde
     assert on_disk["seed"] == 7 and on_disk["robot"]["name"] == "go2" and on_disk["kind"] == "closed_loop"
     assert on_disk["checkpoints"] == [str(run_ckpt), "straight"]
     assert on_disk["levels"] == ["easy", "moderate"]
+    scenes = {"easy": {"scenes": ["ahead"], "runs": 2}, "moderate": {"scenes": ["blocked"], "runs": 2}}
+    assert on_disk["scenes"] == scenes
     assert list(on_disk["models"]) == ["viden", "straight"]
     for m in on_disk["models"].values():
         for lv in on_disk["levels"]:

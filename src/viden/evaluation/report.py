@@ -3,12 +3,14 @@
 ``results.json``::
 
     {"suite": str, "kind": "closed_loop" | "offline", "seed": int, "robot": {RobotSpec fields},
-     "levels": [level, ...], "published": {model name: {"label": str, level: percent}},
+     "levels": [level, ...], "scenes": {level: {"scenes": [scene name, ...], "runs": int}},
+     "published": {model name: {"label": str, level: percent}},
      "models": {row label: {"name": str, "checkpoint": str, "minutes": float | null,
                             "levels": {level: {"successes", "trials", "rate", "collisions", "timeouts",
                                                "mean_time_to_goal", "mean_path_length", "mean_min_clearance"}},
                             "offline": {...} (offline suites)}},
-     "trials": [per-trial rows, see TrialResult.row], "wall_s": float, "trials_per_s": float}
+     "trials": [per-trial rows, see TrialResult.row], "wall_s": float, "trials_per_s": float,
+     "workers": int, "backend": "eager" | "onnx"}
 
 Cells read "84% (21/25)" like the paper's Table I; rows are models, columns are levels.
 """
@@ -154,6 +156,7 @@ def merge_results(paths: Iterable[str | Path]) -> dict[str, Any]:
             merged["checkpoints"].append(m.get("checkpoint"))
         merged["trials"] += [{**t, "model": t["model"] + offset} for t in r.get("trials", [])]
         merged["sources"].append(str(p))
+        merged.setdefault("scenes", {}).update(r.get("scenes") or {})
         for lv in r["levels"]:
             if lv not in merged["levels"]:
                 merged["levels"].append(lv)

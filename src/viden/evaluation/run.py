@@ -162,6 +162,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         "robot": asdict(robot),
         "checkpoints": checkpoints,
         "levels": [lv.name for lv in suite.levels],
+        "scenes": {lv.name: {"scenes": [sc.name for sc in lv.scenes], "runs": lv.runs} for lv in suite.levels},
         "published": suite.published,
         "models": {},
         "trials": [],
