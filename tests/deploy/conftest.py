@@ -1,4 +1,5 @@
-"""Fixtures of the deploy tests: a tiny ViDEN with a fitted-looking normaliser, saved as a checkpoint."""
+"""Fixtures of the deploy tests: a tiny ViDEN (and tiny regression baselines) with a fitted-looking normaliser,
+saved as checkpoints."""
 
 from __future__ import annotations
 
@@ -32,6 +33,36 @@ def tiny_policy(seed: int = 0):
     torch.manual_seed(seed)
     policy = ViDEN(VidenConfig(**TINY), Normalizer(torch.tensor([-0.03, -0.12]), torch.tensor([0.15, 0.12]), 0.15))
     return policy.eval()
+
+
+TINY_EFFNET = dict(context=2, horizon=32, image_size=(32, 32), width_mult=0.25, depth_mult=0.34, dropout=0.0)
+BASELINES = {  # the regression baselines at tiny sizes: (policy class, config class, config fields)
+    "bc_convmlp": ("BCConvMLP", "BCConvMLPConfig", dict(TINY_EFFNET, target_dim=8, hidden=(32,))),
+    "vint_relative": (
+        "ViNTRelative",
+        "ViNTRelativeConfig",
+        dict(TINY_EFFNET, token_dim=16, n_layers=1, n_heads=2, hidden=(32,)),
+    ),
+}
+
+
+def tiny_baseline(name: str, seed: int = 0):
+    """A randomly initialised tiny regression baseline (``BASELINES`` key) with :func:`tiny_policy`'s normaliser."""
+    from viden.data.normalize import Normalizer
+    from viden.models import baselines
+
+    policy_cls, config_cls, fields = BASELINES[name]
+    torch.manual_seed(seed)
+    norm = Normalizer(torch.tensor([-0.03, -0.12]), torch.tensor([0.15, 0.12]), 0.15)
+    return getattr(baselines, policy_cls)(getattr(baselines, config_cls)(**fields), norm).eval()
+
+
+def baseline_cfg(name: str) -> dict:
+    """The Hydra model config of :func:`tiny_baseline` (what a training run stores in its checkpoint)."""
+    policy_cls, config_cls, fields = BASELINES[name]
+    cfg = {k: list(v) if isinstance(v, tuple) else v for k, v in fields.items()}
+    module = "viden.models.baselines"
+    return {"_target_": f"{module}.{policy_cls}", "config": {"_target_": f"{module}.{config_cls}", **cfg}}
 
 
 def model_cfg() -> dict:

@@ -1,6 +1,6 @@
 """The runner's backend interface and its ONNX Runtime implementation (numpy and onnxruntime only).
 
-A backend runs the two halves of the policy (see :mod:`viden.deploy.graphs`):
+A backend of a policy with ViDEN's split API runs the two halves of the policy (see :mod:`viden.deploy.graphs`):
 
 - ``encode(depth (N, 1, H, W), target (N, 2), target_seen (N,)) -> (tokens (N, D), features (N, D))``:
   frame tokens and depth-CNN features (the memory token's input), run once per new frame (N = 1) by the
@@ -8,6 +8,10 @@ A backend runs the two halves of the policy (see :mod:`viden.deploy.graphs`):
 - ``plan(inputs) -> (action (h, 4), waypoints (h, 3))``: transformer condition, the fixed-step DDIM loop
   from the given noise, and the normaliser with the robot's beta. ``inputs`` holds
   :data:`PLANNER_INPUTS` with batch 1.
+
+A backend of any other policy (the plain policy API ``predict(obs)``: the regression baselines) has no
+``encode``; its ``plan`` takes :data:`OBSERVATION_INPUTS` (the observation of :mod:`viden.keys` assembled
+from the buffered frames, plus noise and beta). ``planner_inputs`` says which of the two a backend takes.
 """
 
 from __future__ import annotations
@@ -16,6 +20,8 @@ from pathlib import Path
 from typing import Protocol
 
 import numpy as np
+
+from viden import keys
 
 ENCODER_INPUTS = ("depth", "target", "target_seen")
 """(1, 1, 1, H, W), (1, 1, 2), (1, 1) float32: one frame."""
@@ -32,6 +38,8 @@ PLANNER_INPUTS = (
     "noise",  # (1, h, 4) initial DDIM sample
     "beta",  # (1,) the robot's metres per waypoint step
 )
+OBSERVATION_INPUTS = (*keys.OBSERVATION_KEYS, "noise", "beta")
+"""Batch 1, shapes of :mod:`viden.keys` (DEPTH (1, C+1, 1, H, W) ... MEMORY_VALID (1,)), noise (1, h, 4), beta (1,)."""
 PLANNER_OUTPUTS = ("action", "waypoints")
 """(1, h, 4) normalised actions and (1, h, 3) (x, y, yaw) metres in the body frame."""
 
@@ -40,6 +48,7 @@ class Backend(Protocol):
     """What :class:`viden.deploy.runner.PolicyRunner` calls."""
 
     name: str
+    planner_inputs: tuple[str, ...]  # PLANNER_INPUTS (cached frame tokens) or OBSERVATION_INPUTS (no encode)
 
     def encode(
         self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray
@@ -77,6 +86,7 @@ class OnnxBackend:
     """
 
     name = "onnx"
+    planner_inputs = PLANNER_INPUTS
 
     def __init__(self, encoder: str | Path, planner: str | Path, threads: int = 2, spin: bool = False):
         self.encoder = ort_session(encoder, threads, spin)

@@ -5,6 +5,10 @@ DDIM loop unrolled over its fixed timesteps. ONNX uses torch's dynamo exporter (
 TorchScript-based ONNX exporter mis-converts the transformer's key-padding mask, so it is not used.
 TorchScript graphs come from ``torch.jit.trace`` of the same modules. The transformer's fused "fast path"
 kernel cannot be exported and is switched off while exporting.
+
+Only policies with ViDEN's split API (``encode_frames`` / ``condition`` / ``sample``: ViDEN and its variants)
+export; the regression baselines raise :class:`NotExportableError` and run eagerly
+(``PolicyRunner.from_checkpoint``; ``eval.py backend=onnx`` falls back to eager for them).
 """
 
 from __future__ import annotations
@@ -30,6 +34,27 @@ from viden.deploy.settings import RunnerSettings
 log = logging.getLogger(__name__)
 
 OPSET = 18
+
+
+class NotExportableError(ValueError):
+    """The policy has no split API, so it has no encoder + planner artifact (it runs eagerly)."""
+
+
+def exportable(policy: nn.Module) -> bool:
+    """Whether ``policy`` has ViDEN's split API, which the artifact's encoder and planner graphs wrap."""
+    return all(hasattr(policy, name) for name in ("encode_frames", "condition", "sample"))
+
+
+def check_exportable(policy: nn.Module) -> None:
+    """Raises :class:`NotExportableError` naming the policy's class when it cannot be exported."""
+    if not exportable(policy):
+        cls = type(policy)
+        raise NotExportableError(
+            f"export: {cls.__module__}.{cls.__qualname__} has no split encode_frames/condition/sample API, so it "
+            "cannot be exported as the encoder + planner artifact; it runs eagerly through its predict() "
+            "(PolicyRunner.from_checkpoint / from_policy, eval.py backend=eager; eval.py backend=onnx falls back "
+            "to eager for it)"
+        )
 
 
 @contextlib.contextmanager
@@ -82,7 +107,11 @@ def export_artifact(
         formats: "onnx" and / or "torchscript".
         optimize: run onnxscript's graph optimiser on the ONNX graphs (about 10 % faster in ONNX Runtime
             on the paper-size planner; doubles the export time).
+
+    Raises:
+        NotExportableError: ``policy`` has no split API (a regression baseline); nothing is written.
     """
+    check_exportable(policy)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     policy = policy.eval()

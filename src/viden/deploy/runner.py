@@ -9,6 +9,10 @@ and denormalises with the robot's beta. Everything that is unsafe ends in ``stop
 
 Backends: eager PyTorch (``from_policy`` / ``from_checkpoint``) or an exported artifact
 (``from_artifact``: ONNX Runtime, needing neither torch nor the training code, or TorchScript).
+A policy without ViDEN's split API (the regression baselines) runs eagerly through its plain ``predict``
+(``viden.deploy.torch_backends.ObservationBackend``): the context, memory and goal are the same, but
+instead of cached tokens the planner gets the observation dict of :mod:`viden.keys` assembled from the
+buffered frames.
 """
 
 from __future__ import annotations
@@ -20,10 +24,11 @@ from pathlib import Path
 
 import numpy as np
 
+from viden import keys
 from viden.data.depth import normalize_depth, resize_depth
 from viden.demos.target import target_from_box
-from viden.deploy.backends import Backend
-from viden.deploy.context import ContextBuffer, DetectionMemory, Frame, deploy_goal
+from viden.deploy.backends import OBSERVATION_INPUTS, Backend
+from viden.deploy.context import ContextBuffer, DetectionMemory, Frame, MemoryInputs, deploy_goal
 from viden.deploy.safety import check_inputs, check_outputs, check_stamp, clip_steps
 from viden.deploy.settings import RunnerSettings
 
@@ -60,10 +65,12 @@ class PolicyRunner:
     """Runs a policy frame by frame with cached encoder features.
 
     Args:
-        backend: eager, TorchScript or ONNX (see :mod:`viden.deploy.backends`).
+        backend: eager, TorchScript or ONNX (see :mod:`viden.deploy.backends`); one whose
+            ``planner_inputs`` are :data:`~viden.deploy.backends.OBSERVATION_INPUTS` plans from the
+            assembled observation (nothing to cache).
         settings: deployment settings (robot beta, context, goal lambda, camera ...).
         cache_features: encode each frame once when it arrives (True) or re-encode all C + 1 context
-            frames every step (False: the naive baseline; same outputs).
+            frames every step (False: the naive baseline; same outputs). Unused by an observation backend.
         seed: of the initial DDIM noise when ``step`` gets none.
         clock: "now" for the staleness check when ``step`` gets no ``now`` (e.g. ``time.time`` on a robot
             whose stamps use that clock); None = no staleness check unless ``now`` is given.
@@ -80,7 +87,9 @@ class PolicyRunner:
         clock=None,
         warmup: bool = True,
     ):
-        self.backend, self.settings, self.cache_features = backend, settings, cache_features
+        self.backend, self.settings = backend, settings
+        self.observes = tuple(backend.planner_inputs) == OBSERVATION_INPUTS  # plans from raw observations
+        self.cache_features = cache_features and not self.observes
         self.seed, self.clock = seed, clock
         self.buffer = ContextBuffer(settings.context_offsets(), tolerance=0.5 * settings.frame_dt)
         self.memory = DetectionMemory(settings.memory_max_age)
@@ -92,10 +101,18 @@ class PolicyRunner:
 
     @classmethod
     def from_policy(cls, policy, settings: RunnerSettings, **kwargs) -> PolicyRunner:
-        """An eager-PyTorch runner of a ViDEN ``nn.Module``."""
-        from viden.deploy.torch_backends import TorchBackend
+        """An eager-PyTorch runner of a policy ``nn.Module``.
 
-        return cls(TorchBackend.from_policy(policy, settings.num_steps), settings, **kwargs)
+        ViDEN (``encode_frames`` / ``condition`` / ``sample``) gets the caching :class:`TorchBackend`; any other
+        policy (``predict`` + ``normalizer``: the regression baselines) the :class:`ObservationBackend`.
+        """
+        from viden.deploy.torch_backends import ObservationBackend, TorchBackend
+
+        if hasattr(policy, "encode_frames"):
+            backend = TorchBackend.from_policy(policy, settings.num_steps)
+        else:
+            backend = ObservationBackend(policy, settings.num_steps)
+        return cls(backend, settings, **kwargs)
 
     @classmethod
     def from_checkpoint(cls, ckpt: str | Path, robot, ema: bool = True, settings: dict | None = None, **kwargs):
@@ -148,27 +165,69 @@ class PolicyRunner:
     def warmup(self, runs: int = 2) -> None:
         """Runs the backend on blank inputs (the runner's state is untouched)."""
         s = self.settings
-        x = np.zeros((1, 1, *s.image_size), np.float32)
+        frame = Frame(0.0, np.zeros((1, *s.image_size), np.float32), np.zeros(2, np.float32), False)
+        self._encode(frame)
+        no_memory = MemoryInputs(None, np.zeros(2, np.float32), 0.0, 0.0)
+        noise = np.zeros((s.horizon, 4), np.float32)
         for _ in range(runs):
-            tok, feat = self.backend.encode(x, np.zeros((1, 2), np.float32), np.zeros(1, np.float32))
-            mem, noise = self.memory.query(0.0, None), np.zeros((s.horizon, 4), np.float32)
             self.backend.plan(
-                self._inputs(np.repeat(tok, s.context + 1, 0), np.zeros(2, np.float32), 1.0, mem, feat[0], noise)
+                self._inputs(frame, [frame] * (s.context + 1), no_memory, np.zeros(2, np.float32), 1.0, noise)
             )
 
-    def _inputs(self, tokens, goal, goal_mask, mem, mem_features, noise) -> dict[str, np.ndarray]:
-        """The planner's inputs (batch 1) from one step's parts (memory features are zeroed without a memory)."""
-        return {
-            "frame_tokens": tokens[None],
+    def _encode(self, frame: Frame) -> None:
+        """Caches the frame's token and depth-CNN features when this runner caches them."""
+        if self.cache_features:
+            seen = np.array([float(frame.seen)], np.float32)
+            tok, feat = self.backend.encode(frame.depth[None], frame.target[None], seen)
+            frame.tokens, frame.features = tok[0], feat[0]
+
+    def _inputs(
+        self, frame: Frame, ctx: list[Frame], mem: MemoryInputs, goal: np.ndarray, goal_mask: float, noise: np.ndarray
+    ) -> dict[str, np.ndarray]:
+        """The planner's inputs (batch 1) from one step's parts.
+
+        Args:
+            frame: the current frame; ctx: the C + 1 context frames, oldest first (the current one last).
+            mem: the memory inputs; goal (2,), goal_mask: the intermediate goal; noise: (h, 4).
+
+        Returns:
+            :data:`~viden.deploy.backends.PLANNER_INPUTS` (cached or re-encoded frame tokens, the memory frame's
+            depth-CNN features, zeroed without a memory) or, for an observation backend,
+            :data:`~viden.deploy.backends.OBSERVATION_INPUTS` (the buffered frames' preprocessed depth and
+            targets, the memory frame's depth, zeroed without a memory).
+        """
+        common = {
             "goal": goal[None],
             "goal_mask": np.array([goal_mask], np.float32),
-            "memory_features": (mem_features if mem.frame is not None else np.zeros_like(mem_features))[None],
             "memory_target": mem.target[None],
             "memory_age": np.array([mem.age], np.float32),
             "memory_valid": np.array([mem.valid], np.float32),
             "noise": noise[None],
             "beta": np.array([self.settings.beta], np.float32),
         }
+        if self.observes:
+            mem_depth = mem.frame.depth if mem.frame is not None else np.zeros_like(frame.depth)  # (1, H, W)
+            return {
+                keys.DEPTH: np.stack([f.depth for f in ctx])[None],  # (1, C+1, 1, H, W)
+                keys.TARGET: np.stack([f.target for f in ctx])[None],  # (1, C+1, 2)
+                keys.TARGET_SEEN: np.array([[float(f.seen) for f in ctx]], np.float32),  # (1, C+1)
+                keys.MEMORY_DEPTH: mem_depth[None],  # (1, 1, H, W)
+                **common,
+            }
+        if self.cache_features:
+            tokens = np.stack([f.tokens for f in ctx])  # (C+1, D)
+            mem_features = (mem.frame or frame).features  # (D,)
+        else:  # the naive baseline: every context frame and the memory frame through the encoder again
+            again = [*ctx, mem.frame] if mem.frame is not None else ctx
+            tok, feat = self.backend.encode(
+                np.stack([f.depth for f in again]),
+                np.stack([f.target for f in again]),
+                np.array([float(f.seen) for f in again], np.float32),
+            )
+            tokens, mem_features = tok[: len(ctx)], feat[-1]
+        if mem.frame is None:
+            mem_features = np.zeros_like(mem_features)
+        return {"frame_tokens": tokens[None], "memory_features": mem_features[None], **common}
 
     # ---- one frame ----
 
@@ -236,32 +295,19 @@ class PolicyRunner:
         seen = target is not None
         tgt = np.zeros(2, np.float32) if target is None else target.astype(np.float32)
         frame = Frame(stamp, x, tgt, seen)
-        if self.cache_features:
-            tok, feat = self.backend.encode(x[None], tgt[None], np.array([float(seen)], np.float32))
-            frame.tokens, frame.features = tok[0], feat[0]
+        self._encode(frame)
         self.buffer.add(frame)
         if seen:
             self.memory.update(frame, odom)
         ctx = self.buffer.select(stamp)
         mem = self.memory.query(stamp, odom)
-        if self.cache_features:
-            tokens = np.stack([f.tokens for f in ctx])  # (C+1, D)
-            mem_features = (mem.frame or frame).features  # (D,); zeroed by _inputs without a memory
-        else:  # the naive baseline: every context frame and the memory frame through the encoder again
-            again = [*ctx, mem.frame] if mem.frame is not None else ctx
-            tok, feat = self.backend.encode(
-                np.stack([f.depth for f in again]),
-                np.stack([f.target for f in again]),
-                np.array([float(f.seen) for f in again], np.float32),
-            )
-            tokens, mem_features = tok[: len(ctx)], feat[-1]
         goal, goal_mask = deploy_goal(None if target is None else tgt, mem, s.goal_lambda)
         if noise is None:
             noise = self.rng.standard_normal((s.horizon, 4)).astype(np.float32)
         noise = np.asarray(noise, np.float32)
         if noise.shape != (s.horizon, 4) or not np.isfinite(noise).all():
             return self._stop(f"noise must be finite with shape ({s.horizon}, 4), got {noise.shape}", start, target)
-        action, waypoints = self.backend.plan(self._inputs(tokens, goal, goal_mask, mem, mem_features, noise))
+        action, waypoints = self.backend.plan(self._inputs(frame, ctx, mem, goal, goal_mask, noise))
         reason = check_outputs(action, waypoints)
         if reason:
             return self._stop(reason, start, target)

@@ -128,7 +128,8 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
             then the training defaults apply). Read: ``data.spacing``, ``data.goal_lambda``,
             ``data.memory_max_age``, ``data.max_depth`` (``conf/data/h5.yaml``) and ``data.rate_hz`` when
             present (the demo files' rate is not part of the config; 10 Hz, the project's rate, otherwise).
-        model_config: the policy's config (``VidenConfig``): context, horizon, image size, DDIM steps.
+        model_config: the policy's config (``VidenConfig``, or a baseline's): context, horizon, image size,
+            DDIM steps (``infer_steps``; a config without it, a regression baseline's, keeps the default).
         robot: a ``viden.sim.robots.RobotSpec`` (name, max_lin, max_ang, holonomic).
         **overrides: any :class:`RunnerSettings` field, e.g. ``goal_lambda=2.0``.
     """
@@ -146,7 +147,7 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
         rate_hz=rate_hz,
         horizon=int(model_config.horizon),
         execute=min(16, int(model_config.horizon)),
-        num_steps=int(model_config.infer_steps),
+        num_steps=int(getattr(model_config, "infer_steps", RunnerSettings.num_steps)),  # regression: unused
         goal_lambda=float(_get(data, "goal_lambda", 2.5)),
         memory_max_age=_get(data, "memory_max_age", 10.0, none_ok=True),
         image_size=image_size,

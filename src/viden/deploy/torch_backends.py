@@ -1,4 +1,9 @@
-"""Backends that run torch modules: the eager policy, or the TorchScript graphs of an exported artifact."""
+"""Backends that run torch modules: the eager policy, or the TorchScript graphs of an exported artifact.
+
+:class:`TorchBackend` runs ViDEN's split API (cached frame tokens); :class:`ObservationBackend` runs any
+policy through its plain ``predict(obs)`` (the regression baselines), on the observation the runner
+assembles from its buffered frames.
+"""
 
 from __future__ import annotations
 
@@ -9,7 +14,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from viden.deploy.backends import PLANNER_INPUTS
+from viden import keys
+from viden.deploy.backends import OBSERVATION_INPUTS, PLANNER_INPUTS
 from viden.deploy.graphs import FrameEncoder, Planner
 
 
@@ -21,6 +27,8 @@ class TorchBackend:
         planner: module taking :data:`PLANNER_INPUTS` -> (action, waypoints).
         name: "eager" or "torchscript".
     """
+
+    planner_inputs = PLANNER_INPUTS
 
     def __init__(self, encoder: nn.Module, planner: nn.Module, name: str):
         self.encoder, self.planner, self.name = encoder, planner, name
@@ -49,4 +57,34 @@ class TorchBackend:
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         args = [torch.from_numpy(np.ascontiguousarray(inputs[k], np.float32)) for k in PLANNER_INPUTS]
         action, waypoints = self.planner(*args)
+        return action[0].numpy(), waypoints[0].numpy()
+
+
+class ObservationBackend:
+    """The eager backend of a policy with only the plain policy API (no per-frame encoder to cache).
+
+    ``plan`` gets :data:`OBSERVATION_INPUTS` (batch 1), calls ``policy.predict(obs, num_steps, noise)`` and
+    ``policy.normalizer.unnormalize(action, beta)``.
+
+    Args:
+        policy: an ``nn.Module`` with ``predict`` -> (B, h, 4) normalised actions and ``normalizer`` (put in
+            eval mode).
+        num_steps: passed to ``predict`` (DDIM steps; the regression baselines ignore it).
+    """
+
+    name = "eager"
+    planner_inputs = OBSERVATION_INPUTS
+
+    def __init__(self, policy: nn.Module, num_steps: int):
+        self.policy, self.num_steps = policy.eval(), int(num_steps)
+
+    def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray):
+        raise TypeError(f"{type(self.policy).__name__} has no per-frame encoder: the runner plans from observations")
+
+    @torch.inference_mode()
+    def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        t = {k: torch.from_numpy(np.ascontiguousarray(inputs[k], np.float32)) for k in OBSERVATION_INPUTS}
+        obs = {k: t[k] for k in keys.OBSERVATION_KEYS}
+        action = self.policy.predict(obs, num_steps=self.num_steps, noise=t["noise"])  # (1, h, 4)
+        waypoints = self.policy.normalizer.unnormalize(action, t["beta"][:, None, None])  # (1, h, 3)
         return action[0].numpy(), waypoints[0].numpy()
