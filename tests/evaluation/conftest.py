@@ -1,4 +1,5 @@
-"""Fixtures of the evaluation tests: hand-made scenes with known outcomes and a tiny random ViDEN checkpoint."""
+"""Fixtures of the evaluation tests: hand-made scenes with known outcomes and tiny random ViDEN and baseline
+checkpoints."""
 
 from __future__ import annotations
 
@@ -80,3 +81,30 @@ def tiny_ckpt(tmp_path_factory) -> Path:
                  "config": {"_target_": "viden.models.viden.VidenConfig", **cfg}}  # fmt: skip
     path = tmp_path_factory.mktemp("ckpt") / "tiny.ckpt"
     return save_policy(path, policy, model_cfg, {"model_name": "viden", "data": {"rate_hz": 10.0}})
+
+
+TINY_EFFNET = dict(context=2, horizon=32, image_size=[32, 32], width_mult=0.25, depth_mult=0.34, dropout=0.0)
+BASELINES = {  # the regression baselines of Table I at tiny sizes: model name -> (class, config class, fields)
+    "bc_convmlp": ("BCConvMLP", "BCConvMLPConfig", dict(TINY_EFFNET, target_dim=8, hidden=[32])),
+    "vint_relative": ("ViNTRelative", "ViNTRelativeConfig",
+                      dict(TINY_EFFNET, token_dim=16, n_layers=1, n_heads=2, hidden=[32])),
+}  # fmt: skip
+
+
+@pytest.fixture(scope="session")
+def baseline_ckpts(tmp_path_factory) -> dict[str, Path]:
+    """Randomly initialised tiny ``bc_convmlp`` and ``vint_relative`` saved with ``save_policy`` (model names kept)."""
+    from viden.data.normalize import Normalizer
+    from viden.models import baselines
+    from viden.models.io import save_policy
+
+    folder, paths = tmp_path_factory.mktemp("baselines"), {}
+    for name, (policy_cls, config_cls, fields) in BASELINES.items():
+        torch.manual_seed(0)
+        norm = Normalizer(torch.tensor([-0.03, -0.12]), torch.tensor([0.15, 0.12]), 0.15)
+        policy = getattr(baselines, policy_cls)(getattr(baselines, config_cls)(**fields), norm).eval()
+        mod = "viden.models.baselines"
+        model_cfg = {"_target_": f"{mod}.{policy_cls}", "config": {"_target_": f"{mod}.{config_cls}", **fields}}
+        config = {"model_name": name, "data": {"rate_hz": 10.0}}
+        paths[name] = save_policy(folder / f"{name}.ckpt", policy, model_cfg, config)
+    return paths

@@ -71,11 +71,25 @@ def test_tiny_viden_through_the_runner_is_deterministic_across_workers(tiny_ckpt
     assert a["seed"] != b["seed"] and a["path_length"] != b["path_length"]  # runs differ by their noise
 
 
-def test_a_policy_the_runner_cannot_drive_is_refused_clearly(tmp_path):
+def test_baselines_are_runnable_and_a_class_without_either_api_is_refused():
     from viden.evaluation.policies import check_runnable
 
-    meta = {"model_cfg": {"_target_": "viden.models.baselines.BCConvMLP"}}
-    with pytest.raises(ValueError, match="split encode_frames"):
-        check_runnable("bc.ckpt", meta)
-    check_runnable("v.ckpt", {"model_cfg": {"_target_": "viden.models.viden.ViDEN"}})
+    for target in (
+        "viden.models.baselines.BCConvMLP",
+        "viden.models.baselines.ViNTRelative",
+        "viden.models.viden.ViDEN",
+    ):
+        check_runnable("m.ckpt", {"model_cfg": {"_target_": target}})
     check_runnable("straight", {})
+    with pytest.raises(ValueError, match=r"torch\.nn\.Linear has neither"):
+        check_runnable("x.ckpt", {"model_cfg": {"_target_": "torch.nn.Linear"}})
+
+
+@pytest.mark.parametrize("name", ["bc_convmlp", "vint_relative"])
+def test_a_baseline_drives_through_the_runner_deterministically(name, baseline_ckpts, go2, scenes):
+    runner = load_runner(str(baseline_ckpts[name]), go2)
+    assert runner.observes and runner.settings.image_size == (32, 32) and runner.settings.timeout_ms >= 1e6
+    trial = _trial(scenes.straight_ahead(time_limit=1.0))
+    a, b = run_trials([trial, trial], [str(baseline_ckpts[name])], go2)  # one torch thread, as eval runs
+    assert a.frames == 10 and a.stops == 0 and a.path_length > 0  # a random regressor still moves
+    assert a.row() == b.row()

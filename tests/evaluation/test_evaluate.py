@@ -124,3 +124,25 @@ def test_a_checkpoint_trained_at_experiment_tiny_end_to_end(trained_ckpt, scene_
     assert s["successes"] + s["collisions"] + s["timeouts"] == s["trials"] == 1
     offline, _ = _eval(helpers, tmp_path / "offline", f"checkpoint={trained_ckpt}", "suite=offline")
     assert offline["models"]["viden"]["offline"]["demos"] == 1  # the training run's validation demo
+
+
+def test_the_regression_baselines_are_evaluated_closed_loop(baseline_ckpts, scene_folder, tmp_path, helpers, caplog):
+    """Table I's baseline rows: with backend=onnx (the eval default) they cannot be exported, so they run
+    eagerly (a logged note, recorded per model) instead of failing the table."""
+    ckpts = [str(baseline_ckpts["bc_convmlp"]), str(baseline_ckpts["vint_relative"]), "straight"]
+    with caplog.at_level("INFO", logger="viden.evaluation.policies"):
+        results, out = _eval(helpers, tmp_path, f"checkpoints=[{','.join(ckpts)}]", "backend=onnx", "suite=scenes",
+                             f"suite.path={scene_folder}", "runs=1", "gifs=0", "trajectory_plots=false")  # fmt: skip
+    assert sum("runs eagerly" in r.getMessage() for r in caplog.records) == 2
+    assert not (out / "artifacts").exists() and results["backend"] == "onnx"
+    assert list(results["models"]) == ["bc_convmlp", "vint_relative", "straight"]
+    assert [m["backend"] for m in results["models"].values()] == ["eager", "eager", "reference"]
+    for m in results["models"].values():
+        for lv in ("easy", "moderate"):
+            s = m["levels"][lv]
+            assert s["trials"] == 1 and s["successes"] + s["collisions"] + s["timeouts"] == 1
+    rows = results["trials"]
+    assert len(rows) == 6 and sorted(r["model"] for r in rows) == [0, 0, 1, 1, 2, 2]
+    assert all(r["success"] + r["collision"] + r["timeout"] == 1 and r["stops"] == 0 for r in rows)
+    assert all(r["frames"] > 0 for r in rows)
+    assert "| bc_convmlp |" in (out / "results.md").read_text()

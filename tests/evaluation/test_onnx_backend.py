@@ -20,3 +20,10 @@ def test_onnx_runner_drives_like_the_eager_one(tiny_ckpt, go2, scenes, tmp_path)
     assert (onnx.outcome, onnx.frames) == (eager.outcome, eager.frames)
     np.testing.assert_allclose(onnx.trajectory, eager.trajectory, atol=1e-3)
     assert export_for_eval("straight", go2, tmp_path / "none") is None
+
+
+def test_a_baseline_is_not_exported_and_loads_eagerly(baseline_ckpts, go2, tmp_path):
+    ckpt = str(baseline_ckpts["vint_relative"])
+    assert export_for_eval(ckpt, go2, tmp_path / "art") is None and not (tmp_path / "art").exists()
+    runner = load_runner(ckpt, go2, None)
+    assert runner.backend.name == "eager" and runner.observes

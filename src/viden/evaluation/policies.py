@@ -27,7 +27,8 @@ def load_runner(checkpoint: str, robot, artifact: str | Path | None = None):
         checkpoint: a checkpoint path, or ``"straight"``.
         robot: the robot it drives (sets beta).
         artifact: an artifact folder exported by :func:`export_for_eval` to run with ONNX Runtime (one
-            thread), or None for the eager PyTorch runner of the checkpoint.
+            thread), or None for the eager PyTorch runner of the checkpoint (ViDEN's caching backend, or the
+            observation backend of a policy with only ``predict``: the regression baselines).
 
     Returns:
         An object with ``settings``, ``reset()`` and ``step(depth, stamp, target=, odom=, noise=)``.
@@ -45,15 +46,23 @@ def export_for_eval(checkpoint: str, robot, folder: str | Path) -> Path | None:
     """Exports ``checkpoint`` for ``robot`` as an ONNX artifact (what ``deploy.py`` ships) into ``folder``.
 
     The exported runner matches the eager one to about 1e-4 (the deploy tests) and runs several times
-    faster on a CPU. Returns None for ``straight``.
+    faster on a CPU. Returns None for ``straight``, and for a policy that cannot be exported (no split
+    API: the regression baselines), which then runs eagerly (logged).
     """
     if str(checkpoint) == STRAIGHT:
         return None
-    from viden.deploy.export import export_artifact
+    from viden.deploy.export import export_artifact, exportable
     from viden.deploy.settings import settings_from_config
     from viden.models.io import load_policy
 
     policy, config = load_policy(checkpoint)
+    if not exportable(policy):
+        log.info(
+            "%s: %s has no exportable split API; it runs eagerly (PyTorch) in the closed loop",
+            checkpoint,
+            type(policy).__name__,
+        )
+        return None
     settings = settings_from_config(config, policy.config, robot, **SIM_SETTINGS)
     log.info("exporting %s to %s (ONNX) for the closed loop", checkpoint, folder)
     return export_artifact(policy, settings, folder, formats=("onnx",))
@@ -73,20 +82,20 @@ def checkpoint_config(checkpoint: str) -> dict[str, Any]:
 
 
 def check_runnable(checkpoint: str, meta: dict[str, Any]) -> None:
-    """Raises a clear error when the deploy runner cannot drive the checkpoint's policy class.
+    """Raises a clear error, before any trial runs, when the deploy runner cannot drive the checkpoint's policy.
 
-    The runner (and so the closed loop) needs the split ``encode_frames`` / ``condition`` / ``sample`` API.
+    The runner drives ViDEN's split ``encode_frames`` / ``condition`` / ``sample`` API (cached tokens) and any
+    policy with the plain ``predict(obs)`` API (the regression baselines, from the assembled observation).
     """
     if str(checkpoint) == STRAIGHT:
         return
     from hydra.utils import get_class
 
     target = (meta.get("model_cfg") or {}).get("_target_")
-    if target and not hasattr(get_class(target), "encode_frames"):
+    if target and not any(hasattr(get_class(target), name) for name in ("encode_frames", "predict")):
         raise ValueError(
             f"{checkpoint}: the deploy runner drives policies with the split encode_frames/condition/sample API "
-            f"(ViDEN and its variants); {target} has none, so it cannot be evaluated closed loop yet "
-            "(suite=offline works for it)"
+            f"or the plain predict(obs) API; {target} has neither, so it cannot be evaluated closed loop"
         )
 
 

@@ -6,11 +6,12 @@
      "levels": [level, ...], "scenes": {level: {"scenes": [scene name, ...], "runs": int}},
      "published": {model name: {"label": str, level: percent}},
      "models": {row label: {"name": str, "checkpoint": str, "minutes": float | null,
+                            "backend": "onnx" | "eager" | "reference" (closed loop: what ran it),
                             "levels": {level: {"successes", "trials", "rate", "collisions", "timeouts",
                                                "mean_time_to_goal", "mean_path_length", "mean_min_clearance"}},
                             "offline": {...} (offline suites)}},
      "trials": [per-trial rows, see TrialResult.row], "wall_s": float, "trials_per_s": float,
-     "workers": int, "backend": "eager" | "onnx"}
+     "workers": int, "backend": "eager" | "onnx" (asked for; baselines run eagerly under "onnx")}
 
 Cells read "84% (21/25)" like the paper's Table I; rows are models, columns are levels.
 """

@@ -28,6 +28,7 @@ from viden.evaluation.policies import (
     model_name,
     row_labels,
 )
+from viden.evaluation.reference import STRAIGHT
 from viden.evaluation.report import markdown, merge_results, summarize, write_results
 from viden.evaluation.suites import Suite, load_suite, make_trials
 
@@ -91,16 +92,15 @@ def evaluate_closed_loop(
     trajectory_plots: bool = True,
     progress: bool = True,
     backend: str = "eager",
+    artifacts: list[Path | None] | None = None,
 ) -> tuple[dict[str, dict], list[TrialResult], float]:
     """Runs every trial of ``suite`` for every checkpoint; returns (summary, results, wall seconds).
 
-    ``backend="onnx"`` first exports each checkpoint (``out/artifacts/m<i>``) and runs the exported runner.
+    ``backend="onnx"`` runs the exported runner of each checkpoint that exports (``artifacts``, default
+    :func:`export_artifacts` into ``out/artifacts/m<i>``) and the eager one of the others.
     """
-    if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
-    artifacts = [None] * len(checkpoints)
-    if backend == "onnx":
-        artifacts = [export_for_eval(c, robot, out / "artifacts" / f"m{i}") for i, c in enumerate(checkpoints)]
+    if artifacts is None:
+        artifacts = export_artifacts(checkpoints, robot, out, backend)
     trials = make_trials(suite, len(checkpoints), seed, gifs)
     log.info(
         "%s: %d trials (%d models x %s) on %s with %d workers",
@@ -135,6 +135,20 @@ def evaluate_closed_loop(
                     robot.radius,
                 )
     return summary, results, wall
+
+
+def export_artifacts(checkpoints: list[str], robot, out: Path, backend: str) -> list[Path | None]:
+    """Per checkpoint, the ONNX artifact the closed loop runs (``out/artifacts/m<i>``), or None = eager.
+
+    With ``backend="eager"`` all are None; with ``"onnx"`` a checkpoint that cannot be exported (a regression
+    baseline, no split API) gets None too and runs eagerly (a logged note), so that a table mixing ViDEN
+    and the baselines still runs.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    if backend == "eager":
+        return [None] * len(checkpoints)
+    return [export_for_eval(c, robot, out / "artifacts" / f"m{i}") for i, c in enumerate(checkpoints)]
 
 
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
@@ -173,6 +187,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         for c, meta in zip(checkpoints, metas):
             check_runnable(c, meta)
         workers = int(cfg.workers) if cfg.workers else default_workers()
+        artifacts = export_artifacts(checkpoints, robot, out, str(cfg.backend))
         summary, trials, wall = evaluate_closed_loop(
             suite,
             checkpoints,
@@ -185,12 +200,14 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             bool(cfg.trajectory_plots),
             bool(cfg.progress),
             str(cfg.backend),
+            artifacts,
         )
         for i, label in enumerate(labels):
             results["models"][label] = {
                 "name": names[i],
                 "checkpoint": checkpoints[i],
                 "minutes": minutes[i],
+                "backend": _backend(checkpoints[i], artifacts[i]),
                 "levels": summary[label],
             }
         results["trials"] = [r.row() for r in trials]
@@ -205,6 +222,11 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     _sweep_summary(out)
     print(markdown(results))  # the table, for people at the terminal
     return results
+
+
+def _backend(checkpoint: str, artifact: Path | None) -> str:
+    """What ran a model: "onnx" (its artifact), "eager" (PyTorch) or "reference" (the straight policy)."""
+    return "reference" if checkpoint == STRAIGHT else ("onnx" if artifact is not None else "eager")
 
 
 def _figures(results: dict[str, Any], folder: Path) -> None:
