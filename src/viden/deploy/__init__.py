@@ -2,7 +2,8 @@
 
 Modules: ``settings`` (what the runner needs to know, saved as ``runner.yaml``), ``context`` (context
 buffer, detection memory, intermediate goal), ``safety`` (stops and limits), ``backends`` (ONNX Runtime,
-numpy only), ``torch_backends`` (eager PyTorch, TorchScript), ``graphs`` (the exported modules),
+numpy only), ``torch_backends`` (eager PyTorch, TorchScript, and the
+observation backend of the regression baselines), ``graphs`` (the exported modules),
 ``runner`` (``PolicyRunner``), ``export`` (``deploy.py``), ``replay`` (bags), ``messages`` and ``ros2``.
 Nothing here imports Lightning, ``viden.training`` or the training data code; the ONNX path of the
 runner needs no torch either.
