@@ -12,6 +12,32 @@ defaults:
   - experiment: null
 
 task_name: train
+# The model= choice, stored in every checkpoint's config so eval tables can name their rows.
+model_name: ${hydra:runtime.choices.model}
 seed: 0
 # Resume: ckpt_path=<run>/checkpoints/last.ckpt continues where that run stopped.
 ckpt_path: null
+
+# Network size knobs read by conf/model/*.yaml (each model reads the ones it has); paper size here,
+# experiments (quick, tiny) scale every model at once.
+size:
+  token_dim: 256
+  cnn_channels: [32, 64, 128, 256]
+  target_dim: 64
+  n_layers: 4
+  n_heads: 4
+  unet_channels: [64, 128, 256]
+  step_embed_dim: 128
+  width_mult: 1.0        # EfficientNet multipliers of the baselines (1.0 = B0)
+  depth_mult: 1.0
+  mlp_hidden: [512, 256] # BC-ConvMLP's regression MLP
+  head_hidden: [256, 128] # ViNT-relative's regression head
+
+# What ViDEN's denoiser predicts and how DDIM spaces its steps (conf/model/viden.yaml reads these).
+# The paper's setting is epsilon prediction; experiment=quick uses "sample" (x_0) prediction, which
+# learns the goal conditioning within a CPU budget (docs/training.md has the measurement).
+diffusion:
+  prediction_type: epsilon
+  # diffusers' default "leading" spacing starts 5 DDIM steps at t = 80; "trailing" starts at t = 99 (pure
+  # noise), which suits x_0 prediction; with epsilon prediction t = 99 divides by sqrt(alpha_bar) ~ 5e-4.
+  timestep_spacing: leading

@@ -23,6 +23,11 @@ size:
   width_mult: 0.5
   depth_mult: 0.5
   mlp_hidden: [256, 128]
+  head_hidden: [256, 128]
+
+diffusion:
+  prediction_type: sample   # x_0 prediction: the goal conditioning is learned in minutes, not hours
+  timestep_spacing: trailing
 
 module:
   optimizer:

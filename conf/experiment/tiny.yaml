@@ -26,6 +26,7 @@ size:
   width_mult: 0.25
   depth_mult: 0.34
   mlp_hidden: [64]
+  head_hidden: [64]
 
 module:
   optimizer:

@@ -6,10 +6,10 @@ config:
   context: ${data.context}
   horizon: ${data.horizon}
   image_size: ${data.image_size}
-  width_mult: ${oc.select:size.width_mult,1.0}
-  depth_mult: ${oc.select:size.depth_mult,1.0}
+  width_mult: ${size.width_mult}
+  depth_mult: ${size.depth_mult}
   pretrained_path: null     # a local EfficientNet state dict; nothing is downloaded
-  target_dim: ${oc.select:size.target_dim,64}
-  hidden: ${oc.select:size.mlp_hidden,[512,256]}
+  target_dim: ${size.target_dim}
+  hidden: ${size.mlp_hidden}
   dropout: 0.1
   target_scale: 5.0

@@ -7,11 +7,11 @@ config:
   context: ${data.context}
   horizon: ${data.horizon}
   image_size: ${data.image_size}
-  token_dim: ${oc.select:size.token_dim,256}
-  cnn_channels: ${oc.select:size.cnn_channels,[32,64,128,256]}
-  target_dim: ${oc.select:size.target_dim,64}
-  n_layers: ${oc.select:size.n_layers,4}
-  n_heads: ${oc.select:size.n_heads,4}
+  token_dim: ${size.token_dim}
+  cnn_channels: ${size.cnn_channels}
+  target_dim: ${size.target_dim}
+  n_layers: ${size.n_layers}
+  n_heads: ${size.n_heads}
   dropout: 0.1
   use_memory: true
   use_target: true
@@ -23,5 +23,7 @@ config:
   infer_steps: 5            # DDIM steps at deployment
   beta_schedule: squaredcos_cap_v2
   clip_sample: true
-  unet_channels: ${oc.select:size.unet_channels,[64,128,256]}
-  step_embed_dim: ${oc.select:size.step_embed_dim,128}
+  prediction_type: ${diffusion.prediction_type}
+  timestep_spacing: ${diffusion.timestep_spacing}
+  unet_channels: ${size.unet_channels}
+  step_embed_dim: ${size.step_embed_dim}

@@ -6,13 +6,13 @@ config:
   context: ${data.context}
   horizon: ${data.horizon}
   image_size: ${data.image_size}
-  width_mult: ${oc.select:size.width_mult,1.0}
-  depth_mult: ${oc.select:size.depth_mult,1.0}
+  width_mult: ${size.width_mult}
+  depth_mult: ${size.depth_mult}
   pretrained_path: null
-  token_dim: ${oc.select:size.token_dim,256}
-  n_layers: ${oc.select:size.n_layers,4}
-  n_heads: ${oc.select:size.n_heads,4}
+  token_dim: ${size.token_dim}
+  n_layers: ${size.n_layers}
+  n_heads: ${size.n_heads}
   dropout: 0.1
-  hidden: ${oc.select:size.mlp_hidden,[256,128]}
+  hidden: ${size.head_hidden}
   goal_mask_prob: 0.0       # ViNT trains with the goal; it is still hidden where a demo has none
   target_scale: 5.0

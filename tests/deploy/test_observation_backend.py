@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import BASELINES, baseline_cfg, tiny_baseline, tiny_policy, wall_depth
-from test_runner import drive
 
+from tests.deploy.conftest import BASELINES, baseline_cfg, tiny_baseline, tiny_policy, wall_depth
+from tests.deploy.test_runner import drive
 from viden import keys
 from viden.deploy.backends import OBSERVATION_INPUTS
 from viden.deploy.runner import PolicyRunner

@@ -96,8 +96,7 @@ def test_waypoints_project_onto_the_floor():
 
 
 def test_deploy_and_replay_entry_points(tiny_ckpt, bag, tmp_path):
-    from conftest import compose
-
+    from tests.deploy.conftest import compose
     from viden.deploy.export import deploy
     from viden.deploy.replay import replay
 

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import tiny_policy, wall_depth
 from rosbags.typesys import Stores, get_typestore
 
+from tests.deploy.conftest import tiny_policy, wall_depth
 from viden.deploy import messages
 from viden.deploy.ros2 import DeployLoop
 from viden.deploy.runner import PolicyRunner

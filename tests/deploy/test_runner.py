@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from conftest import tiny_policy, wall_depth
 
+from tests.deploy.conftest import tiny_policy, wall_depth
 from viden.deploy.runner import PolicyRunner
 from viden.deploy.settings import settings_from_config
 

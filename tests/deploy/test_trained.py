@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import compose
 
+from tests.deploy.conftest import compose
 from viden.deploy.runner import PolicyRunner
 
 

@@ -18,10 +18,12 @@ def test_add_noise_matches_diffusers(schedule):
     torch.testing.assert_close(ours.add_noise(x0, noise, t), ddpm.add_noise(x0, noise, t), atol=1e-6, rtol=1e-5)
 
 
+@pytest.mark.parametrize("spacing", ["leading", "trailing"])
+@pytest.mark.parametrize("prediction", ["epsilon", "sample"])
 @pytest.mark.parametrize(("num_steps", "clip"), [(5, True), (10, False), (1, True), (7, True)])
-def test_ddim_loop_matches_diffusers(num_steps, clip):
-    ours = NoiseSchedule(100, "squaredcos_cap_v2", clip_sample=clip)
-    _, ddim = diffusers_schedulers(100, "squaredcos_cap_v2", clip_sample=clip)
+def test_ddim_loop_matches_diffusers(num_steps, clip, prediction, spacing):
+    ours = NoiseSchedule(100, "squaredcos_cap_v2", clip, 1.0, prediction, spacing)
+    _, ddim = diffusers_schedulers(100, "squaredcos_cap_v2", clip, 1.0, prediction, spacing)
     ddim.set_timesteps(num_steps)
     assert [t for t, _ in ours.timesteps(num_steps)] == ddim.timesteps.tolist()
 
@@ -42,5 +44,10 @@ def test_schedule_is_a_buffer_and_validates():
     s = NoiseSchedule()
     assert "alphas_cumprod" in dict(s.named_buffers())
     assert s.timesteps(5) == [(80, 60), (60, 40), (40, 20), (20, 0), (0, -20)]
+    trailing = NoiseSchedule(timestep_spacing="trailing")
+    assert trailing.timesteps(5) == [(99, 79), (79, 59), (59, 39), (39, 19), (19, -1)]
+    assert torch.equal(NoiseSchedule(prediction_type="sample").target(torch.ones(2), torch.zeros(2)), torch.ones(2))
+    with pytest.raises(ValueError, match="prediction_type"):
+        NoiseSchedule(prediction_type="v_prediction")
     with pytest.raises(ValueError, match="num_steps"):
         s.timesteps(0)

@@ -64,6 +64,8 @@ class VidenConfig:
         infer_steps: default DDIM steps of ``predict`` / ``sample``.
         beta_schedule: diffusers beta schedule name.
         clip_sample: clip the predicted x_0 to [-1, 1] in DDIM (the actions live in [-1, 1]).
+        prediction_type: "epsilon" (the paper) or "sample" (x_0; see ``viden.models.diffusion.NoiseSchedule``).
+        timestep_spacing: DDIM timestep spacing, "leading" or "trailing".
         unet_channels: channels per U-Net level; h must be divisible by 2 ** (levels - 1).
         step_embed_dim: size of the diffusion-timestep embedding.
         unet_kernel: temporal kernel of the U-Net.
@@ -90,6 +92,8 @@ class VidenConfig:
     infer_steps: int = 5
     beta_schedule: str = "squaredcos_cap_v2"
     clip_sample: bool = True
+    prediction_type: str = "epsilon"
+    timestep_spacing: str = "leading"
     unet_channels: tuple[int, ...] = (64, 128, 256)
     step_embed_dim: int = 128
     unet_kernel: int = 5
@@ -169,7 +173,9 @@ class ViDEN(nn.Module):
         self.unet = ConditionalUnet1D(
             ACTION_DIM, d, cfg.unet_channels, cfg.step_embed_dim, cfg.unet_kernel, cfg.unet_groups
         )
-        self.schedule = NoiseSchedule(cfg.train_steps, cfg.beta_schedule, cfg.clip_sample)
+        self.schedule = NoiseSchedule(
+            cfg.train_steps, cfg.beta_schedule, cfg.clip_sample, 1.0, cfg.prediction_type, cfg.timestep_spacing
+        )
         static = torch.zeros(cfg.n_tokens, dtype=torch.bool)
         static[-2] = not cfg.use_memory
         static[-1] = not cfg.use_target
@@ -262,7 +268,8 @@ class ViDEN(nn.Module):
         return self.sample(z, noise, num_steps)
 
     def compute_loss(self, batch: dict[str, Tensor]) -> dict[str, Tensor]:
-        """Epsilon-prediction MSE on the normalised labels (masked by WAYPOINTS_MASK); random goal masking
+        """Denoising MSE (the noise or x_0, ``prediction_type``) on the normalised labels (masked by
+        WAYPOINTS_MASK); random goal masking
         and target dropout in training mode only. Returns {"loss": scalar}."""
         cfg = self.config
         actions = self.normalizer.normalize(batch[keys.WAYPOINTS])  # (B, h, 4)
@@ -274,8 +281,8 @@ class ViDEN(nn.Module):
         z = self._condition(batch, target, seen, goal_mask)
         noise = torch.randn_like(actions)
         t = torch.randint(0, cfg.train_steps, (actions.shape[0],), device=actions.device)
-        eps = self.unet(self.schedule.add_noise(actions, noise, t), t, z)
-        return {"loss": masked_mse(eps, noise, batch[keys.WAYPOINTS_MASK])}
+        out = self.unet(self.schedule.add_noise(actions, noise, t), t, z)
+        return {"loss": masked_mse(out, self.schedule.target(actions, noise), batch[keys.WAYPOINTS_MASK])}
 
     def _condition(self, obs: dict[str, Tensor], target: Tensor, seen: Tensor, goal_mask: Tensor) -> Tensor:
         frames = self.encode_frames(obs[keys.DEPTH], target, seen)
