@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from _synthetic import synthetic_depth
 from torch.utils.data import default_collate
 
 from viden.camera import Intrinsics
@@ -31,15 +32,9 @@ DEMOS, FRAMES, SAMPLES, REPEATS = 6, 200, 400, 5
 
 
 def _demos(rng: np.random.Generator) -> list[Demo]:
-    v = np.arange(H, dtype=np.float32)[:, None]
-    u = np.arange(W, dtype=np.float32)[None, :]
     out = []
     for k in range(DEMOS):
-        wall = np.linspace(8.0, 1.5, FRAMES, dtype=np.float32)[:, None, None]
-        floor = np.where(v > H / 2, 0.4 * 60.0 / np.maximum(v - H / 2, 1.0), 99.0)[None]
-        box = np.where((abs(u - 40 - 5 * k) < 10) & (v > 30), 3.0, 99.0)[None]
-        depth = np.minimum(np.minimum(wall, floor), box) + rng.normal(0, 0.003, (FRAMES, H, W)).astype(np.float32)
-        depth[rng.random(depth.shape) < 0.02] = 0.0
+        depth = synthetic_depth(rng, k, FRAMES, H, W)
         yaw = np.linspace(0.0, 0.5 * (k - DEMOS / 2) / DEMOS, FRAMES)
         pose = np.stack([0.08 * np.arange(FRAMES), 0.02 * np.arange(FRAMES) * np.sin(yaw), yaw], -1)
         visible = rng.random(FRAMES) < 0.8

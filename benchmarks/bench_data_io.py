@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+from _synthetic import synthetic_depth
 
 from viden.camera import Intrinsics
 from viden.data.demo import Demo
@@ -24,15 +25,9 @@ DEMOS, FRAMES, READS, REPEATS = 8, 250, 2000, 3
 
 
 def _demos(rng: np.random.Generator) -> list[Demo]:
-    v = np.arange(H, dtype=np.float32)[:, None]
-    u = np.arange(W, dtype=np.float32)[None, :]
     out = []
     for k in range(DEMOS):
-        wall = np.linspace(8.0, 1.5, FRAMES, dtype=np.float32)[:, None, None]
-        floor = np.where(v > H / 2, 0.4 * 60.0 / np.maximum(v - H / 2, 1.0), 99.0)[None]
-        box = np.where((abs(u - 40 - 5 * k) < 10) & (v > 30), 3.0, 99.0)[None]
-        depth = np.minimum(np.minimum(wall, floor), box) + rng.normal(0, 0.003, (FRAMES, H, W)).astype(np.float32)
-        depth[rng.random(depth.shape) < 0.02] = 0.0
+        depth = synthetic_depth(rng, k, FRAMES, H, W)
         t = np.arange(FRAMES) / 10.0
         pose = np.stack([0.1 * np.arange(FRAMES), np.zeros(FRAMES), np.zeros(FRAMES)], -1)
         target = np.tile(np.float32([[3.0, 0.5]]), (FRAMES, 1))
