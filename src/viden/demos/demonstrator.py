@@ -48,7 +48,8 @@ class WalkerParams:
         yaw_jitter_deg, yaw_jitter_tau: hand jitter in yaw (std in degrees, correlation time in s).
         height_range: camera height bounds (m); height_var, height_tau: its slow variation (std m, s).
         replan_period: replanning period while the human moves (s); replan_move: immediate replanning (m).
-        plan_radius: footprint inflation of the planner (m), more than the carrier's ~0.2 m.
+        plan_radii: footprint inflations the planner tries in turn (m): the widest berth that admits a route,
+            as a person keeps ~0.6 m from a tree but squeezes through a 1 m gap (all above the carrier's ~0.2 m).
         corner_clearance: least clearance kept when rounding the route's corners (m).
         dwell: time held still at the end (s).
         duration_range: desired demo durations (s), used to choose how far from the goal a walk starts.
@@ -73,8 +74,8 @@ class WalkerParams:
     height_tau: float = 3.0
     replan_period: float = 1.0
     replan_move: float = 0.3
-    plan_radius: float = 0.3
-    corner_clearance: float = 0.25
+    plan_radii: tuple[float, ...] = (0.6, 0.4)
+    corner_clearance: float = 0.5
     dwell: float = 0.5
     duration_range: tuple[float, float] = (8.0, 20.0)
     via_max_angle_deg: float = 35.0
@@ -153,13 +154,19 @@ class Demonstrator:
     def plan(
         self, world: World, start: np.ndarray, goal: np.ndarray, tolerance: float = 0.0, include_target: bool = True
     ) -> np.ndarray | None:
-        """A walkable route: planned, smoothed and corner-rounded; None when the goal is unreachable."""
+        """A walkable route: planned, smoothed and corner-rounded; None when the goal is unreachable.
+
+        Routes to the human plan with ``include_target=False``: they end ``tolerance`` (the stop distance,
+        0.8-0.95 m) from its centre, outside its body, and a wide berth around it would make the goal region
+        unreachable.
+        """
         p = self.p
-        raw = plan_path(world, start, goal, p.plan_radius, goal_tolerance=tolerance, include_target=include_target)
-        if raw is None:
-            return None
-        smooth = smooth_path(world, raw, p.plan_radius, include_target=include_target)
-        return round_corners(world, smooth, p.corner_clearance)
+        for radius in p.plan_radii:
+            raw = plan_path(world, start, goal, radius, goal_tolerance=tolerance, include_target=include_target)
+            if raw is not None:
+                smooth = smooth_path(world, raw, radius, include_target=include_target)
+                return round_corners(world, smooth, min(p.corner_clearance, radius))
+        return None
 
     def free_points(self, world: World, rng: np.random.Generator, n: int, clearance: float = 0.5) -> np.ndarray:
         """Up to ``n`` random points of the arena (0.5 m inside its bounds) with ``clearance`` to every solid."""
@@ -181,7 +188,7 @@ class Demonstrator:
         cands = cands[np.hypot(*(cands - human).T) > 3.0][:n_candidates]
         best, best_err = None, np.inf
         for c in cands:
-            route = self.plan(world, c, human, p.stop_distance_range[1])
+            route = self.plan(world, c, human, p.stop_distance_range[1], include_target=False)
             if route is not None and abs(path_length(route) - want) < best_err:
                 best, best_err = (c, route), abs(path_length(route) - want)
         if best is None:
@@ -212,7 +219,7 @@ class Demonstrator:
             a = self.plan(world, start[:2], v)
             if a is None or np.hypot(*(resample_path(a, 0.1) - human).T).min() < 1.5:
                 continue  # unreachable, or passing by the human before coming back to it
-            b = self.plan(world, v, human, self.p.stop_distance_range[1])
+            b = self.plan(world, v, human, self.p.stop_distance_range[1], include_target=False)
             if b is not None and abs(path_length(a) + path_length(b) - want) < best_err:
                 best, best_err = v, abs(path_length(a) + path_length(b) - want)
         return best
@@ -312,7 +319,7 @@ class Demonstrator:
             routes = list(legs)
         else:
             first = self.plan(world, pos, via) if via is not None else None
-            route_pts = self.plan(world, pos if first is None else via, world.target_xy, stop)
+            route_pts = self.plan(world, pos if first is None else via, world.target_xy, stop, include_target=False)
             if route_pts is None:
                 return None
             routes = [route_pts] if first is None else [first, route_pts]
@@ -329,7 +336,7 @@ class Demonstrator:
                 moved = float(np.hypot(*(human - planned_for)))
                 short = s >= route.length - 1e-3 and np.hypot(*(human - pos)) > stop + 0.05
                 if moved > p.replan_move or short or (moved > 0.02 and t - t_plan >= p.replan_period):
-                    new = self.plan(world, pos, human, stop)
+                    new = self.plan(world, pos, human, stop, include_target=False)
                     if new is not None:
                         route, s = _Route(new, cruise, v, p), 0.0
                         routes.append(new)

@@ -184,23 +184,27 @@ def easy(seed: int = 0, n: int = 5) -> list[Scene]:
     return [_rot90(_retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
 
 
+def _obstacle_between(rng, start, human) -> Obstacle:
+    """A tree, a bench across the way or a crate on the straight line from ``start`` to ``human``."""
+    f, off = rng.uniform(0.4, 0.6), rng.uniform(-0.2, 0.2)
+    dx, dy = human[0] - start[0], human[1] - start[1]
+    d = math.hypot(dx, dy)
+    x, y = start[0] + f * dx - off * dy / d, start[1] + f * dy + off * dx / d
+    u = rng.random()
+    if u < 0.4:
+        return Cylinder(_r(x), _r(y), _r(rng.uniform(0.3, 0.5)), _r(rng.uniform(3.0, 6.0)))
+    if u < 0.7:
+        return Box(_r(x), _r(y), _r(rng.uniform(1.2, 2.0)), 0.5, _r(math.atan2(dy, dx) + math.pi / 2), 0.6)
+    return Box(_r(x), _r(y), _r(rng.uniform(0.8, 1.2)), _r(rng.uniform(0.8, 1.2)), _r(rng.uniform(0, 1.5)), 1.0)
+
+
 def moderate(seed: int = 0, n: int = 5) -> list[Scene]:
     """One obstacle on the straight line between robot and human (4-7 m apart)."""
     rng = _rng("moderate", seed)
 
     def make(rng, i):
         start, human = _start_and_human(rng, (4.0, 7.0), 20.0)
-        f, off = rng.uniform(0.4, 0.6), rng.uniform(-0.2, 0.2)
-        dx, dy = human[0] - start[0], human[1] - start[1]
-        d = math.hypot(dx, dy)
-        x, y = start[0] + f * dx - off * dy / d, start[1] + f * dy + off * dx / d
-        u = rng.random()
-        if u < 0.4:
-            ob: Obstacle = Cylinder(_r(x), _r(y), _r(rng.uniform(0.3, 0.5)), _r(rng.uniform(3.0, 6.0)))
-        elif u < 0.7:
-            ob = Box(_r(x), _r(y), _r(rng.uniform(1.2, 2.0)), 0.5, _r(math.atan2(dy, dx) + math.pi / 2), 0.6)
-        else:
-            ob = Box(_r(x), _r(y), _r(rng.uniform(0.8, 1.2)), _r(rng.uniform(0.8, 1.2)), _r(rng.uniform(0, 1.5)), 1.0)
+        ob = _obstacle_between(rng, start, human)
         scene = Scene(f"moderate_{i}", start, Target(human), (ob,), level="moderate", time_limit=35.0)
         return None if segment_free(World(scene), np.array(start[:2]), np.array(human), CHECK_RADIUS) else scene
 
@@ -283,7 +287,8 @@ def robustness(seed: int = 0) -> list[Scene]:
 
 
 def outdoor(seed: int = 0, n: int = 100) -> list[Scene]:
-    """The training distribution: park scenes with 0-10 obstacles, sometimes a hedge row with a narrow gap."""
+    """The training distribution: park scenes with 0-10 obstacles, sometimes a hedge row with a narrow gap,
+    and in half of the others an obstacle across the direct way to the human (as in the moderate level)."""
     rng = _rng("outdoor", seed)
 
     def make(rng, i):
@@ -298,6 +303,10 @@ def outdoor(seed: int = 0, n: int = 100) -> list[Scene]:
                 obstacles += _hedge_row(rng, fence_x, gap_y, rng.uniform(1.0, 1.6), corridor)
                 clear += [(fence_x, y, 1.2) for y in np.linspace(-6, 6, 25)]
                 clear += [(fence_x, gap_y, 2.0), (fence_x + corridor, gap_y, 2.0)]
+        # Half of the scenes without a hedge have a tree, bench or crate across the direct way.
+        if not obstacles and rng.random() < 0.5:
+            obstacles.append(_obstacle_between(rng, start, human))
+            clear.append((obstacles[-1].x, obstacles[-1].y, 1.6))
         obstacles += _scatter(rng, int(rng.integers(0, 11)), clear)
         return Scene(f"outdoor_{seed}_{i}", start, Target(human), tuple(obstacles), level="outdoor", time_limit=40.0)
 
