@@ -36,13 +36,11 @@ def _graph_ms(runner: PolicyRunner, steps: int = STEPS) -> tuple[float, float]:
     """Median ms of the encoder and the planner graph alone, on the inputs of a real step."""
     s = runner.settings
     x = np.random.default_rng(0).uniform(0, 1, (1, 1, *s.image_size)).astype(np.float32)
-    tok, feat = runner.backend.encode(x, np.array([[3.0, 0.5]], np.float32), np.ones(1, np.float32))
     runner.reset()
     runner.step(x[0, 0] * s.max_depth, 0.0, target=np.array([3.0, 0.5]))  # a memory exists
+    ctx = runner.buffer.select(0.0)
     mem, noise = runner.memory.query(0.0, None), np.zeros((s.horizon, 4), np.float32)
-    inputs = runner._inputs(
-        np.repeat(tok, s.context + 1, 0), np.array([2.5, 0.4], np.float32), 0.0, mem, feat[0], noise
-    )
+    inputs = runner._inputs(ctx[-1], ctx, mem, np.array([2.5, 0.4], np.float32), 0.0, noise)
     enc, plan = [], []
     for _ in range(steps):
         t0 = time.perf_counter()
