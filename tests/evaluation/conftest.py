@@ -3,7 +3,6 @@ checkpoints."""
 
 from __future__ import annotations
 
-import importlib.util
 from dataclasses import asdict
 from pathlib import Path
 from types import SimpleNamespace
@@ -11,13 +10,9 @@ from types import SimpleNamespace
 import pytest
 import torch
 
+from tests import conftest as root  # the shared helpers: root.compose_config, root.make_tiny_demos
 from viden.sim.robots import RobotSpec, get_robot
 from viden.sim.scene import Box, Scene, Target, save_scene
-
-_ROOT = Path(__file__).resolve().parents[1] / "conftest.py"
-_spec = importlib.util.spec_from_file_location("viden_tests_root_conftest", _ROOT)
-root = importlib.util.module_from_spec(_spec)
-_spec.loader.exec_module(root)  # the lead's helpers: root.compose_config, root.make_tiny_demos
 
 TINY = dict(context=2, horizon=32, image_size=(32, 32), token_dim=32, cnn_channels=(8, 8, 16, 16), target_dim=8,
             n_layers=1, n_heads=2, unet_channels=(16, 32), step_embed_dim=16, unet_groups=8)  # fmt: skip
@@ -41,7 +36,7 @@ def aside(name: str = "aside", time_limit: float = 4.0, level: str = "easy") -> 
 
 @pytest.fixture(scope="session")
 def helpers():
-    """The lead's ``tests/conftest.py`` module (``compose_config``, ``make_tiny_demos``)."""
+    """The shared ``tests/conftest.py`` module (``compose_config``, ``make_tiny_demos``)."""
     return root
 
 
