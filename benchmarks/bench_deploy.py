@@ -4,7 +4,9 @@ Side by side in one run, each ``PolicyRunner.step`` on the same random frames wi
 
 - ``deploy.eager_p50_ms``: eager PyTorch re-encoding all C + 1 context frames every step (naive baseline);
 - ``deploy.eager_cached_p50_ms``: eager PyTorch with cached frame features;
-- ``deploy.runner_p50/p95/p99_ms``: the exported ONNX artifact in ONNX Runtime (cached features);
+- ``deploy.runner_p50/p95/p99_ms``: the exported ONNX artifact in ONNX Runtime (cached features, the
+  runner's defaults: 2 intra-op threads that spin while they wait for work);
+- ``deploy.runner_nospin_p50_ms``: the same with sleeping worker threads (``spin=False``);
 - ``deploy.torchscript_p50_ms``: the exported TorchScript graphs (cached features);
 - ``deploy.onnx_encoder_ms`` / ``deploy.onnx_planner_ms``: the two ONNX graphs alone (where the time goes);
 - ``deploy.runner_1thread_p50_ms``: the ONNX runner with one intra-op thread (on a busy 2-core machine it can win);
@@ -67,6 +69,7 @@ def run() -> dict[str, float]:
             "eager_cached": PolicyRunner.from_policy(policy, settings),
             "runner": onnx,
             "torchscript": PolicyRunner.from_artifact(tmp, "torchscript", THREADS, settings={"timeout_ms": 1e6}),
+            "runner_nospin": PolicyRunner.from_artifact(tmp, "onnx", THREADS, False, settings={"timeout_ms": 1e6}),
             "runner_1thread": PolicyRunner.from_artifact(tmp, "onnx", 1, settings={"timeout_ms": 1e6}),
         }
         for name, runner in runners.items():

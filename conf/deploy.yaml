@@ -14,4 +14,5 @@ out: null                     # artifact folder; default the Hydra run folder
 ema: true                     # export the EMA weights when the checkpoint has them
 formats: [onnx, torchscript]
 threads: 2                    # CPU threads of the bench
+spin: true                    # ONNX Runtime threads busy-wait during a run (false on shared cores)
 runner: {}                    # overrides of RunnerSettings fields, e.g. {goal_lambda: 2.0, timeout_ms: 100}

@@ -11,6 +11,7 @@ checkpoint: null          # eager PyTorch runner of a checkpoint, or
 artifact: null            # an exported folder (deploy.py) run with `backend`
 backend: onnx             # onnx | torchscript
 threads: 2
+spin: true                # ONNX Runtime threads busy-wait during a run (false on shared cores)
 out: null                 # default: the Hydra run folder
 topics:                   # as in the bag importer (viden.data.importers.rosbag.TopicMap)
   depth: /zedm/zed_node/depth/depth_registered

@@ -27,6 +27,7 @@ size:
   n_layers: 4
   n_heads: 4
   unet_channels: [64, 128, 256]
+  unet_kernel: 3         # NoMaD's U-Net (diffusion_policy's default kernel): 40 % fewer MACs than 5
   step_embed_dim: 128
   width_mult: 1.0        # EfficientNet multipliers of the baselines (1.0 = B0)
   depth_mult: 1.0

@@ -26,4 +26,5 @@ config:
   prediction_type: ${diffusion.prediction_type}
   timestep_spacing: ${diffusion.timestep_spacing}
   unet_channels: ${size.unet_channels}
+  unet_kernel: ${size.unet_kernel}
   step_embed_dim: ${size.step_embed_dim}

@@ -84,3 +84,15 @@ def test_config_validation(tiny_viden_kwargs):
     policy = ViDEN(cfg)
     with pytest.raises(ValueError, match="frame tokens"):
         policy.condition(torch.zeros(1, 5, 32), torch.zeros(1, 2), torch.zeros(1))
+
+
+def test_sample_with_precomputed_step_films(normalizer, make_policy):
+    """``sample`` gives the same trajectory with the step films passed in (the exported planner's constants)."""
+    policy = make_policy("viden").eval()
+    z, noise = torch.randn(2, policy.config.token_dim), torch.randn(2, policy.config.horizon, 4)
+    with torch.no_grad():
+        plain = policy.sample(z, noise, 5)
+        baked = policy.sample(z, noise, 5, policy.step_films(5))
+    assert torch.allclose(plain, baked, atol=1e-6)
+    with pytest.raises(ValueError, match="4 step films for 5 DDIM steps"):
+        policy.sample(z, noise, 5, policy.step_films(4))

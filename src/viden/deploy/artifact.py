@@ -51,7 +51,7 @@ def read_manifest(folder: str | Path) -> dict[str, Any]:
 
 
 def load_artifact(
-    folder: str | Path, backend: str = "onnx", threads: int = 2, spin: bool = False, settings: dict | None = None
+    folder: str | Path, backend: str = "onnx", threads: int = 2, spin: bool = True, settings: dict | None = None
 ):
     """The backend and settings of an artifact.
 
@@ -59,7 +59,8 @@ def load_artifact(
         folder: the artifact folder.
         backend: "onnx" (onnxruntime + numpy only) or "torchscript" (torch).
         threads: CPU threads (ORT intra-op threads, or torch's).
-        spin: ORT idle threads busy-wait (lower latency on an otherwise idle CPU).
+        spin: ORT worker threads busy-wait for work during a run (ORT's default; see
+            :func:`viden.deploy.backends.ort_session`).
         settings: overrides of the saved :class:`RunnerSettings` fields (e.g. ``timeout_ms``).
 
     Returns:

@@ -57,11 +57,14 @@ class Backend(Protocol):
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]: ...
 
 
-def ort_session(path: str | Path, threads: int = 2, spin: bool = False):
+def ort_session(path: str | Path, threads: int = 2, spin: bool = True):
     """An ONNX Runtime CPU session with all graph optimisations and ``threads`` intra-op threads.
 
-    ``spin=False`` stops idle worker threads from busy-waiting between runs: a robot's computer shares
-    its cores with the camera driver and the other nodes (spinning saves a little latency when it does not).
+    ``spin`` (ONNX Runtime's default) lets the worker threads busy-wait for the next operator instead of
+    sleeping. The planner runs ~1,500 small operators per step, and waking a sleeping thread for each
+    costs more than the second thread saves: on the 2-core development machine the paper-size planner
+    took 7.1 ms with 2 spinning threads, 9.0 ms with 1 thread and 10.3 ms with 2 sleeping ones. Turn it
+    off (``spin=False``) when the runner shares its cores with busier processes.
     """
     import onnxruntime as ort
 
@@ -81,15 +84,25 @@ class OnnxBackend:
     Args:
         encoder: path of ``encoder.onnx``.
         planner: path of ``planner.onnx``.
-        threads: intra-op threads of each session.
-        spin: let idle ORT threads busy-wait (see :func:`ort_session`).
+        threads: intra-op threads of the planner session.
+        spin: let the planner's worker threads busy-wait (see :func:`ort_session`).
+        encoder_threads: intra-op threads of the encoder session. One by default: the encoder runs on
+            one frame per step (about 1 ms), and a second session's spinning workers would compete with
+            the planner's for the same cores (on 2 cores the runner step took 17 ms instead of 9).
     """
 
     name = "onnx"
     planner_inputs = PLANNER_INPUTS
 
-    def __init__(self, encoder: str | Path, planner: str | Path, threads: int = 2, spin: bool = False):
-        self.encoder = ort_session(encoder, threads, spin)
+    def __init__(
+        self,
+        encoder: str | Path,
+        planner: str | Path,
+        threads: int = 2,
+        spin: bool = True,
+        encoder_threads: int = 1,
+    ):
+        self.encoder = ort_session(encoder, encoder_threads, spin)
         self.planner = ort_session(planner, threads, spin)
         names = [i.name for i in self.planner.get_inputs()]
         if tuple(names) != PLANNER_INPUTS:

@@ -28,7 +28,7 @@ from torch import nn
 
 from viden.deploy.artifact import FORMAT, RUNNER_YAML, sha256
 from viden.deploy.backends import ENCODER_INPUTS, ENCODER_OUTPUTS, PLANNER_INPUTS, PLANNER_OUTPUTS
-from viden.deploy.graphs import FrameEncoder, Planner
+from viden.deploy.graphs import FrameEncoder, Planner, onnx_friendly
 from viden.deploy.settings import RunnerSettings
 
 log = logging.getLogger(__name__)
@@ -116,14 +116,16 @@ def export_artifact(
     out.mkdir(parents=True, exist_ok=True)
     policy = policy.eval()
     encoder, planner = FrameEncoder(policy).eval(), Planner(policy, settings.num_steps).eval()
+    friendly = onnx_friendly(policy)
+    onnx_graphs = FrameEncoder(friendly).eval(), Planner(friendly, settings.num_steps).eval()
     enc_in, plan_in = example_inputs(policy, settings)
     graphs: dict[str, dict[str, Any]] = {}
     with _no_fastpath(), torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if "onnx" in formats:
             for name, module, args, ins, outs in (
-                ("encoder", encoder, enc_in, ENCODER_INPUTS, ENCODER_OUTPUTS),
-                ("planner", planner, plan_in, PLANNER_INPUTS, PLANNER_OUTPUTS),
+                ("encoder", onnx_graphs[0], enc_in, ENCODER_INPUTS, ENCODER_OUTPUTS),
+                ("planner", onnx_graphs[1], plan_in, PLANNER_INPUTS, PLANNER_OUTPUTS),
             ):
                 torch.onnx.export(
                     module, args, str(out / f"{name}.onnx"), input_names=list(ins), output_names=list(outs),
@@ -207,7 +209,10 @@ def deploy(cfg) -> Path:
         no_timeout = {"timeout_ms": 1e9}  # measure, do not stop
         figures = {}
         for name, runner in (
-            ("onnx", PolicyRunner.from_artifact(out, "onnx", threads, settings=no_timeout)),
+            (
+                "onnx",
+                PolicyRunner.from_artifact(out, "onnx", threads, bool(cfg.get("spin", True)), settings=no_timeout),
+            ),
             ("torchscript", PolicyRunner.from_artifact(out, "torchscript", threads, settings=no_timeout)),
             ("eager", PolicyRunner.from_policy(policy, replace(settings, **no_timeout))),
         ):

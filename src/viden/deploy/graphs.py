@@ -17,7 +17,55 @@ from __future__ import annotations
 
 import copy
 
+import torch
 from torch import Tensor, nn
+
+
+class ExpMish(nn.Module):
+    """Mish, ``x tanh(softplus(x))``, written as ``x n / (n + 2)`` with ``n = e^x (e^x + 2)`` (the same
+    function: ``tanh(log u) = (u^2 - 1) / (u^2 + 1)`` with ``u = 1 + e^x``), in ops that ONNX Runtime's CPU
+    provider vectorises. Its own Mish expands into a Softplus that costs about 50 us per 2048 values, 80 x
+    an Exp; the paper-size planner's 126 Mish nodes were a third of its time.
+    """
+
+    def forward(self, x: Tensor) -> Tensor:
+        e = torch.exp(x.clamp(max=20.0))  # above 20, mish(x) = x in float32 and n / (n + 2) = 1
+        n = e * (e + 2.0)
+        return x * n / (n + 2.0)
+
+
+class Conv1dAs2d(nn.Module):
+    """A ``Conv1d`` run as a (1, k) ``Conv2d`` over (B, C, 1, L): ONNX Runtime's CPU provider has blocked
+    (NCHWc) kernels for 2-D convolutions only; the U-Net planner runs 7-10 % faster with them."""
+
+    def __init__(self, conv: nn.Conv1d):
+        super().__init__()
+        if conv.dilation != (1,) or conv.groups != 1 or conv.padding_mode != "zeros" or isinstance(conv.padding, str):
+            raise ValueError(f"Conv1dAs2d: only plain zero-padded convolutions, got {conv}")
+        self.conv = nn.Conv2d(
+            conv.in_channels, conv.out_channels, (1, conv.kernel_size[0]), (1, conv.stride[0]),
+            (0, conv.padding[0]), bias=conv.bias is not None,
+        )  # fmt: skip
+        with torch.no_grad():
+            self.conv.weight.copy_(conv.weight[:, :, None, :])
+            if conv.bias is not None:
+                self.conv.bias.copy_(conv.bias)
+
+    def forward(self, x: Tensor) -> Tensor:  # (B, C_in, L) -> (B, C_out, L')
+        return self.conv(x[:, :, None, :])[:, :, 0, :]
+
+
+def onnx_friendly(policy: nn.Module) -> nn.Module:
+    """A copy of ``policy`` for ONNX export that computes the same function in operators ONNX Runtime's
+    CPU provider runs fast: ``nn.Mish`` -> :class:`ExpMish`, ``nn.Conv1d`` -> :class:`Conv1dAs2d`."""
+    policy = copy.deepcopy(policy)
+    for module in list(policy.modules()):
+        for name, child in module.named_children():
+            if isinstance(child, nn.Mish):
+                setattr(module, name, ExpMish())
+            elif type(child) is nn.Conv1d:
+                setattr(module, name, Conv1dAs2d(child))
+    return policy
 
 
 class KnownFeatures(nn.Module):
@@ -64,6 +112,8 @@ class Planner(nn.Module):
         super().__init__()
         self.view = features_view(policy)
         self.num_steps = int(num_steps)
+        with torch.no_grad():  # the timestep MLP and its FiLM part become constants of the graph
+            self.register_buffer("step_films", policy.step_films(self.num_steps), persistent=False)
 
     def forward(
         self,
@@ -80,5 +130,5 @@ class Planner(nn.Module):
         p = self.view
         mem = memory_features[:, :, None, None]  # (B, D, 1, 1): condition() adds the frame axis
         z = p.condition(frame_tokens, goal, goal_mask, mem, memory_target, memory_age, memory_valid)
-        action = p.sample(z, noise, self.num_steps)  # (B, h, 4)
+        action = p.sample(z, noise, self.num_steps, self.step_films)  # (B, h, 4)
         return action, p.normalizer.unnormalize(action, beta[:, None, None])

@@ -210,7 +210,9 @@ def replay(cfg) -> dict:
     robot = instantiate(cfg.robot)
     overrides = dict(cfg.get("runner") or {})
     if cfg.get("artifact"):
-        runner = PolicyRunner.from_artifact(cfg.artifact, cfg.backend, int(cfg.threads), settings=overrides)
+        runner = PolicyRunner.from_artifact(
+            cfg.artifact, cfg.backend, int(cfg.threads), bool(cfg.get("spin", True)), settings=overrides
+        )
     elif cfg.get("checkpoint"):
         import torch
 

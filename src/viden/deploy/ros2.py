@@ -124,11 +124,13 @@ def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a R
         for k, v in dict(
             artifact="", backend="onnx", robot="go2", depth="/camera/depth/image_rect_raw", detections="",
             target="", odom="/odom", path="viden/path", cmd_vel="/cmd_vel", label="person", frame_id="base_link",
-            rgb_width=0, rgb_height=0, threads=2,
+            rgb_width=0, rgb_height=0, threads=2, spin=True,
         ).items()
     }  # fmt: skip
     robot = get_robot(p["robot"])
-    runner = PolicyRunner.from_artifact(p["artifact"], p["backend"], int(p["threads"]), settings={"robot": robot.name})
+    runner = PolicyRunner.from_artifact(
+        p["artifact"], p["backend"], int(p["threads"]), bool(p["spin"]), settings={"robot": robot.name}
+    )
     loop = DeployLoop(runner, robot)
     max_depth = runner.settings.max_depth
     rgb_size = (p["rgb_width"], p["rgb_height"]) if p["rgb_width"] else None

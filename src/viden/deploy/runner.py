@@ -137,7 +137,7 @@ class PolicyRunner:
         folder: str | Path,
         backend: str = "onnx",
         threads: int = 2,
-        spin: bool = False,
+        spin: bool = True,
         settings: dict | None = None,
         **kwargs,
     ) -> PolicyRunner:
@@ -147,7 +147,7 @@ class PolicyRunner:
             folder: the artifact.
             backend: "onnx" (numpy + onnxruntime only) or "torchscript".
             threads: CPU threads of the backend.
-            spin: ORT idle threads busy-wait between runs.
+            spin: ORT worker threads busy-wait for work during a run (see ``ort_session``).
             settings: overrides of the saved :class:`RunnerSettings` fields.
             **kwargs: of the constructor (``cache_features``, ``seed``, ``clock``).
         """

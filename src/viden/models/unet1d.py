@@ -1,7 +1,14 @@
 """Conditional 1-D U-Net noise predictor over a trajectory (after Chi et al., Diffusion Policy).
 
 Every residual block is modulated by FiLM: a per-channel scale and bias predicted from the condition
-``[z_t, timestep embedding]``. The trajectory is (B, h, A) outside and (B, A, h) inside (channels first).
+``[timestep embedding, z_t]``. The trajectory is (B, h, A) outside and (B, A, h) inside (channels first).
+
+The FiLM layers are ``Linear(Mish(cond))`` and Mish is elementwise, so each splits exactly into a timestep
+part and a condition part: ``film = W_t Mish(emb(k)) + b + W_z Mish(z)``. ``forward`` is written that way
+(:meth:`ConditionalUnet1D.step_film` + :meth:`ConditionalUnet1D.cond_film`, then
+:meth:`ConditionalUnet1D.trunk`), so that a sampler can compute the condition part once per trajectory and
+the timestep part once per schedule (the exported planner bakes it in as constants) instead of running the
+timestep MLP and the 2 x levels x 3 FiLM layers at every denoising step.
 """
 
 from __future__ import annotations
@@ -45,10 +52,17 @@ class FiLMResidualBlock(nn.Module):
         self.film = nn.Sequential(nn.Mish(), nn.Linear(cond_dim, 2 * c_out))
         self.skip = nn.Conv1d(c_in, c_out, 1) if c_in != c_out else nn.Identity()
 
+    @property
+    def out_channels(self) -> int:
+        return self.film[1].out_features // 2
+
+    def modulated(self, x: Tensor, gain: Tensor, bias: Tensor) -> Tensor:
+        """(B, c_in, L), gain = 1 + scale and bias (B, c_out, 1) -> (B, c_out, L)."""
+        return self.block2(self.block1(x) * gain + bias) + self.skip(x)
+
     def forward(self, x: Tensor, cond: Tensor) -> Tensor:  # (B, c_in, L), (B, cond_dim) -> (B, c_out, L)
         scale, bias = self.film(cond)[:, :, None].chunk(2, dim=1)  # (B, c_out, 1) each
-        out = self.block1(x) * (1.0 + scale) + bias
-        return self.block2(out) + self.skip(x)
+        return self.modulated(x, 1.0 + scale, bias)
 
 
 class ConditionalUnet1D(nn.Module):
@@ -111,19 +125,59 @@ class ConditionalUnet1D(nn.Module):
         )
         self.final = Conv1dBlock(channels[0], channels[0], kernel_size, n_groups)
         self.out = nn.Conv1d(channels[0], action_dim, 1)
+        self.step_embed_dim = step_embed_dim
+        self.film_act = nn.Mish()  # the FiLM layers' own Mish, applied to each part of the condition
+        # The FiLM features of all blocks in forward order, each block's [scale (c), bias (c)]; the offset
+        # turns the scales into gains (1 + scale).
+        sizes = [2 * blk.out_channels for blk in self.res_blocks()]
+        offset = torch.cat([torch.tensor([1.0] * (n // 2) + [0.0] * (n // 2)) for n in sizes])
+        self.register_buffer("film_offset", offset, persistent=False)
+        self.film_sizes = sizes
 
-    def forward(self, x: Tensor, t: Tensor, z: Tensor) -> Tensor:
-        """(B, h, A) noisy trajectory, (B,) timesteps, (B, cond_dim) condition -> (B, h, A) predicted noise."""
-        cond = torch.cat([self.step_embed(t), z], dim=-1)  # (B, step_embed_dim + cond_dim)
+    def res_blocks(self) -> list[FiLMResidualBlock]:
+        """The FiLM residual blocks in the order ``trunk`` applies them."""
+        blocks = [blk for res1, res2, _ in self.down for blk in (res1, res2)]
+        return blocks + list(self.mid) + [blk for res1, res2, _ in self.up for blk in (res1, res2)]
+
+    @property
+    def film_dim(self) -> int:
+        """F: FiLM features of all blocks together (2 x their output channels)."""
+        return sum(self.film_sizes)
+
+    def _film_weights(self) -> tuple[Tensor, Tensor, Tensor]:
+        """All blocks' FiLM layers stacked: W_t (F, E) on the step embedding, W_z (F, D) on z, b (F,)."""
+        w = torch.cat([blk.film[1].weight for blk in self.res_blocks()])
+        b = torch.cat([blk.film[1].bias for blk in self.res_blocks()])
+        e = self.step_embed_dim
+        return w[:, :e], w[:, e:], b
+
+    def step_film(self, t: Tensor) -> Tensor:
+        """(B,) timesteps -> (B, F) their part of every block's FiLM (gains include the 1)."""
+        w_t, _, b = self._film_weights()
+        return self.film_act(self.step_embed(t)) @ w_t.T + (b + self.film_offset)
+
+    def cond_film(self, z: Tensor) -> Tensor:
+        """(B, cond_dim) -> (B, F) the condition's part of every block's FiLM (the same at every step)."""
+        return self.film_act(z) @ self._film_weights()[1].T
+
+    def trunk(self, x: Tensor, film: Tensor) -> Tensor:
+        """(B, h, A) noisy trajectory and (B, F) ``step_film + cond_film`` -> (B, h, A) prediction."""
+        parts = torch.split(film[:, :, None], self.film_sizes, dim=1)  # [(B, 2 c, 1)] per block
+        films = iter([p.chunk(2, dim=1) for p in parts])  # (gain, bias) per block
         x = x.transpose(1, 2)  # (B, A, h)
         skips = []
         for res1, res2, down in self.down:
-            x = res2(res1(x, cond), cond)  # (B, c_i, h / 2^i)
+            x = res2.modulated(res1.modulated(x, *next(films)), *next(films))  # (B, c_i, h / 2^i)
             skips.append(x)
             x = down(x)
         for block in self.mid:
-            x = block(x, cond)
+            x = block.modulated(x, *next(films))
         for res1, res2, up in self.up:  # the finest level's skip is not needed: its up block ends the path
-            x = res2(res1(torch.cat([x, skips.pop()], dim=1), cond), cond)
+            x = torch.cat([x, skips.pop()], dim=1)
+            x = res2.modulated(res1.modulated(x, *next(films)), *next(films))
             x = up(x)
         return self.out(self.final(x)).transpose(1, 2)  # (B, h, A)
+
+    def forward(self, x: Tensor, t: Tensor, z: Tensor) -> Tensor:
+        """(B, h, A) noisy trajectory, (B,) timesteps, (B, cond_dim) condition -> (B, h, A) predicted noise."""
+        return self.trunk(x, self.step_film(t) + self.cond_film(z))

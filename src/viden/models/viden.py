@@ -68,7 +68,7 @@ class VidenConfig:
         timestep_spacing: DDIM timestep spacing, "leading" or "trailing".
         unet_channels: channels per U-Net level; h must be divisible by 2 ** (levels - 1).
         step_embed_dim: size of the diffusion-timestep embedding.
-        unet_kernel: temporal kernel of the U-Net.
+        unet_kernel: temporal kernel of the U-Net (3: NoMaD's U-Net, built with Diffusion Policy's default).
         unet_groups: GroupNorm groups of the U-Net.
     """
 
@@ -96,7 +96,7 @@ class VidenConfig:
     timestep_spacing: str = "leading"
     unet_channels: tuple[int, ...] = (64, 128, 256)
     step_embed_dim: int = 128
-    unet_kernel: int = 5
+    unet_kernel: int = 3
     unet_groups: int = 8
 
     def __post_init__(self):
@@ -249,12 +249,29 @@ class ViDEN(nn.Module):
         keep = (~pad).to(out.dtype)[..., None]  # (B, C+3, 1); frame tokens are never masked
         return (out * keep).sum(1) / keep.sum(1)
 
-    def sample(self, z: Tensor, noise: Tensor, num_steps: int | None = None) -> Tensor:
-        """DDIM (eta = 0) from ``noise`` (B, h, 4) conditioned on z (B, D) -> (B, h, 4) normalised actions."""
+    def step_films(self, num_steps: int | None = None) -> Tensor:
+        """(S, F) the U-Net's timestep part of the FiLM features at each of the S DDIM timesteps."""
+        ts = [t for t, _ in self.schedule.timesteps(num_steps or self.config.infer_steps)]
+        return self.unet.step_film(torch.tensor(ts, device=self.pos_embed.device))
+
+    def sample(
+        self, z: Tensor, noise: Tensor, num_steps: int | None = None, step_films: Tensor | None = None
+    ) -> Tensor:
+        """DDIM (eta = 0) from ``noise`` (B, h, 4) conditioned on z (B, D) -> (B, h, 4) normalised actions.
+
+        The condition's part of the U-Net's FiLM features is computed once, not at every step;
+        ``step_films`` ((S, F) from :meth:`step_films`) saves the timestep part too (the exported planner
+        holds it as a constant).
+        """
+        steps = self.schedule.timesteps(num_steps or self.config.infer_steps)
+        if step_films is None:
+            step_films = self.step_films(len(steps))
+        if step_films.shape[0] != len(steps):
+            raise ValueError(f"ViDEN.sample: {step_films.shape[0]} step films for {len(steps)} DDIM steps")
+        cond = self.unet.cond_film(z)  # (B, F)
         x = noise
-        for t, prev in self.schedule.timesteps(num_steps or self.config.infer_steps):
-            k = torch.full((x.shape[0],), t, dtype=torch.long, device=x.device)
-            x = self.schedule.ddim_step(self.unet(x, k, z), t, prev, x)
+        for i, (t, prev) in enumerate(steps):
+            x = self.schedule.ddim_step(self.unet.trunk(x, step_films[i] + cond), t, prev, x)
         return x
 
     # ---- policy API ----
