@@ -92,6 +92,21 @@ def test_stale_frame_nan_depth_and_old_stamps_stop(settings):
     assert clock_runner.step(wall_depth(3.0), 9.0).stop
 
 
+def test_a_run_of_stops_warns_once(settings, caplog):
+    """Every stopped frame is returned as a stop, but a run of stops for one reason logs one warning."""
+    runner = PolicyRunner.from_policy(tiny_policy(), settings)
+    bad = wall_depth(3.0)
+    bad[5, 5] = np.nan
+    with caplog.at_level("DEBUG", logger="viden.deploy.runner"):
+        assert all(runner.step(bad, 0.1 * i).stop for i in range(4))
+        assert not runner.step(wall_depth(3.0), 0.5).stop
+        assert runner.step(bad, 0.6).stop
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warnings) == 2 and all("non-finite depth" in w for w in warnings)
+    assert sum("non-finite depth" in r.getMessage() for r in caplog.records if r.levelname == "DEBUG") == 3
+    assert any("resumes" in r.getMessage() for r in caplog.records if r.levelname == "INFO")
+
+
 def test_non_finite_network_output_stops(settings):
     policy = tiny_policy()
     with torch.no_grad():

@@ -161,6 +161,7 @@ class PolicyRunner:
         self.buffer.reset()
         self.memory.reset()
         self.rng = np.random.default_rng(self.seed)
+        self._stopping = None  # the reason of the stop in progress (logged once, not every frame)
 
     def warmup(self, runs: int = 2) -> None:
         """Runs the backend on blank inputs (the runner's state is untouched)."""
@@ -238,7 +239,9 @@ class PolicyRunner:
 
     def _stop(self, reason: str, start: float, target=None) -> RunnerOutput:
         s = self.settings
-        log.warning("runner stop: %s", reason)
+        kind = reason.split(":")[0]  # "timeout: step took 12.3 ms ..." -> "timeout"
+        (log.debug if kind == self._stopping else log.warning)("runner stop: %s", reason)
+        self._stopping = kind
         return RunnerOutput(
             waypoints=np.zeros((s.execute, 3), np.float32),
             full=np.zeros((s.horizon, 3), np.float32),
@@ -315,6 +318,9 @@ class PolicyRunner:
         latency = (time.perf_counter() - start) * 1e3
         if latency > s.timeout_ms:
             return self._stop(f"timeout: step took {latency:.1f} ms (limit {s.timeout_ms:.1f} ms)", start, target)
+        if self._stopping is not None:
+            log.info("runner resumes after stops (%s)", self._stopping)
+            self._stopping = None
         return RunnerOutput(
             waypoints=full[: s.execute],
             full=full,
