@@ -2,11 +2,15 @@
 
 Side by side in one run, each ``PolicyRunner.step`` on the same random frames with a visible target:
 
-- ``deploy.eager_p50_ms``: eager PyTorch re-encoding all C + 1 context frames every step (naive baseline);
+- ``deploy.eager_p50/p95/p99_ms``: eager PyTorch re-encoding all C + 1 context frames every step (naive baseline);
 - ``deploy.eager_cached_p50_ms``: eager PyTorch with cached frame features;
 - ``deploy.runner_p50/p95/p99_ms``: the exported ONNX artifact in ONNX Runtime (cached features, the
   runner's defaults: 2 intra-op threads that spin while they wait for work);
 - ``deploy.runner_nospin_p50_ms``: the same with sleeping worker threads (``spin=False``);
+- ``deploy.runner_pinned_p50_ms``: the exported runner pinned to CPUs 0 and 1 (``cpus=[0, 1]``: the stepping
+  thread on one, ORT's worker on the other);
+- ``deploy.runner_paced_p50_ms``: the exported runner with its steps started every 100 ms (a 10 Hz camera)
+  instead of back to back: threads asleep and caches cooled between steps, as on a robot;
 - ``deploy.torchscript_p50_ms``: the exported TorchScript graphs (cached features);
 - ``deploy.onnx_encoder_ms`` / ``deploy.onnx_planner_ms``: the two ONNX graphs alone (where the time goes);
 - ``deploy.runner_1thread_p50_ms``: the ONNX runner with one intra-op thread (on a busy 2-core machine it can win);
@@ -17,6 +21,7 @@ Side by side in one run, each ``PolicyRunner.step`` on the same random frames wi
 
 from __future__ import annotations
 
+import os
 import tempfile
 import time
 
@@ -24,14 +29,15 @@ import numpy as np
 import torch
 
 from viden.data.normalize import Normalizer
-from viden.deploy.export import bench_runner, export_artifact
+from viden.deploy.export import bench_runner, export_artifact, latency_stats
 from viden.deploy.runner import PolicyRunner
 from viden.deploy.settings import settings_from_config
 from viden.models.viden import ViDEN, VidenConfig
 from viden.sim.robots import RobotSpec
 
 THREADS = 2
-STEPS = 30
+STEPS = 60
+ROUNDS = 6
 
 
 def _graph_ms(runner: PolicyRunner, steps: int = STEPS) -> tuple[float, float]:
@@ -54,6 +60,23 @@ def _graph_ms(runner: PolicyRunner, steps: int = STEPS) -> tuple[float, float]:
     return float(np.median(enc) * 1e3), float(np.median(plan) * 1e3)
 
 
+def _paced_p50(runner: PolicyRunner, steps: int = 40, period_s: float = 0.1) -> float:
+    """Median step latency (ms) with the steps started every ``period_s``, as a 10 Hz camera paces a
+    robot's runner: the worker threads sleep and the caches cool between steps."""
+    s = runner.settings
+    rng = np.random.default_rng(0)
+    runner.reset()
+    lat = []
+    for i in range(steps + 3):
+        t0 = time.perf_counter()
+        depth = rng.uniform(0.5, s.max_depth, s.image_size).astype(np.float32)
+        out = runner.step(depth, i * s.frame_dt, target=np.array([3.0, 0.5]), odom=np.array([0.1 * i, 0.0, 0.0]))
+        if i >= 3:
+            lat.append(out.latency_ms)
+        time.sleep(max(0.0, period_s - (time.perf_counter() - t0)))
+    return float(np.median(lat))
+
+
 def run() -> dict[str, float]:
     torch.set_num_threads(THREADS)
     torch.manual_seed(0)
@@ -72,16 +95,28 @@ def run() -> dict[str, float]:
             "runner_nospin": PolicyRunner.from_artifact(tmp, "onnx", THREADS, False, settings={"timeout_ms": 1e6}),
             "runner_1thread": PolicyRunner.from_artifact(tmp, "onnx", 1, settings={"timeout_ms": 1e6}),
         }
-        for name, runner in runners.items():
-            stats = bench_runner(runner, steps=STEPS)
+        samples: dict[str, list[float]] = {name: [] for name in runners}
+        for _ in range(ROUNDS):  # interleaved, so that a machine that slows down mid-run slows every runner
+            for name, runner in runners.items():
+                time.sleep(0.3)  # the previous runner's worker threads (torch's OpenMP, ORT's) go idle
+                samples[name] += bench_runner(runner, steps=STEPS // ROUNDS, raw=True)
+        for name, lat in samples.items():
+            stats = latency_stats(lat)
             figures[f"deploy.{name}_p50_ms"] = stats["p50_ms"]
-            if name == "runner":
-                figures["deploy.runner_p95_ms"] = stats["p95_ms"]
-                figures["deploy.runner_p99_ms"] = stats["p99_ms"]
+            if name in ("eager", "runner"):
+                figures[f"deploy.{name}_p95_ms"] = stats["p95_ms"]
+                figures[f"deploy.{name}_p99_ms"] = stats["p99_ms"]
         figures["deploy.onnx_encoder_ms"], figures["deploy.onnx_planner_ms"] = _graph_ms(onnx)
+        figures["deploy.runner_paced_p50_ms"] = _paced_p50(onnx)
+        allowed = os.sched_getaffinity(0)
+        if len(allowed) >= THREADS:  # last: pinning changes this thread's affinity (restored below)
+            cpus = sorted(allowed)[:THREADS]
+            pinned = PolicyRunner.from_artifact(tmp, "onnx", THREADS, settings={"timeout_ms": 1e6}, cpus=cpus)
+            figures["deploy.runner_pinned_p50_ms"] = bench_runner(pinned, steps=STEPS)["p50_ms"]
+            os.sched_setaffinity(0, allowed)
         torch.set_num_threads(1)
         naive = PolicyRunner.from_policy(policy, settings, cache_features=False)
-        figures["deploy.eager_1thread_p50_ms"] = bench_runner(naive, steps=STEPS)["p50_ms"]
+        figures["deploy.eager_1thread_p50_ms"] = bench_runner(naive, steps=STEPS // 2)["p50_ms"]
         torch.set_num_threads(THREADS)
     figures["deploy.speedup_x"] = figures["deploy.eager_p50_ms"] / figures["deploy.runner_p50_ms"]
     f = figures

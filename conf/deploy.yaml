@@ -15,4 +15,5 @@ ema: true                     # export the EMA weights when the checkpoint has t
 formats: [onnx, torchscript]
 threads: 2                    # CPU threads of the bench
 spin: true                    # ONNX Runtime threads busy-wait during a run (false on shared cores)
+cpus: null                    # e.g. [0, 1]: pin the bench's ONNX runner, one CPU per thread
 runner: {}                    # overrides of RunnerSettings fields, e.g. {goal_lambda: 2.0, timeout_ms: 100}

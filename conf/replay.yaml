@@ -12,6 +12,7 @@ artifact: null            # an exported folder (deploy.py) run with `backend`
 backend: onnx             # onnx | torchscript
 threads: 2
 spin: true                # ONNX Runtime threads busy-wait during a run (false on shared cores)
+cpus: null                # e.g. [0, 1]: pin the ONNX runner, one CPU per thread
 out: null                 # default: the Hydra run folder
 topics:                   # as in the bag importer (viden.data.importers.rosbag.TopicMap)
   depth: /zedm/zed_node/depth/depth_registered

@@ -120,3 +120,37 @@ def test_no_deploy_module_imports_lightning_or_the_training_code():
     )
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-3000:]
+
+
+def test_pinned_runner_pins_its_stepping_thread_and_plans_the_same(artifact):
+    import os
+    import threading
+
+    allowed = sorted(os.sched_getaffinity(0))
+    if len(allowed) < 2:
+        pytest.skip("pinning two threads needs two CPUs")
+    cpus = allowed[-2:]
+    free = drive(PolicyRunner.from_artifact(artifact, "onnx", seed=3))
+    seen = {}
+
+    def work():  # in a thread of its own: pinning must not leak into the test process's main thread
+        runner = PolicyRunner.from_artifact(artifact, "onnx", 2, cpus=cpus, seed=3)
+        seen["outs"] = drive(runner)
+        seen["affinity"] = os.sched_getaffinity(0)
+
+    worker = threading.Thread(target=work)
+    worker.start()
+    worker.join()
+    assert seen["affinity"] == {cpus[0]}
+    assert os.sched_getaffinity(0) == set(allowed)
+    for a, b in zip(seen["outs"], free):
+        np.testing.assert_allclose(a.action, b.action, atol=1e-6)
+
+
+@pytest.mark.parametrize(
+    ("cpus", "backend", "match"),
+    [([0], "onnx", "need 2 distinct CPU ids"), ([0, 0], "onnx", "distinct"), ([0, 1], "torchscript", "ONNX Runtime")],
+)
+def test_bad_cpus_are_refused(artifact, cpus, backend, match):
+    with pytest.raises(ValueError, match=match):
+        PolicyRunner.from_artifact(artifact, backend, 2, cpus=cpus)

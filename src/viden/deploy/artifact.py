@@ -51,7 +51,12 @@ def read_manifest(folder: str | Path) -> dict[str, Any]:
 
 
 def load_artifact(
-    folder: str | Path, backend: str = "onnx", threads: int = 2, spin: bool = True, settings: dict | None = None
+    folder: str | Path,
+    backend: str = "onnx",
+    threads: int = 2,
+    spin: bool = True,
+    settings: dict | None = None,
+    cpus: tuple[int, ...] | None = None,
 ):
     """The backend and settings of an artifact.
 
@@ -62,6 +67,7 @@ def load_artifact(
         spin: ORT worker threads busy-wait for work during a run (ORT's default; see
             :func:`viden.deploy.backends.ort_session`).
         settings: overrides of the saved :class:`RunnerSettings` fields (e.g. ``timeout_ms``).
+        cpus: ONNX only: pin the runner's threads to these CPUs (see :class:`viden.deploy.backends.OnnxBackend`).
 
     Returns:
         (backend, RunnerSettings).
@@ -75,7 +81,9 @@ def load_artifact(
     if backend == "onnx":
         from viden.deploy.backends import OnnxBackend
 
-        return OnnxBackend(folder / graphs["encoder"], folder / graphs["planner"], threads, spin), settings
+        return OnnxBackend(folder / graphs["encoder"], folder / graphs["planner"], threads, spin, cpus=cpus), settings
+    if cpus:
+        raise ValueError(f"cpus={list(cpus)}: pinning is an ONNX Runtime option; the {backend!r} backend has none")
     if backend == "torchscript":
         import torch
 

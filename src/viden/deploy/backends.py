@@ -57,8 +57,11 @@ class Backend(Protocol):
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]: ...
 
 
-def ort_session(path: str | Path, threads: int = 2, spin: bool = True):
+def ort_session(path: str | Path, threads: int = 2, spin: bool = True, worker_cpus: tuple[int, ...] = ()):
     """An ONNX Runtime CPU session with all graph optimisations and ``threads`` intra-op threads.
+
+    ``worker_cpus`` (0-based CPU ids, ``threads - 1`` of them) pins ORT's worker threads; the calling
+    thread is the caller's to pin (:class:`OnnxBackend` does it with ``cpus``).
 
     ``spin`` (ONNX Runtime's default) lets the worker threads busy-wait for the next operator instead of
     sleeping. The planner runs ~1,500 small operators per step, and waking a sleeping thread for each
@@ -74,8 +77,28 @@ def ort_session(path: str | Path, threads: int = 2, spin: bool = True):
     opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
     opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
     opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
-    opts.log_severity_level = 3  # constant folding warns about Mish (no CPU kernel); harmless
+    if worker_cpus:
+        if len(worker_cpus) != threads - 1:
+            raise ValueError(f"{path}: {threads} threads need {threads - 1} worker CPUs, got {list(worker_cpus)}")
+        # ORT numbers logical processors from 1; ";" separates threads.
+        opts.add_session_config_entry("session.intra_op_thread_affinities", ";".join(str(c + 1) for c in worker_cpus))
+    opts.log_severity_level = 3
     return ort.InferenceSession(str(path), opts, providers=["CPUExecutionProvider"])
+
+
+def check_cpus(cpus, threads: int) -> tuple[int, ...]:
+    """``cpus`` as a tuple of ``threads`` distinct CPU ids this process may run on (empty: no pinning)."""
+    import os
+
+    cpus = tuple(int(c) for c in (cpus or ()))
+    if not cpus:
+        return ()
+    allowed = os.sched_getaffinity(0)
+    if len(cpus) != threads or len(set(cpus)) != threads or not set(cpus) <= allowed:
+        raise ValueError(
+            f"cpus={list(cpus)}: need {threads} distinct CPU ids (one per thread) among the allowed {sorted(allowed)}"
+        )
+    return cpus
 
 
 class OnnxBackend:
@@ -89,6 +112,10 @@ class OnnxBackend:
         encoder_threads: intra-op threads of the encoder session. One by default: the encoder runs on
             one frame per step (about 1 ms), and a second session's spinning workers would compete with
             the planner's for the same cores (on 2 cores the runner step took 17 ms instead of 9).
+        cpus: pin the runner to these CPUs (0-based ids, one per planner thread): the thread that calls
+            ``encode`` / ``plan`` to the first, ORT's workers to the rest. A main thread and a spinning
+            worker that the scheduler never puts on one core made the paper-size planner 17 % faster on
+            the 2-core development machine. Default: no pinning.
     """
 
     name = "onnx"
@@ -101,14 +128,26 @@ class OnnxBackend:
         threads: int = 2,
         spin: bool = True,
         encoder_threads: int = 1,
+        cpus: tuple[int, ...] | None = None,
     ):
-        self.encoder = ort_session(encoder, encoder_threads, spin)
-        self.planner = ort_session(planner, threads, spin)
+        self.cpus = check_cpus(cpus, threads)
+        self.encoder = ort_session(encoder, encoder_threads, spin, self.cpus[1:encoder_threads])
+        self.planner = ort_session(planner, threads, spin, self.cpus[1:])
+        self._pinned: set[int] = set()  # ids of the calling threads already pinned to cpus[0]
         names = [i.name for i in self.planner.get_inputs()]
         if tuple(names) != PLANNER_INPUTS:
             raise ValueError(f"{planner}: planner inputs are {names}, expected {list(PLANNER_INPUTS)}")
 
+    def _pin_caller(self) -> None:
+        import os
+        import threading
+
+        if self.cpus and threading.get_ident() not in self._pinned:
+            os.sched_setaffinity(0, {self.cpus[0]})  # 0 = the calling thread
+            self._pinned.add(threading.get_ident())
+
     def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        self._pin_caller()
         tokens, feats = [], []
         for i in range(depth.shape[0]):  # the graph is exported for one frame
             feeds = dict(zip(ENCODER_INPUTS, (depth[i], target[i], target_seen[i])))
@@ -119,6 +158,7 @@ class OnnxBackend:
         return np.stack(tokens), np.stack(feats)
 
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+        self._pin_caller()
         feeds = {k: np.ascontiguousarray(inputs[k], np.float32) for k in PLANNER_INPUTS}
         action, waypoints = self.planner.run(list(PLANNER_OUTPUTS), feeds)
         return action[0], waypoints[0]

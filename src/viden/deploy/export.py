@@ -58,6 +58,20 @@ def check_exportable(policy: nn.Module) -> None:
 
 
 @contextlib.contextmanager
+def _quiet_exporter():
+    """The ONNX exporter's libraries log every pass at INFO (900 lines per artifact under Hydra's logging)."""
+    loggers = [logging.getLogger(name) for name in ("onnx_ir", "onnxscript", "torch.onnx")]
+    levels = [lg.level for lg in loggers]
+    for lg in loggers:
+        lg.setLevel(max(lg.getEffectiveLevel(), logging.WARNING))
+    try:
+        yield
+    finally:
+        for lg, level in zip(loggers, levels):
+            lg.setLevel(level)
+
+
+@contextlib.contextmanager
 def _no_fastpath():
     previous = torch.backends.mha.get_fastpath_enabled()
     torch.backends.mha.set_fastpath_enabled(False)
@@ -120,7 +134,7 @@ def export_artifact(
     onnx_graphs = FrameEncoder(friendly).eval(), Planner(friendly, settings.num_steps).eval()
     enc_in, plan_in = example_inputs(policy, settings)
     graphs: dict[str, dict[str, Any]] = {}
-    with _no_fastpath(), torch.no_grad(), warnings.catch_warnings():
+    with _no_fastpath(), _quiet_exporter(), torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if "onnx" in formats:
             for name, module, args, ins, outs in (
@@ -171,8 +185,9 @@ def latency_stats(samples_ms: list[float]) -> dict[str, float]:
     }
 
 
-def bench_runner(runner, steps: int = 50, warmup: int = 5, seed: int = 0) -> dict[str, float]:
-    """Latency of ``runner.step`` on random 10 Hz frames with a visible target (ms percentiles)."""
+def bench_runner(runner, steps: int = 50, warmup: int = 5, seed: int = 0, raw: bool = False):
+    """Latency of ``runner.step`` on random 10 Hz frames with a visible target: ms percentiles
+    (:func:`latency_stats`), or with ``raw`` the list of per-step milliseconds."""
     s = runner.settings
     rng = np.random.default_rng(seed)
     runner.reset()
@@ -182,7 +197,7 @@ def bench_runner(runner, steps: int = 50, warmup: int = 5, seed: int = 0) -> dic
         res = runner.step(depth, i * s.frame_dt, target=np.array([3.0, 0.5]), odom=np.array([0.1 * i, 0.0, 0.0]))
         if i >= warmup:
             lat.append(res.latency_ms)
-    return latency_stats(lat)
+    return lat if raw else latency_stats(lat)
 
 
 def deploy(cfg) -> Path:
@@ -202,20 +217,22 @@ def deploy(cfg) -> Path:
     overrides = dict(cfg.get("runner") or {})
     settings = settings_from_config(config, policy.config, robot, **overrides)
     out = Path(cfg.get("out") or cfg.paths.output_dir)
-    export_artifact(policy, settings, out, tuple(cfg.get("formats", ("onnx", "torchscript"))))
+    formats = tuple(cfg.get("formats", ("onnx", "torchscript")))
+    export_artifact(policy, settings, out, formats)
     if cfg.get("bench", False):
         threads = int(cfg.get("threads", 2))
         torch.set_num_threads(threads)
         no_timeout = {"timeout_ms": 1e9}  # measure, do not stop
         figures = {}
-        for name, runner in (
-            (
-                "onnx",
-                PolicyRunner.from_artifact(out, "onnx", threads, bool(cfg.get("spin", True)), settings=no_timeout),
-            ),
-            ("torchscript", PolicyRunner.from_artifact(out, "torchscript", threads, settings=no_timeout)),
-            ("eager", PolicyRunner.from_policy(policy, replace(settings, **no_timeout))),
+        spin, cpus = bool(cfg.get("spin", True)), cfg.get("cpus") or None
+        for name, make in (  # ONNX last: with ``cpus`` it pins the calling thread
+            ("torchscript", lambda: PolicyRunner.from_artifact(out, "torchscript", threads, settings=no_timeout)),
+            ("eager", lambda: PolicyRunner.from_policy(policy, replace(settings, **no_timeout))),
+            ("onnx", lambda: PolicyRunner.from_artifact(out, "onnx", threads, spin, no_timeout, cpus)),
         ):
+            if name != "eager" and name not in formats:
+                continue
+            runner = make()
             figures.update({f"{name}_{k}": v for k, v in bench_runner(runner).items()})
         print(json.dumps(figures, indent=2))  # CLI output for people
     print(f"artifact: {out}")

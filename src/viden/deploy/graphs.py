@@ -52,7 +52,7 @@ class Conv1dAs2d(nn.Module):
                 self.conv.bias.copy_(conv.bias)
 
     def forward(self, x: Tensor) -> Tensor:  # (B, C_in, L) -> (B, C_out, L')
-        return self.conv(x[:, :, None, :])[:, :, 0, :]
+        return self.conv(x.unsqueeze(2)).squeeze(2)
 
 
 def onnx_friendly(policy: nn.Module) -> nn.Module:

@@ -210,9 +210,8 @@ def replay(cfg) -> dict:
     robot = instantiate(cfg.robot)
     overrides = dict(cfg.get("runner") or {})
     if cfg.get("artifact"):
-        runner = PolicyRunner.from_artifact(
-            cfg.artifact, cfg.backend, int(cfg.threads), bool(cfg.get("spin", True)), settings=overrides
-        )
+        spin, cpus = bool(cfg.get("spin", True)), cfg.get("cpus") or None
+        runner = PolicyRunner.from_artifact(cfg.artifact, cfg.backend, int(cfg.threads), spin, overrides, cpus)
     elif cfg.get("checkpoint"):
         import torch
 

@@ -124,12 +124,17 @@ def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a R
         for k, v in dict(
             artifact="", backend="onnx", robot="go2", depth="/camera/depth/image_rect_raw", detections="",
             target="", odom="/odom", path="viden/path", cmd_vel="/cmd_vel", label="person", frame_id="base_link",
-            rgb_width=0, rgb_height=0, threads=2, spin=True,
+            rgb_width=0, rgb_height=0, threads=2, spin=True, cpus="",
         ).items()
     }  # fmt: skip
     robot = get_robot(p["robot"])
     runner = PolicyRunner.from_artifact(
-        p["artifact"], p["backend"], int(p["threads"]), bool(p["spin"]), settings={"robot": robot.name}
+        p["artifact"],
+        p["backend"],
+        int(p["threads"]),
+        bool(p["spin"]),
+        {"robot": robot.name},
+        [int(c) for c in str(p["cpus"]).split(",") if c.strip()] or None,  # "0,1" pins; "" does not
     )
     loop = DeployLoop(runner, robot)
     max_depth = runner.settings.max_depth

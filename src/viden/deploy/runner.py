@@ -139,6 +139,7 @@ class PolicyRunner:
         threads: int = 2,
         spin: bool = True,
         settings: dict | None = None,
+        cpus: tuple[int, ...] | None = None,
         **kwargs,
     ) -> PolicyRunner:
         """A runner of an exported artifact folder (``runner.yaml`` + graphs).
@@ -149,11 +150,12 @@ class PolicyRunner:
             threads: CPU threads of the backend.
             spin: ORT worker threads busy-wait for work during a run (see ``ort_session``).
             settings: overrides of the saved :class:`RunnerSettings` fields.
+            cpus: ONNX only: CPUs to pin the stepping thread and ORT's workers to (one per thread).
             **kwargs: of the constructor (``cache_features``, ``seed``, ``clock``).
         """
         from viden.deploy.artifact import load_artifact
 
-        be, s = load_artifact(folder, backend, threads, spin, settings)
+        be, s = load_artifact(folder, backend, threads, spin, settings, cpus)
         return cls(be, s, **kwargs)
 
     def reset(self) -> None:
