@@ -17,6 +17,7 @@ config:
   use_target: true
   goal_mask_prob: 0.7       # p_m
   target_dropout: 0.5       # 50 % dropout of the target's positional data
+  dropout_memory: false     # true: the dropout hides the memory token (a past detection) too
   target_scale: 5.0         # metres
   age_scale: 10.0           # seconds
   train_steps: 100          # K (DDPM)

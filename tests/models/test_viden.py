@@ -96,3 +96,19 @@ def test_sample_with_precomputed_step_films(normalizer, make_policy):
     assert torch.allclose(plain, baked, atol=1e-6)
     with pytest.raises(ValueError, match="4 step films for 5 DDIM steps"):
         policy.sample(z, noise, 5, policy.step_films(4))
+
+
+def test_target_dropout_can_hide_the_memory_too(batch, normalizer, tiny_viden_kwargs):
+    """With ``dropout_memory`` a dropped sample loses its memory token as well as its targets."""
+    kwargs = dict(tiny_viden_kwargs, target_dropout=1.0, goal_mask_prob=0.0, dropout=0.0)
+    valid = dict(batch, **{keys.MEMORY_VALID: torch.ones(4)})
+    hidden = dict(batch, **{keys.MEMORY_VALID: torch.zeros(4)})
+    losses = {}
+    for flag in (True, False):
+        torch.manual_seed(0)
+        policy = ViDEN(VidenConfig(**kwargs, dropout_memory=flag), normalizer).train()
+        for name, b in (("valid", valid), ("hidden", hidden)):
+            torch.manual_seed(1)
+            losses[flag, name] = policy.compute_loss(b)["loss"]
+    torch.testing.assert_close(losses[True, "valid"], losses[True, "hidden"])
+    assert not torch.allclose(losses[False, "valid"], losses[False, "hidden"])

@@ -58,6 +58,8 @@ class VidenConfig:
         use_target: feed targets, goal and memory at all (False = the "without target" ablation).
         goal_mask_prob: p_m, probability of hiding the goal during training.
         target_dropout: probability of hiding the targets of a sample's whole context during training.
+        dropout_memory: target dropout also hides the sample's memory token (a memory is a past detection;
+            without this the memory still tells where the human is when the targets are dropped).
         target_scale: metres; targets, goals and memory targets are divided by it.
         age_scale: seconds; memory ages are divided by it.
         train_steps: K, DDPM timesteps used for training.
@@ -86,6 +88,7 @@ class VidenConfig:
     use_target: bool = True
     goal_mask_prob: float = 0.7
     target_dropout: float = 0.5
+    dropout_memory: bool = False
     target_scale: float = 5.0
     age_scale: float = 10.0
     train_steps: int = 100
@@ -294,6 +297,8 @@ class ViDEN(nn.Module):
         if self.training and cfg.target_dropout > 0:
             keep = (torch.rand(target.shape[0], device=target.device) >= cfg.target_dropout).to(target.dtype)
             target, seen = target * keep[:, None, None], seen * keep[:, None]
+            if cfg.dropout_memory and keys.MEMORY_VALID in batch:  # the memory is a past detection: hide it too
+                batch = {**batch, keys.MEMORY_VALID: batch[keys.MEMORY_VALID] * keep}
         goal_mask = training_goal_mask(batch[keys.GOAL_MASK], cfg.goal_mask_prob, self.training).to(target.dtype)
         z = self._condition(batch, target, seen, goal_mask)
         noise = torch.randn_like(actions)
