@@ -90,3 +90,22 @@ def test_save_and_load_policy_without_training_code(batch, normalizer, tmp_path,
     with pytest.raises(ValueError, match="not a viden checkpoint"):
         torch.save({"state_dict": {}}, tmp_path / "other.ckpt")
         load_policy(tmp_path / "other.ckpt")
+
+
+def test_checkpoints_from_before_the_kernel_3_default_still_load(batch, normalizer, tmp_path, tiny_viden_kwargs):
+    """A ViDEN config without ``unet_kernel`` was written when the default was 5: it loads as kernel 5."""
+    from dataclasses import asdict
+
+    from viden.models.viden import ViDEN, VidenConfig
+
+    torch.manual_seed(0)
+    old = ViDEN(VidenConfig(**tiny_viden_kwargs, unet_kernel=5), normalizer).eval()
+    fields = {k: list(v) if isinstance(v, tuple) else v for k, v in asdict(old.config).items() if k != "unet_kernel"}
+    model_cfg = {
+        "_target_": "viden.models.viden.ViDEN",
+        "config": {"_target_": "viden.models.viden.VidenConfig", **fields},
+    }
+    loaded, _ = load_policy(save_policy(tmp_path / "old.ckpt", old, model_cfg))
+    assert loaded.config.unet_kernel == 5
+    noise = torch.randn(4, HORIZON, 4)
+    torch.testing.assert_close(loaded.predict(batch, noise=noise), old.predict(batch, noise=noise))

@@ -46,6 +46,18 @@ def save_policy(path: str | Path, policy: nn.Module, model_cfg: dict[str, Any], 
     return path
 
 
+def _with_old_defaults(model_cfg: dict[str, Any]) -> dict[str, Any]:
+    """The model config with the defaults of when it was written, where a default has changed since.
+
+    ViDEN's U-Net kernel became 3 (NoMaD's) on 2026-12-12; the model configs written before that have no
+    ``unet_kernel`` field and weights of kernel 5.
+    """
+    inner = model_cfg.get("config")
+    if str(model_cfg.get("_target_", "")).endswith(".ViDEN") and isinstance(inner, dict) and "unet_kernel" not in inner:
+        return {**model_cfg, "config": {**inner, "unet_kernel": 5}}
+    return model_cfg
+
+
 def load_policy(ckpt_path: str | Path, ema: bool = True, map_location: str = "cpu") -> tuple[nn.Module, dict]:
     """Rebuilds a policy from a checkpoint, in eval mode.
 
@@ -63,7 +75,7 @@ def load_policy(ckpt_path: str | Path, ema: bool = True, map_location: str = "cp
     meta = ckpt.get("viden") if isinstance(ckpt, dict) else None
     if not meta or meta.get("format") != FORMAT:
         raise ValueError(f"{ckpt_path}: not a viden checkpoint (expected a 'viden' entry with format {FORMAT})")
-    policy = instantiate(meta["model_cfg"], _convert_="all")
+    policy = instantiate(_with_old_defaults(meta["model_cfg"]), _convert_="all")
     prefix = meta["ema_prefix"] if ema and meta.get("ema_prefix") else meta["weights_prefix"]
     state = {k[len(prefix) :]: v for k, v in ckpt["state_dict"].items() if k.startswith(prefix)}
     if not state:
