@@ -12,7 +12,7 @@ from viden import keys
 from viden.camera import Intrinsics
 from viden.data.datamodule import DemoDataModule, mix_explore, split_demos
 from viden.data.demo import Demo
-from viden.data.demofile import write_demos
+from viden.data.demofile import DemoFile, write_demos
 
 REPO = Path(__file__).resolve().parents[2]
 CAMERA = Intrinsics.zed_mini(8, 8)
@@ -140,3 +140,23 @@ def test_sim_config_names_the_file_after_its_synthesis_parameters():
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
         cfg = compose(overrides=["+data=sim", "+paths=default", "+seed=0", "data.synth.n_demos=7"])
     assert Path(cfg.data.path).as_posix().endswith("data/sim/outdoor_n7_k0.2_s0.h5")
+
+
+def test_a_file_from_another_synthesizer_version_is_made_again(tmp_path, monkeypatch):
+    calls = []
+
+    def synthesize(path, n_demos, seed, explore_fraction, env, workers):
+        calls.append(Path(path))
+        write_demos(path, [demo(k, "target") for k in range(n_demos)], CAMERA, 10.0, "sim (viden synth v9)")
+
+    fake = types.SimpleNamespace(synthesize=synthesize, SYNTH_SOURCE="sim (viden synth v9)")
+    monkeypatch.setitem(sys.modules, "viden.demos.synth", fake)
+    synth = {"n_demos": 3, "seed": 0, "explore_fraction": 0.0, "env": "outdoor", "workers": 1}
+    old, imported = tmp_path / "old.h5", tmp_path / "imported.h5"
+    write_demos(old, [demo(k, "target") for k in range(2)], CAMERA, 10.0, "sim")  # an older synthesizer's
+    write_demos(imported, [demo(k, "target") for k in range(2)], CAMERA, 10.0, "rosbag: run1.bag")
+    module(old, synth=synth).prepare_data()
+    assert calls == [old] and DemoFile(old).source == "sim (viden synth v9)" and len(DemoFile(old)) == 3
+    module(old, synth=synth).prepare_data()  # current now: kept
+    module(imported, synth=synth).prepare_data()  # not a synthesized file: never replaced
+    assert calls == [old] and DemoFile(imported).source == "rosbag: run1.bag"

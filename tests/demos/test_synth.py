@@ -12,7 +12,7 @@ import yaml
 
 from viden.camera import Intrinsics
 from viden.data.demofile import DemoFile
-from viden.demos.synth import SCENE_SEED_BASE, SynthSettings, demo_tasks, make_demo, synthesize
+from viden.demos.synth import SCENE_SEED_BASE, SYNTH_SOURCE, SynthSettings, demo_tasks, make_demo, synthesize
 from viden.geometry import to_body
 from viden.sim.world import World
 
@@ -27,7 +27,7 @@ def synth_file(tmp_path_factory) -> Path:
 
 def test_file_validates_with_requested_counts_and_mix(synth_file):
     with DemoFile(synth_file) as f:
-        assert len(f) == 5 and f.source == "sim" and f.rate_hz == 10.0
+        assert len(f) == 5 and f.source == SYNTH_SOURCE == "sim (viden synth v2)" and f.rate_hz == 10.0
         assert (f.camera.width, f.camera.height) == (32, 32)
         metas = [f.meta(d) for d in f.demo_ids]
         assert [m["task"] for m in metas].count("explore") == 2

@@ -11,7 +11,9 @@
 - **Normaliser**: after ``setup("fit")``, ``normalizer`` is a :class:`Normalizer` fitted on the training
   windows' labels only (straight from the poses, subsampled to ``normalizer_windows``).
 - **Missing dataset**: ``prepare_data`` synthesizes it with ``viden.demos.synth.synthesize`` when
-  ``synth`` (its keyword arguments) is given; otherwise it raises, saying how to make one.
+  ``synth`` (its keyword arguments) is given; otherwise it raises, saying how to make one. With ``synth``,
+  a file the synthesizer of another version wrote (``source`` attribute, ``viden.demos.synth.SYNTH_SOURCE``)
+  is synthesized again; files of any other source are never touched.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import logging
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+import h5py
 import lightning as L
 import numpy as np
 import torch
@@ -158,7 +161,7 @@ class DemoDataModule(L.LightningDataModule):
     def prepare_data(self) -> None:
         """Makes missing demo files with the synthesizer, or explains how to make them."""
         for path in self.paths:
-            if path.exists():
+            if path.exists() and not (self.synth is not None and self._stale_synthesis(path)):
                 continue
             if self.synth is None:
                 raise FileNotFoundError(
@@ -174,6 +177,22 @@ class DemoDataModule(L.LightningDataModule):
                 ) from e
             log.info("synthesizing the missing dataset %s with %s", path, self.synth)
             synthesize(path=path, **self.synth)
+
+    @staticmethod
+    def _stale_synthesis(path: Path) -> bool:
+        """Whether ``path`` was written by the synthesizer of another version (its ``source`` starts with
+        "sim" but is not the current ``SYNTH_SOURCE``); other files (imports, recordings) never are."""
+        try:
+            from viden.demos.synth import SYNTH_SOURCE
+        except ImportError:
+            return False
+        with h5py.File(path, "r") as f:
+            source = f.attrs.get("source", "")
+        source = source.decode() if isinstance(source, bytes) else str(source)
+        if source.startswith("sim") and source != SYNTH_SOURCE:
+            log.warning("%s was synthesized by another version (%r, now %r): synthesizing it again", path, source, SYNTH_SOURCE)
+            return True
+        return False
 
     def _all_demos(self) -> tuple[list[DemoRef], list[str]]:
         demos, tasks = [], []
