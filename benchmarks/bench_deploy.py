@@ -60,23 +60,6 @@ def _graph_ms(runner: PolicyRunner, steps: int = STEPS) -> tuple[float, float]:
     return float(np.median(enc) * 1e3), float(np.median(plan) * 1e3)
 
 
-def _paced_p50(runner: PolicyRunner, steps: int = 40, period_s: float = 0.1) -> float:
-    """Median step latency (ms) with the steps started every ``period_s``, as a 10 Hz camera paces a
-    robot's runner: the worker threads sleep and the caches cool between steps."""
-    s = runner.settings
-    rng = np.random.default_rng(0)
-    runner.reset()
-    lat = []
-    for i in range(steps + 3):
-        t0 = time.perf_counter()
-        depth = rng.uniform(0.5, s.max_depth, s.image_size).astype(np.float32)
-        out = runner.step(depth, i * s.frame_dt, target=np.array([3.0, 0.5]), odom=np.array([0.1 * i, 0.0, 0.0]))
-        if i >= 3:
-            lat.append(out.latency_ms)
-        time.sleep(max(0.0, period_s - (time.perf_counter() - t0)))
-    return float(np.median(lat))
-
-
 def run() -> dict[str, float]:
     torch.set_num_threads(THREADS)
     torch.manual_seed(0)
@@ -107,7 +90,8 @@ def run() -> dict[str, float]:
                 figures[f"deploy.{name}_p95_ms"] = stats["p95_ms"]
                 figures[f"deploy.{name}_p99_ms"] = stats["p99_ms"]
         figures["deploy.onnx_encoder_ms"], figures["deploy.onnx_planner_ms"] = _graph_ms(onnx)
-        figures["deploy.runner_paced_p50_ms"] = _paced_p50(onnx)
+        paced = bench_runner(onnx, steps=40, warmup=3, period_s=0.1)  # a 10 Hz camera's pace
+        figures["deploy.runner_paced_p50_ms"] = paced["p50_ms"]
         allowed = os.sched_getaffinity(0)
         if len(allowed) >= THREADS:  # last: pinning changes this thread's affinity (restored below)
             cpus = sorted(allowed)[:THREADS]

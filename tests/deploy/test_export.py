@@ -75,16 +75,29 @@ BLOCKED = ("torch", "lightning", "pytorch_lightning", "viden.training", "viden.d
            "viden.data.dataset", "viden.models", "hydra", "diffusers")  # fmt: skip
 
 
-def test_onnx_runner_runs_without_torch_lightning_or_training_code(artifact):
-    script = textwrap.dedent(
+def run_with_blocked_imports(blocked: tuple[str, ...], body: str) -> subprocess.CompletedProcess:
+    """Runs ``body`` (Python source, may use ``BLOCKED``) in a fresh interpreter where importing any of
+    ``blocked`` (or a submodule) raises ImportError."""
+    header = textwrap.dedent(
         f"""
-        import sys, numpy as np
-        BLOCKED = {BLOCKED!r}
+        import sys
+        BLOCKED = {blocked!r}
         class Blocker:
             def find_spec(self, name, path=None, target=None):
                 if any(name == b or name.startswith(b + ".") for b in BLOCKED):
                     raise ImportError(f"blocked for this test: {{name}}")
         sys.meta_path.insert(0, Blocker())
+        """
+    )
+    script = header + textwrap.dedent(body)
+    return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+
+
+def test_onnx_runner_runs_without_torch_lightning_or_training_code(artifact):
+    proc = run_with_blocked_imports(
+        BLOCKED,
+        f"""
+        import numpy as np
         from viden.deploy.runner import PolicyRunner
         runner = PolicyRunner.from_artifact({str(artifact)!r}, "onnx")
         out = runner.step(np.full((32, 32), 3.0, np.float32), 0.0, target=np.array([4.0, 0.5]))
@@ -93,9 +106,8 @@ def test_onnx_runner_runs_without_torch_lightning_or_training_code(artifact):
         loaded = [m for m in sys.modules if any(m == b or m.startswith(b + ".") for b in BLOCKED)]
         assert not loaded, loaded
         print("OK", out.waypoints[0].tolist())
-        """
+        """,
     )
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.startswith("OK")
 
@@ -104,22 +116,15 @@ def test_no_deploy_module_imports_lightning_or_the_training_code():
     banned = ("lightning", "pytorch_lightning", "viden.training", "viden.data.windows", "viden.data.datamodule")
     modules = ["artifact", "backends", "context", "export", "graphs", "messages", "replay", "ros2", "runner",
                "safety", "settings", "torch_backends"]  # fmt: skip
-    script = textwrap.dedent(
-        f"""
-        import importlib, sys
-        BANNED = {banned!r}
-        class Blocker:
-            def find_spec(self, name, path=None, target=None):
-                if any(name == b or name.startswith(b + ".") for b in BANNED):
-                    raise ImportError(f"blocked for this test: {{name}}")
-        sys.meta_path.insert(0, Blocker())
+    body = f"""
+        import importlib
         for m in {modules!r}:
             importlib.import_module("viden.deploy." + m)
         print("OK")
         """
-    )
-    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    proc = run_with_blocked_imports(banned, body)
     assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.startswith("OK")
 
 
 def test_pinned_runner_pins_its_stepping_thread_and_plans_the_same(artifact):
@@ -149,7 +154,12 @@ def test_pinned_runner_pins_its_stepping_thread_and_plans_the_same(artifact):
 
 @pytest.mark.parametrize(
     ("cpus", "backend", "match"),
-    [([0], "onnx", "need 2 distinct CPU ids"), ([0, 0], "onnx", "distinct"), ([0, 1], "torchscript", "ONNX Runtime")],
+    [
+        ([0], "onnx", "need 2 distinct CPU ids"),
+        ([0, 0], "onnx", "distinct"),
+        (["0", "x"], "onnx", r"cpus=\['0', 'x'\]: expected a list of integer CPU ids"),
+        ([0, 1], "torchscript", "ONNX Runtime"),
+    ],
 )
 def test_bad_cpus_are_refused(artifact, cpus, backend, match):
     with pytest.raises(ValueError, match=match):

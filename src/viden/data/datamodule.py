@@ -22,7 +22,6 @@ import logging
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
-import h5py
 import lightning as L
 import numpy as np
 import torch
@@ -186,9 +185,8 @@ class DemoDataModule(L.LightningDataModule):
             from viden.demos.synth import SYNTH_SOURCE
         except ImportError:
             return False
-        with h5py.File(path, "r") as f:
-            source = f.attrs.get("source", "")
-        source = source.decode() if isinstance(source, bytes) else str(source)
+        with DemoFile(path, validate=False) as f:
+            source = f.source
         if source.startswith("sim") and source != SYNTH_SOURCE:
             log.warning("%s was synthesized by another version (%r, now %r): synthesizing it again", path, source, SYNTH_SOURCE)
             return True

@@ -16,6 +16,8 @@ from the buffered frames, plus noise and beta). ``planner_inputs`` says which of
 
 from __future__ import annotations
 
+import os
+import threading
 from pathlib import Path
 from typing import Protocol
 
@@ -88,9 +90,10 @@ def ort_session(path: str | Path, threads: int = 2, spin: bool = True, worker_cp
 
 def check_cpus(cpus, threads: int) -> tuple[int, ...]:
     """``cpus`` as a tuple of ``threads`` distinct CPU ids this process may run on (empty: no pinning)."""
-    import os
-
-    cpus = tuple(int(c) for c in (cpus or ()))
+    try:
+        cpus = tuple(int(c) for c in (cpus or ()))
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"cpus={cpus!r}: expected a list of integer CPU ids, e.g. [0, 1] ({e})") from e
     if not cpus:
         return ()
     allowed = os.sched_getaffinity(0)
@@ -139,9 +142,6 @@ class OnnxBackend:
             raise ValueError(f"{planner}: planner inputs are {names}, expected {list(PLANNER_INPUTS)}")
 
     def _pin_caller(self) -> None:
-        import os
-        import threading
-
         if self.cpus and threading.get_ident() not in self._pinned:
             os.sched_setaffinity(0, {self.cpus[0]})  # 0 = the calling thread
             self._pinned.add(threading.get_ident())

@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import json
 import logging
+import time
 import warnings
 from dataclasses import replace
 from pathlib import Path
@@ -130,13 +131,13 @@ def export_artifact(
     out.mkdir(parents=True, exist_ok=True)
     policy = policy.eval()
     encoder, planner = FrameEncoder(policy).eval(), Planner(policy, settings.num_steps).eval()
-    friendly = onnx_friendly(policy)
-    onnx_graphs = FrameEncoder(friendly).eval(), Planner(friendly, settings.num_steps).eval()
     enc_in, plan_in = example_inputs(policy, settings)
     graphs: dict[str, dict[str, Any]] = {}
     with _no_fastpath(), _quiet_exporter(), torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
         if "onnx" in formats:
+            friendly = onnx_friendly(policy)  # a deep copy: only when ONNX is exported
+            onnx_graphs = FrameEncoder(friendly).eval(), Planner(friendly, settings.num_steps).eval()
             for name, module, args, ins, outs in (
                 ("encoder", onnx_graphs[0], enc_in, ENCODER_INPUTS, ENCODER_OUTPUTS),
                 ("planner", onnx_graphs[1], plan_in, PLANNER_INPUTS, PLANNER_OUTPUTS),
@@ -185,18 +186,25 @@ def latency_stats(samples_ms: list[float]) -> dict[str, float]:
     }
 
 
-def bench_runner(runner, steps: int = 50, warmup: int = 5, seed: int = 0, raw: bool = False):
+def bench_runner(runner, steps: int = 50, warmup: int = 5, seed: int = 0, raw: bool = False, period_s: float = 0.0):
     """Latency of ``runner.step`` on random 10 Hz frames with a visible target: ms percentiles
-    (:func:`latency_stats`), or with ``raw`` the list of per-step milliseconds."""
+    (:func:`latency_stats`), or with ``raw`` the list of per-step milliseconds.
+
+    ``period_s`` > 0 starts the steps that often (0.1: as a 10 Hz camera paces a robot's runner, with the
+    worker threads asleep and the caches cooled between steps) instead of back to back.
+    """
     s = runner.settings
     rng = np.random.default_rng(seed)
     runner.reset()
     lat = []
     for i in range(warmup + steps):
+        t0 = time.perf_counter()
         depth = rng.uniform(0.5, s.max_depth, s.image_size).astype(np.float32)
         res = runner.step(depth, i * s.frame_dt, target=np.array([3.0, 0.5]), odom=np.array([0.1 * i, 0.0, 0.0]))
         if i >= warmup:
             lat.append(res.latency_ms)
+        if period_s > 0:
+            time.sleep(max(0.0, period_s - (time.perf_counter() - t0)))
     return lat if raw else latency_stats(lat)
 
 

@@ -134,7 +134,7 @@ def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a R
         int(p["threads"]),
         bool(p["spin"]),
         {"robot": robot.name},
-        [int(c) for c in str(p["cpus"]).split(",") if c.strip()] or None,  # "0,1" pins; "" does not
+        [c for c in str(p["cpus"]).split(",") if c.strip()] or None,  # "0,1" pins; "" does not
     )
     loop = DeployLoop(runner, robot)
     max_depth = runner.settings.max_depth

@@ -144,21 +144,17 @@ class ConditionalUnet1D(nn.Module):
         """F: FiLM features of all blocks together (2 x their output channels)."""
         return sum(self.film_sizes)
 
-    def _film_weights(self) -> tuple[Tensor, Tensor, Tensor]:
-        """All blocks' FiLM layers stacked: W_t (F, E) on the step embedding, W_z (F, D) on z, b (F,)."""
-        w = torch.cat([blk.film[1].weight for blk in self.res_blocks()])
-        b = torch.cat([blk.film[1].bias for blk in self.res_blocks()])
-        e = self.step_embed_dim
-        return w[:, :e], w[:, e:], b
-
     def step_film(self, t: Tensor) -> Tensor:
         """(B,) timesteps -> (B, F) their part of every block's FiLM (gains include the 1)."""
-        w_t, _, b = self._film_weights()
+        e, blocks = self.step_embed_dim, self.res_blocks()
+        w_t = torch.cat([blk.film[1].weight[:, :e] for blk in blocks])  # (F, E)
+        b = torch.cat([blk.film[1].bias for blk in blocks])  # (F,)
         return self.film_act(self.step_embed(t)) @ w_t.T + (b + self.film_offset)
 
     def cond_film(self, z: Tensor) -> Tensor:
         """(B, cond_dim) -> (B, F) the condition's part of every block's FiLM (the same at every step)."""
-        return self.film_act(z) @ self._film_weights()[1].T
+        w_z = torch.cat([blk.film[1].weight[:, self.step_embed_dim :] for blk in self.res_blocks()])  # (F, D)
+        return self.film_act(z) @ w_z.T
 
     def trunk(self, x: Tensor, film: Tensor) -> Tensor:
         """(B, h, A) noisy trajectory and (B, F) ``step_film + cond_film`` -> (B, h, A) prediction."""
