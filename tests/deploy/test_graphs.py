@@ -14,11 +14,12 @@ from viden.sim.robots import RobotSpec
 
 
 def test_exp_mish_is_mish():
-    x = torch.cat([torch.linspace(-60.0, 60.0, 12001), torch.tensor([0.0, 19.999, 20.0, 20.001, 88.0, 1e4, -1e4])])
+    x = torch.cat([torch.linspace(-60.0, 60.0, 12001), torch.tensor([0.0, 1e-8, -1e-8, 44.0, 45.0, 88.0, 89.0])])
     ours, ref = ExpMish()(x), nn.functional.mish(x)
     assert torch.isfinite(ours).all()
     np.testing.assert_allclose(ours.numpy(), ref.numpy(), rtol=1e-6, atol=1e-6)
-    assert ExpMish()(torch.tensor([1e4])).item() == 1e4  # no inf / inf above the clamp
+    # e^x overflows (x > 88) and underflows (x < -104) without a clamp: x / (1 + 0) = x, x / inf = 0
+    np.testing.assert_array_equal(ExpMish()(torch.tensor([1e4, 89.0, -1e4, -200.0])).numpy(), [1e4, 89.0, 0.0, 0.0])
 
 
 def test_conv1d_as_2d_is_the_conv():
