@@ -35,4 +35,5 @@ augment:
   dropout_p: 0.2
   dropout_frac: 0.05
   jitter_p: 0.1
+  mirror_p: 0.0             # beyond the paper: mirror whole samples left-right (viden.data.augment.mirror_sample)
 synth: null

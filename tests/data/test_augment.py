@@ -67,3 +67,26 @@ def test_invalid_settings_are_refused():
         Augment(rotate_p=1.5)
     with pytest.raises(ValueError, match="crop_min_scale"):
         Augment(crop_min_scale=0.0)
+
+
+def test_mirror_sample_flips_depth_and_negates_lateral_coordinates_without_touching_its_input():
+    from viden import keys
+    from viden.data.augment import mirror_sample
+
+    depth = np.arange(2 * 3 * 4, dtype=np.float32).reshape(2, 1, 3, 4)
+    sample = {
+        keys.DEPTH: depth,
+        keys.TARGET: np.array([[3.0, 1.0], [2.5, -0.5]], np.float32),
+        keys.GOAL: np.array([2.0, 0.7], np.float32),
+        keys.WAYPOINTS: np.array([[0.1, 0.02, 0.2], [0.2, 0.05, 0.3]], np.float32),
+        keys.MEMORY_AGE: np.float32(1.5),
+    }
+    out = mirror_sample(sample)
+    np.testing.assert_array_equal(out[keys.DEPTH][0, 0, 0], [3.0, 2.0, 1.0, 0.0])
+    np.testing.assert_array_equal(out[keys.TARGET], np.float32([[3.0, -1.0], [2.5, 0.5]]))
+    np.testing.assert_array_equal(out[keys.GOAL], np.float32([2.0, -0.7]))
+    np.testing.assert_array_equal(out[keys.WAYPOINTS], np.float32([[0.1, -0.02, -0.2], [0.2, -0.05, -0.3]]))
+    assert out[keys.MEMORY_AGE] == 1.5
+    assert sample[keys.GOAL][1] == np.float32(0.7) and sample[keys.DEPTH][0, 0, 0, 0] == 0.0  # input untouched
+    for k in (keys.DEPTH, keys.TARGET, keys.GOAL, keys.WAYPOINTS):  # mirroring twice is the identity
+        np.testing.assert_array_equal(mirror_sample(out)[k], sample[k])

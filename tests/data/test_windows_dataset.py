@@ -191,3 +191,31 @@ def test_quarter_turn_from_a_file_ends_heading_plus_half_pi(tmp_path):
     assert float(s[keys.WAYPOINTS][-1, 2]) == pytest.approx(math.pi / 2, abs=1e-5)
     np.testing.assert_allclose(s[keys.WAYPOINTS][-1, :2], [2.0, 2.0], atol=1e-5)
     assert s[keys.WAYPOINTS_MASK].sum() == 32
+
+
+def test_mirror_is_the_same_sample_in_the_mirrored_world(tmp_path):
+    """A walk turning left towards a target on the left, depth growing to the right: mirrored, the walk turns
+    right towards a target on the right, and the depth grows to the left; nothing else changes."""
+    T = 60
+    theta = np.arange(T) * 0.02  # a left arc of radius 2 m
+    pose = np.stack([2.0 * np.sin(theta), 2.0 * (1.0 - np.cos(theta)), theta], -1)
+    target = to_body(pose, np.array([6.0, 3.0])).astype(np.float32)
+    depth = np.broadcast_to((1.0 + 0.1 * np.arange(SIZE, dtype=np.float32))[None, None], (T, SIZE, SIZE)).copy()
+    demo = Demo("arc", depth, pose, target, np.ones(T, bool), np.arange(T) / 10.0, environment="test", source="test")
+    path = tmp_path / "arc.h5"
+    write_demos(path, [demo], Intrinsics.zed_mini(SIZE, SIZE), 10.0, "test")
+    off = dict(rotate_p=0, crop_p=0, blur_p=0, rect_p=0, dropout_p=0, jitter_p=0)
+    plain = WindowDataset([path], image_size=(SIZE, SIZE), augment=Augment(**off))
+    mirrored = WindowDataset([path], image_size=(SIZE, SIZE), augment=Augment(**off, mirror_p=1.0))
+    i = 10
+    a, m = plain[i], mirrored[i]
+    assert float(a[keys.WAYPOINTS][-1, 1]) > 0.3 and float(a[keys.TARGET][-1, 1]) > 0.5  # left turn, target left
+    torch.testing.assert_close(m[keys.DEPTH], torch.flip(a[keys.DEPTH], dims=[-1]))
+    assert float(m[keys.DEPTH][0, 0, 0, 0]) > float(m[keys.DEPTH][0, 0, 0, -1])  # deeper on the left now
+    torch.testing.assert_close(m[keys.MEMORY_DEPTH], torch.flip(a[keys.MEMORY_DEPTH], dims=[-1]))
+    flip = torch.tensor([1.0, -1.0])
+    for k in (keys.TARGET, keys.GOAL, keys.MEMORY_TARGET):
+        torch.testing.assert_close(m[k], a[k] * flip)
+    torch.testing.assert_close(m[keys.WAYPOINTS], a[keys.WAYPOINTS] * torch.tensor([1.0, -1.0, -1.0]))
+    for k in (keys.TARGET_SEEN, keys.GOAL_MASK, keys.MEMORY_AGE, keys.MEMORY_VALID, keys.WAYPOINTS_MASK):
+        torch.testing.assert_close(m[k], a[k])

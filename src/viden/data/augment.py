@@ -1,5 +1,5 @@
 """Training augmentations (paper section II-C): depth rotation, crop-and-resize, blur, pixel masking,
-and temporal jitter of the context spacing. Used on the training split only, never for validation or
+and temporal jitter of the context spacing; and, beyond the paper, the left-right mirror of a whole sample. Used on the training split only, never for validation or
 evaluation (the dataset gets ``augment=None`` there).
 
 Per sample (one window: its context frames and memory frame), each transform fires with its own
@@ -8,6 +8,11 @@ different camera mount); the rotation angle and the masks are drawn per frame (j
 Geometric transforms use nearest-neighbour sampling and fill uncovered pixels with 0 (invalid), so no
 depth is invented by interpolation across edges. The labels are left unchanged on purpose: the policy
 must follow the same trajectory when the camera shakes.
+
+The mirror (``mirror_p``, off by default) is the exception: it flips every depth image left-right and negates
+every lateral coordinate and yaw of the sample (targets, goal, memory target, label waypoints), the same task in
+the mirrored world. Each obstacle then appears on both sides with the matching way round it, so the side to
+pass on must be read from the depth rather than from the human's bearing alone.
 """
 
 from __future__ import annotations
@@ -36,6 +41,7 @@ class Augment:
         dropout_frac: largest fraction of pixels dropped.
         jitter_p: probability, per gap between context frames, of using spacing +1 or -1 instead
             (-1 from a spacing of 1 repeats a frame): simulated delays and irregular frame timing.
+        mirror_p: probability of mirroring the whole sample left-right (:func:`mirror_sample`).
     """
 
     rotate_p: float = 0.5
@@ -50,9 +56,10 @@ class Augment:
     dropout_p: float = 0.2
     dropout_frac: float = 0.05
     jitter_p: float = 0.1
+    mirror_p: float = 0.0
 
     def __post_init__(self):
-        for name in ("rotate_p", "crop_p", "blur_p", "rect_p", "dropout_p", "jitter_p", "dropout_frac"):
+        for name in ("rotate_p", "crop_p", "blur_p", "rect_p", "dropout_p", "jitter_p", "dropout_frac", "mirror_p"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ValueError(f"Augment.{name} must be a probability/fraction in [0, 1], got {v}")
@@ -116,3 +123,29 @@ class Augment:
         if rng.random() < self.dropout_p:
             out[rng.random(out.shape, dtype=np.float32) < rng.uniform(0.0, self.dropout_frac)] = 0.0
         return np.clip(out, 0.0, 1.0, out=out)
+
+
+def mirror_sample(sample: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The left-right mirror of one sample (numpy arrays under :mod:`viden.keys` names, no batch axis).
+
+    Depth images (``depth`` (..., H, W), ``memory_depth``) are flipped along W; the y coordinate of ``target``
+    (N, 2), ``goal`` (2,) and ``memory_target`` (2,) and the y and yaw of ``waypoints`` (h, 3) are negated
+    (REP-103 body frames: x forward, y left). Other entries are returned as they are. New arrays; the
+    input is not modified.
+    """
+    from viden import keys
+
+    out = dict(sample)
+    for k in (keys.DEPTH, keys.MEMORY_DEPTH):
+        if k in out:
+            out[k] = np.ascontiguousarray(out[k][..., ::-1])
+    for k in (keys.TARGET, keys.GOAL, keys.MEMORY_TARGET):
+        if k in out:
+            a = np.array(out[k], copy=True)
+            a[..., 1] = -a[..., 1]
+            out[k] = a
+    if keys.WAYPOINTS in out:
+        wp = np.array(out[keys.WAYPOINTS], copy=True)
+        wp[..., 1:3] = -wp[..., 1:3]
+        out[keys.WAYPOINTS] = wp
+    return out

@@ -235,6 +235,10 @@ class DemoDataModule(L.LightningDataModule):
         log.info(msg, len(train), len(self.train_set), len(val), n_val)
         if stage in (None, "fit") and self.fit_normalizer:
             waypoints, mask = self.train_set.labels(self.normalizer_windows, self.seed)
+            if self.augment is not None and self.augment.mirror_p > 0:  # mirrored samples: a symmetric range
+                mirrored = waypoints.clone()
+                mirrored[..., 1:3] = -mirrored[..., 1:3]
+                waypoints, mask = torch.cat([waypoints, mirrored]), torch.cat([mask, mask])
             self.normalizer = Normalizer.fit(waypoints, mask)
 
     def _loader(self, ds: WindowDataset, shuffle: bool) -> DataLoader:

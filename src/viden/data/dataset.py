@@ -21,7 +21,7 @@ from torch import Tensor
 from torch.utils.data import Dataset
 
 from viden import keys
-from viden.data.augment import Augment
+from viden.data.augment import Augment, mirror_sample
 from viden.data.demofile import DemoFile
 from viden.data.depth import normalize_depth, resize_depth
 from viden.data.windows import DemoTrack, WindowConfig, default_gaps, label_waypoints, make_window, window_starts
@@ -163,17 +163,27 @@ class WindowDataset(Dataset):
             depth = self.augment.depth(depth, rng)
         n = len(w.context_idx)
         memory_depth = depth[n] if has_memory else np.zeros(self.image_size, np.float32)
+        sample = {
+            keys.DEPTH: depth[:n, None],
+            keys.TARGET: w.target,
+            keys.GOAL: w.goal,
+            keys.MEMORY_DEPTH: memory_depth[None],
+            keys.MEMORY_TARGET: w.memory_target,
+            keys.WAYPOINTS: w.waypoints,
+        }
+        if self.augment is not None and self.augment.mirror_p > 0 and rng.random() < self.augment.mirror_p:
+            sample = mirror_sample(sample)
         return {
-            keys.DEPTH: torch.from_numpy(np.ascontiguousarray(depth[:n, None])),
-            keys.TARGET: torch.from_numpy(w.target),
+            keys.DEPTH: torch.from_numpy(np.ascontiguousarray(sample[keys.DEPTH])),
+            keys.TARGET: torch.from_numpy(sample[keys.TARGET]),
             keys.TARGET_SEEN: torch.from_numpy(w.target_seen),
-            keys.GOAL: torch.from_numpy(w.goal),
+            keys.GOAL: torch.from_numpy(sample[keys.GOAL]),
             keys.GOAL_MASK: torch.tensor(float(w.goal_mask)),
-            keys.MEMORY_DEPTH: torch.from_numpy(np.ascontiguousarray(memory_depth[None])),
-            keys.MEMORY_TARGET: torch.from_numpy(w.memory_target),
+            keys.MEMORY_DEPTH: torch.from_numpy(np.ascontiguousarray(sample[keys.MEMORY_DEPTH])),
+            keys.MEMORY_TARGET: torch.from_numpy(sample[keys.MEMORY_TARGET]),
             keys.MEMORY_AGE: torch.tensor(float(w.memory_age)),
             keys.MEMORY_VALID: torch.tensor(float(w.memory_valid)),
-            keys.WAYPOINTS: torch.from_numpy(w.waypoints),
+            keys.WAYPOINTS: torch.from_numpy(sample[keys.WAYPOINTS]),
             keys.WAYPOINTS_MASK: torch.from_numpy(w.waypoints_mask),
         }
 
