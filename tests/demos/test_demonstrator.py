@@ -89,3 +89,43 @@ def test_wander_without_human():
     assert_collision_free(world, walk)
     assert_person_like(walk)
     assert np.hypot(*(walk.pose[-1, :2] - walk.routes[-1][-1])) < 0.05  # reached its last goal point
+
+
+def _bearing_to_human(walk: Walk) -> np.ndarray:
+    """(T,) |angle| of the human seen from the camera's heading, radians."""
+    d = walk.human - walk.pose[:, :2]
+    return np.abs(wrap_angle(np.arctan2(d[:, 1], d[:, 0]) - walk.pose[:, 2]))
+
+
+def test_walks_can_start_facing_the_human_and_keep_it_in_view():
+    from viden.demos.demonstrator import WalkerParams
+
+    world = World(scene(Target(start=(3.5, 1.0))))
+    along = WalkerParams(face_human_prob=0.0, watch_human=0.0, start_yaw_std_deg=0.0)
+    facing = WalkerParams(face_human_prob=1.0, watch_human=0.0, start_yaw_std_deg=0.0)
+    watching = WalkerParams(face_human_prob=1.0, watch_human=0.5, watch_max_deg=30.0, start_yaw_std_deg=0.0)
+    walks = {name: [Demonstrator(p).walk_to_target(world, np.random.default_rng(s)) for s in range(4)]
+             for name, p in (("along", along), ("facing", facing), ("watching", watching))}  # fmt: skip
+    for w in walks["facing"] + walks["watching"]:
+        assert _bearing_to_human(w)[0] < math.radians(8)  # the first frame looks at the human (hand jitter 2 deg)
+        assert_collision_free(world, w)
+        assert_person_like(w)
+    # the same starts and routes (same seeds); the route-facing starts look elsewhere
+    assert max(_bearing_to_human(w)[0] for w in walks["along"]) > math.radians(20)
+    # keeping the human in view: a smaller mean bearing over the walk than looking along the route
+    mean = {k: np.mean([_bearing_to_human(w).mean() for w in v]) for k, v in walks.items()}
+    assert mean["watching"] < 0.8 * mean["facing"]
+
+
+def test_watching_never_turns_the_camera_more_than_its_limit_off_the_way():
+    from viden.demos.demonstrator import WalkerParams
+
+    world = World(scene(Target(start=(3.5, 1.0))))
+    p = WalkerParams(face_human_prob=0.0, watch_human=1.0, watch_max_deg=10.0, yaw_jitter_deg=0.0)
+    walk = Demonstrator(p).walk_to_target(world, np.random.default_rng(1), start=np.array([-4.0, 0.0, 0.0]))
+    far = np.hypot(*(walk.human - walk.pose[:, :2]).T) > p.face_distance + 0.5
+    step = np.diff(walk.pose[:, :2], axis=0)
+    moving = np.hypot(*step.T) > 0.05  # cruising, where the heading has settled
+    travel = np.arctan2(step[:, 1], step[:, 0])
+    off = np.abs(wrap_angle(walk.pose[1:, 2] - travel))[far[1:] & moving]
+    assert len(off) > 20 and np.percentile(off, 90) < math.radians(10.0 + 8.0)  # + lag of the heading

@@ -27,7 +27,7 @@ def synth_file(tmp_path_factory) -> Path:
 
 def test_file_validates_with_requested_counts_and_mix(synth_file):
     with DemoFile(synth_file) as f:
-        assert len(f) == 5 and f.source == SYNTH_SOURCE == "sim (viden synth v2)" and f.rate_hz == 10.0
+        assert len(f) == 5 and f.source == SYNTH_SOURCE == "sim (viden synth v3)" and f.rate_hz == 10.0
         assert (f.camera.width, f.camera.height) == (32, 32)
         metas = [f.meta(d) for d in f.demo_ids]
         assert [m["task"] for m in metas].count("explore") == 2
@@ -102,3 +102,16 @@ def test_indoor_demo():
 def test_data_sim_config_matches_the_signature(tmp_path):
     synth = yaml.safe_load((REPO / "conf" / "data" / "sim.yaml").read_text())["synth"]
     inspect.signature(synthesize).bind(path=tmp_path / "x.h5", **synth)  # raises on an unknown or missing key
+
+
+def test_scene_start_walks_start_at_the_robot_start_facing_the_human():
+    settings = SynthSettings(camera=Intrinsics.zed_mini(32, 32), scene_start_prob=1.0)
+    for index in (0, 1):
+        _, gt = make_demo(3, index, "target", settings)
+        start = gt.walk.pose[0]
+        np.testing.assert_allclose(start[:2], gt.scene.robot_start[:2])
+        to_human = gt.walk.human[0] - start[:2]
+        off = abs((np.arctan2(to_human[1], to_human[0]) - start[2] + np.pi) % (2 * np.pi) - np.pi)
+        assert off < np.radians(60)  # 15 deg start noise + 2 deg hand jitter: 3.5 sigma
+    with pytest.raises(ValueError, match="scene_start_prob"):
+        SynthSettings(scene_start_prob=1.5)

@@ -6,8 +6,11 @@ are rounded like a walker's (kept only where the clearance stays). Along it the 
 
 - a per-demo cruise speed, slower in turns (lateral-acceleration limit) and when not yet facing the way,
   bounded acceleration and deceleration, coming to rest at the end (``viden.demos.walking``);
-- the camera looks ahead along the route (a look-ahead point ``lookahead`` metres on), turning towards the
-  human within ``face_distance`` of it, with a lag and a yaw-rate limit, plus smooth hand jitter in yaw;
+- the camera looks ahead along the route (a look-ahead point ``lookahead`` metres on), turned part of the
+  way towards the human (``watch_human``, at most ``watch_max_deg``: the operator keeps the target in view, so
+  the camera faces an obstacle while the walk bends around it) and fully towards it within ``face_distance``,
+  with a lag and a yaw-rate limit, plus smooth hand jitter in yaw; most walks start facing the human
+  (``face_human_prob``);
 - the camera is held 0.3-0.5 m above the floor with a slow variation;
 - task-centric walks head for the human and stop ``stop_distance`` from it (0.8-1.0 m), facing it, replanning
   every ``replan_period`` seconds while the human walks, or at once when it moved more than ``replan_move``;
@@ -54,6 +57,13 @@ class WalkerParams:
         dwell: time held still at the end (s).
         duration_range: desired demo durations (s), used to choose how far from the goal a walk starts.
         via_max_angle_deg: a detour's via point lies within this angle of the direction to the human.
+        face_human_prob: probability that a walk to the human starts facing the human (as an operator who has
+            just spotted the target, and as the robot starts its trials) instead of along the route; facing the
+            human, a blocked direct way starts with the obstacle ahead and a turn around it.
+        start_yaw_std_deg: noise on the start heading (std, degrees).
+        watch_human: share of the angle between the way ahead and the human by which the heading turns towards
+            the human while walking (0 = look along the route; the operator keeps the target in view); never
+            more than ``watch_max_deg`` off the way ahead.
         max_time: a walk that has not ended by then fails (s).
     """
 
@@ -79,6 +89,10 @@ class WalkerParams:
     dwell: float = 0.5
     duration_range: tuple[float, float] = (8.0, 20.0)
     via_max_angle_deg: float = 35.0
+    face_human_prob: float = 0.75
+    start_yaw_std_deg: float = 15.0
+    watch_human: float = 0.25
+    watch_max_deg: float = 20.0
     max_time: float = 90.0
 
 
@@ -195,7 +209,9 @@ class Demonstrator:
             return None
         c, route = best
         ahead = point_at(route, arc_length(route), p.lookahead)
-        yaw = math.atan2(ahead[1] - c[1], ahead[0] - c[0]) + rng.normal(0.0, math.radians(15.0))
+        if rng.random() < p.face_human_prob:
+            ahead = human
+        yaw = math.atan2(ahead[1] - c[1], ahead[0] - c[0]) + rng.normal(0.0, math.radians(p.start_yaw_std_deg))
         return np.array([c[0], c[1], wrap_angle(yaw)]), route
 
     def choose_via(
@@ -360,13 +376,17 @@ class Demonstrator:
             dwell = dwell + dt if at_end else 0.0
             if dwell >= p.dwell:
                 break
-            # heading: look ahead along the route; towards the human near the end
+            # heading: look ahead along the route, turned part of the way towards the human (watching), and
+            # fully towards it near the end
             ahead = point_at(route.points, route.s, s + p.lookahead) - pos
             want = math.atan2(ahead[1], ahead[0]) if np.hypot(*ahead) > 0.1 else yaw
             if human is not None:
                 d = float(np.hypot(*(human - pos)))
+                off = wrap_angle(math.atan2(*(human - pos)[::-1]) - want)  # the human, seen from the way ahead
+                limit = math.radians(p.watch_max_deg)
+                watch = float(np.clip(p.watch_human * off, -limit, limit))
                 w = float(np.clip((p.face_distance - d) / max(p.face_distance - stop, 1e-6), 0.0, 1.0))
-                want = want + w * wrap_angle(math.atan2(*(human - pos)[::-1]) - want)
+                want = want + watch + w * (off - watch)
             err = wrap_angle(want - yaw)
             yaw = wrap_angle(yaw + float(np.clip(err / p.yaw_tau, -p.max_yaw_rate, p.max_yaw_rate)) * dt)
             # speed: the profile a little ahead, slower while not facing the way, bounded accel

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import logging
+import math
 import multiprocessing
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,6 +32,7 @@ from viden.data.demofile import DemoWriter
 from viden.demos.demonstrator import Demonstrator, Walk, WalkerParams
 from viden.demos.simdetector import SimDetector
 from viden.demos.target import target_from_box
+from viden.geometry import wrap_angle
 from viden.sim.camera import DepthCamera, DepthNoise
 from viden.sim.robots import Odometry, OdometryNoise
 from viden.sim.scene import Scene, Target
@@ -44,7 +46,7 @@ SCENE_SEED_BASE = 1_000_000  # demo scenes use seeds from here on; the evaluatio
 VIO_DRIFT = OdometryNoise(scale_std=0.01, yaw_bias_std=0.005, xy_walk=0.005, yaw_walk=0.003)
 HEIGHT_STEP = 0.005  # camera heights are rendered in steps of 5 mm (cameras are cached per height)
 MAX_ATTEMPTS = 20
-SYNTH_VERSION = 2
+SYNTH_VERSION = 3
 """Bump when the simulator, the scene generator or the demonstrator changes what a seed synthesizes: a
 cached file (``data=sim``) written by another version is then synthesized again."""
 SYNTH_SOURCE = f"sim (viden synth v{SYNTH_VERSION})"
@@ -62,6 +64,9 @@ class SynthSettings:
         walker: the demonstrator's walking parameters.
         miss_prob, jitter_px, max_range: the simulated detector's flaws and range.
         odometry: drift of the recorded odometry.
+        scene_start_prob: probability that a walk to the human starts at its scene's robot start, facing the
+            human, as the robot starts its trials (the scene generators put an obstacle across that direct way
+            in about a third of the scenes); otherwise the demonstrator chooses a start (about 8-20 s away).
     """
 
     env: str = "outdoor"
@@ -72,10 +77,13 @@ class SynthSettings:
     jitter_px: float = 1.0
     max_range: float = 8.0
     odometry: OdometryNoise = VIO_DRIFT
+    scene_start_prob: float = 0.0
 
     def __post_init__(self) -> None:
         if self.env not in ENVIRONMENTS:
             raise ValueError(f"synth env must be one of {ENVIRONMENTS}, got {self.env!r}")
+        if not 0.0 <= self.scene_start_prob <= 1.0:
+            raise ValueError(f"synth scene_start_prob must be in [0, 1], got {self.scene_start_prob}")
 
 
 @dataclass
@@ -189,6 +197,12 @@ def record(walk: Walk, world: World, settings: SynthSettings, rngs: list[np.rand
     }
 
 
+def facing(xy, human: np.ndarray, yaw_std_deg: float, rng: np.random.Generator) -> np.ndarray:
+    """(3,) pose at ``xy`` facing ``human``, with Gaussian heading noise of ``yaw_std_deg`` degrees."""
+    yaw = math.atan2(human[1] - xy[1], human[0] - xy[0]) + rng.normal(0.0, math.radians(yaw_std_deg))
+    return np.array([xy[0], xy[1], wrap_angle(yaw)])
+
+
 def make_demo(seed: int, index: int, task: str, settings: SynthSettings) -> tuple[Demo, GroundTruth]:
     """Synthesizes demo ``index`` of a dataset seeded ``seed``; the same arguments always give the same demo.
 
@@ -207,7 +221,13 @@ def make_demo(seed: int, index: int, task: str, settings: SynthSettings) -> tupl
         rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([seed, index, attempt, 1]).spawn(4)]
         scene, scene_seed = demo_scene(settings.env, seed, index, attempt, explore)
         world = World(scene)
-        walk = demonstrator.wander(world, rngs[0]) if explore else demonstrator.walk_to_target(world, rngs[0])
+        if explore:
+            walk = demonstrator.wander(world, rngs[0])
+        else:
+            start = None
+            if settings.scene_start_prob > 0 and rngs[0].random() < settings.scene_start_prob:
+                start = facing(scene.robot_start[:2], world.target_xy, settings.walker.start_yaw_std_deg, rngs[0])
+            walk = demonstrator.walk_to_target(world, rngs[0], start=start)
         if walk is not None:
             break
         log.debug("demo %d: attempt %d in scene %s failed, trying another scene", index, attempt, scene.name)
