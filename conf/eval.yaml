@@ -31,3 +31,6 @@ offline:
   steps: null         # score the first N predicted steps (null = the whole horizon)
   max_windows: 512    # evenly spaced subsample of the windows
   batch_size: 32
+  # Input ablations scored on the same windows (viden.evaluation.offline.ABLATIONS): what the policy relies on,
+  # e.g. offline.ablations=[depth_swapped,depth_mirrored,goal_masked,no_targets]
+  ablations: []

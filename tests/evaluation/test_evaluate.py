@@ -93,6 +93,18 @@ def test_offline_suite_scores_the_runs_validation_demos(run_ckpt, tmp_path, help
     assert "ADE (m)" in (out / "results.md").read_text()
 
 
+def test_offline_ablations_score_the_same_windows(run_ckpt, tmp_path, helpers):
+    results, out = _eval(helpers, tmp_path, f"checkpoint={run_ckpt}", "suite=offline", "offline.max_windows=16",
+                         "offline.ablations=[depth_mirrored,no_targets]")  # fmt: skip
+    m = results["models"]["viden"]["offline"]
+    assert list(m["ablations"]) == ["depth_mirrored", "no_targets"]
+    for a in m["ablations"].values():
+        assert a["windows"] == m["windows"] == 16 and a["demos"] == m["demos"] and a["ade"] > 0
+    assert m["ablations"]["no_targets"]["ade"] != m["ade"]  # the same noise: only the inputs differ
+    text = (out / "results.md").read_text()
+    assert "Input ablations" in text and "| depth_mirrored | no_targets |" in text
+
+
 def test_generalization_rows_are_keyed_by_minutes(tiny_ckpt, scene_folder, tmp_path, helpers):
     results, out = _eval(helpers, tmp_path, f"checkpoints=[{tiny_ckpt},{tiny_ckpt}]", "minutes=[0,10]", "suite=scenes",
                          f"suite.path={scene_folder}", "runs=1", "gifs=0", "max_scenes=1")  # fmt: skip

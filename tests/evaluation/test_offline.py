@@ -9,8 +9,9 @@ import pytest
 import torch
 from torch import nn
 
+from viden import keys
 from viden.data.normalize import Normalizer
-from viden.evaluation.offline import held_out_demos, offline_metrics, trajectory_errors
+from viden.evaluation.offline import ABLATIONS, ablate, held_out_demos, offline_metrics, trajectory_errors
 from viden.models.io import load_policy
 
 
@@ -70,3 +71,41 @@ def test_real_turtlebot_demo_without_depth_or_targets(realdata, tiny_ckpt, tmp_p
     m = offline_metrics(policy, config, [tmp_path / "real.h5"], None, max_windows=8)
     assert m["demos"] == 1 and m["windows"] == 8
     assert all(math.isfinite(m[k]) for k in ("ade", "fde", "heading_deg"))
+
+
+def test_ablations_take_away_exactly_one_input_and_leave_the_batch_alone():
+    b = 4
+    obs = {
+        keys.DEPTH: torch.arange(b * 3 * 2 * 5, dtype=torch.float32).reshape(b, 3, 1, 2, 5),
+        keys.MEMORY_DEPTH: torch.arange(b * 2 * 5, dtype=torch.float32).reshape(b, 1, 2, 5),
+        keys.TARGET: torch.ones(b, 3, 2),
+        keys.TARGET_SEEN: torch.ones(b, 3),
+        keys.GOAL: torch.full((b, 2), 2.0),
+        keys.GOAL_MASK: torch.zeros(b),
+        keys.MEMORY_TARGET: torch.ones(b, 2),
+        keys.MEMORY_AGE: torch.full((b,), 3.0),
+        keys.MEMORY_VALID: torch.ones(b),
+    }
+    before = {k: v.clone() for k, v in obs.items()}
+    swapped = ablate(obs, "depth_swapped")
+    assert torch.equal(swapped[keys.DEPTH][0], obs[keys.DEPTH][2])
+    assert torch.equal(swapped[keys.DEPTH][3], obs[keys.DEPTH][1])
+    assert torch.equal(swapped[keys.MEMORY_DEPTH][0], obs[keys.MEMORY_DEPTH][2])
+    mirrored = ablate(obs, "depth_mirrored")
+    assert mirrored[keys.DEPTH][0, 0, 0, 0, 0] == obs[keys.DEPTH][0, 0, 0, 0, 4]
+    masked = ablate(obs, "goal_masked")
+    assert (masked[keys.GOAL_MASK] == 1).all() and (masked[keys.GOAL] == 0).all()
+    blind = ablate(obs, "no_targets")
+    assert all((blind[k] == 0).all() for k in (keys.TARGET, keys.TARGET_SEEN, keys.MEMORY_VALID, keys.MEMORY_TARGET))
+    expected = {
+        "depth_swapped": {keys.DEPTH, keys.MEMORY_DEPTH},
+        "depth_mirrored": {keys.DEPTH, keys.MEMORY_DEPTH},
+        "goal_masked": {keys.GOAL, keys.GOAL_MASK},
+        "no_targets": {keys.TARGET, keys.TARGET_SEEN, keys.MEMORY_VALID, keys.MEMORY_TARGET},
+    }
+    for name, out in zip(ABLATIONS, (swapped, mirrored, masked, blind)):  # nothing else changes
+        assert {k for k in obs if not torch.equal(out[k], obs[k])} == expected[name], name
+    assert all(torch.equal(obs[k], before[k]) for k in obs)
+    assert ablate(obs, None) == obs
+    with pytest.raises(ValueError, match="unknown ablation 'depth'"):
+        ablate(obs, "depth")

@@ -10,6 +10,10 @@ scale. Over the valid (unpadded) label steps of the first ``steps`` steps:
 
 Demos without targets (real imports without detections) still give these: the policy then runs with
 the target unseen and the goal masked, as it would on the robot.
+
+Input ablations (``ablation=``, :data:`ABLATIONS`) score the same windows with one part of the observation
+taken away, which shows what a policy relies on: a policy whose ADE does not change when its depth is
+swapped for another window's, or mirrored, does not read the depth.
 """
 
 from __future__ import annotations
@@ -74,6 +78,42 @@ def held_out_demos(config: dict, path: str | Path | None = None) -> tuple[list[P
     return files, val
 
 
+ABLATIONS = ("depth_swapped", "depth_mirrored", "goal_masked", "no_targets")
+"""Input ablations of :func:`ablate`."""
+
+
+def ablate(obs: dict[str, torch.Tensor], name: str | None) -> dict[str, torch.Tensor]:
+    """A batch of observations with one part taken away (a new dict; the tensors are not modified).
+
+    Args:
+        obs: :data:`viden.keys.OBSERVATION_KEYS` tensors of a batch.
+        name: None (unchanged), or one of :data:`ABLATIONS`:
+            ``depth_swapped``: every window gets the context and memory depth of the window half a batch away;
+            ``depth_mirrored``: depth images flipped left-right (targets and goal unchanged);
+            ``goal_masked``: the goal hidden;
+            ``no_targets``: no per-frame detections and no memory.
+    """
+    if name is None:
+        return dict(obs)
+    out = dict(obs)
+    if name == "depth_swapped":
+        shift = max(1, obs[keys.DEPTH].shape[0] // 2)
+        for k in (keys.DEPTH, keys.MEMORY_DEPTH):
+            out[k] = torch.roll(obs[k], shift, dims=0)
+    elif name == "depth_mirrored":
+        for k in (keys.DEPTH, keys.MEMORY_DEPTH):
+            out[k] = torch.flip(obs[k], dims=[-1])
+    elif name == "goal_masked":
+        out[keys.GOAL_MASK] = torch.ones_like(obs[keys.GOAL_MASK])
+        out[keys.GOAL] = torch.zeros_like(obs[keys.GOAL])
+    elif name == "no_targets":
+        for k in (keys.TARGET, keys.TARGET_SEEN, keys.MEMORY_VALID, keys.MEMORY_TARGET):
+            out[k] = torch.zeros_like(obs[k])
+    else:
+        raise ValueError(f"offline: unknown ablation {name!r}; expected one of {list(ABLATIONS)}")
+    return out
+
+
 def trajectory_errors(pred: torch.Tensor, true: torch.Tensor, mask: torch.Tensor) -> dict[str, torch.Tensor]:
     """Per-window errors.
 
@@ -107,6 +147,7 @@ def offline_metrics(
     batch_size: int = 32,
     seed: int = 0,
     num_steps: int | None = None,
+    ablation: str | None = None,
 ) -> dict[str, Any]:
     """ADE / FDE / heading error of ``policy`` on the windows of ``demos``.
 
@@ -119,6 +160,7 @@ def offline_metrics(
         batch_size: windows per forward pass.
         seed: of the diffusion noise.
         num_steps: DDIM steps (None = the policy's default, 5 for ViDEN).
+        ablation: score with this part of the observation taken away (:func:`ablate`); None = the real inputs.
 
     Returns:
         ``{"windows", "demos", "ade", "fde", "heading_deg", "steps"}`` (means over windows).
@@ -142,6 +184,8 @@ def offline_metrics(
         deterministic=True,
         seed=seed,
     )
+    if ablation is not None and ablation not in ABLATIONS:
+        raise ValueError(f"offline: unknown ablation {ablation!r}; expected one of {list(ABLATIONS)}")
     if len(ds) == 0:
         raise ValueError(f"offline: no windows in {[str(f) for f in files]} (demos too short for the horizon?)")
     idx = np.arange(len(ds))
@@ -153,7 +197,7 @@ def offline_metrics(
     for start in range(0, len(idx), batch_size):
         items = [ds[int(i)] for i in idx[start : start + batch_size]]
         batch = {k: torch.stack([it[k] for it in items]) for k in items[0]}
-        obs = {k: batch[k] for k in keys.OBSERVATION_KEYS}
+        obs = ablate({k: batch[k] for k in keys.OBSERVATION_KEYS}, ablation)
         noise = torch.randn(len(items), int(pc.horizon), 4, generator=gen)
         pred = policy.normalizer.unnormalize(policy.predict(obs, num_steps=num_steps, noise=noise))
         e = trajectory_errors(pred[:, :steps], batch[keys.WAYPOINTS][:, :steps], batch[keys.WAYPOINTS_MASK][:, :steps])

@@ -83,6 +83,16 @@ def markdown(results: dict[str, Any]) -> str:
             for lab, m in models.items()
         ]
         lines += _table(["Model", "demos", "windows", "ADE (m)", "FDE (m)", "heading error (deg)"], body)
+        ablated = [(lab, m["offline"]) for lab, m in models.items() if m["offline"].get("ablations")]
+        if ablated:
+            lines += ["", "Input ablations (the same windows and noise; ADE / FDE in m):", ""]
+            names = list(ablated[0][1]["ablations"])
+
+            def pair(m: dict) -> str:
+                return f"{m['ade']:.3f} / {m['fde']:.3f}"
+
+            rows = [[lab, pair(o), *(pair(o["ablations"][a]) for a in names)] for lab, o in ablated]
+            lines += _table(["Model", "real inputs", *names], rows)
         return "\n".join(lines) + "\n"
     curve = any(m.get("minutes") is not None for m in models.values())
     head = ["Model", *(["fine-tuning (min)"] if curve else []), *levels]

@@ -247,10 +247,12 @@ def _offline(cfg: DictConfig, checkpoints: list[str], names: list[str], labels: 
             raise ValueError("offline: the straight reference policy has no trajectory predictions to score")
         policy, config = load_policy(ckpt)
         files, demos = held_out_demos(config, o.path)
-        metrics = offline_metrics(
-            policy, config, files, demos, o.steps, o.max_windows, int(o.batch_size), int(cfg.seed)
-        )
+        args = (policy, config, files, demos, o.steps, o.max_windows, int(o.batch_size), int(cfg.seed))
+        metrics = offline_metrics(*args)
         metrics["files"] = [str(f) for f in files]
+        ablations = list(o.get("ablations") or [])
+        if ablations:  # the same windows and noise with one input taken away
+            metrics["ablations"] = {a: offline_metrics(*args, ablation=a) for a in ablations}
         models[label] = {"name": name, "checkpoint": ckpt, "minutes": None, "offline": metrics}
     return models
 
