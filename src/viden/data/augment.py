@@ -1,6 +1,7 @@
 """Training augmentations (paper section II-C): depth rotation, crop-and-resize, blur, pixel masking,
-and temporal jitter of the context spacing; and, beyond the paper, the left-right mirror of a whole sample. Used on the training split only, never for validation or
-evaluation (the dataset gets ``augment=None`` there).
+and temporal jitter of the context spacing; beyond the paper, the left-right mirror of a whole sample.
+Used on the training split only, never for validation or evaluation (the dataset gets ``augment=None``
+there).
 
 Per sample (one window: its context frames and memory frame), each transform fires with its own
 probability. The crop (zoom and shift) and the blur are the same for every frame of the sample (a

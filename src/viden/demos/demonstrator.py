@@ -62,8 +62,9 @@ class WalkerParams:
             human, a blocked direct way starts with the obstacle ahead and a turn around it.
         start_yaw_std_deg: noise on the start heading (std, degrees).
         watch_human: share of the angle between the way ahead and the human by which the heading turns towards
-            the human while walking (0 = look along the route; the operator keeps the target in view); never
-            more than ``watch_max_deg`` off the way ahead.
+            the human while walking (0 = look along the route; the operator keeps the target in view).
+        watch_max_deg: the most the watching turns the heading off the way ahead (degrees). Watching more
+            (0.5 / 45 deg) taught the quick ViDEN sideways plans that orbit the human (docs/training.md).
         max_time: a walk that has not ended by then fails (s).
     """
 
