@@ -165,6 +165,8 @@ def offline_metrics(
     Returns:
         ``{"windows", "demos", "ade", "fde", "heading_deg", "steps"}`` (means over windows).
     """
+    if ablation is not None and ablation not in ABLATIONS:
+        raise ValueError(f"offline: unknown ablation {ablation!r}; expected one of {list(ABLATIONS)}")
     pc = policy.config
     window = WindowConfig(
         context=int(pc.context),
@@ -184,8 +186,6 @@ def offline_metrics(
         deterministic=True,
         seed=seed,
     )
-    if ablation is not None and ablation not in ABLATIONS:
-        raise ValueError(f"offline: unknown ablation {ablation!r}; expected one of {list(ABLATIONS)}")
     if len(ds) == 0:
         raise ValueError(f"offline: no windows in {[str(f) for f in files]} (demos too short for the horizon?)")
     idx = np.arange(len(ds))

@@ -237,10 +237,14 @@ def _figures(results: dict[str, Any], folder: Path) -> None:
 
 
 def _offline(cfg: DictConfig, checkpoints: list[str], names: list[str], labels: list[str]) -> dict:
-    from viden.evaluation.offline import held_out_demos, offline_metrics
+    from viden.evaluation.offline import ABLATIONS, held_out_demos, offline_metrics
     from viden.models.io import load_policy
 
     o = cfg.offline
+    ablations = list(o.get("ablations") or [])
+    unknown = [a for a in ablations if a not in ABLATIONS]
+    if unknown:  # before any scoring
+        raise ValueError(f"offline.ablations: unknown {unknown}; expected some of {list(ABLATIONS)}")
     models = {}
     for ckpt, name, label in zip(checkpoints, names, labels):
         if ckpt == "straight":
@@ -250,7 +254,6 @@ def _offline(cfg: DictConfig, checkpoints: list[str], names: list[str], labels: 
         args = (policy, config, files, demos, o.steps, o.max_windows, int(o.batch_size), int(cfg.seed))
         metrics = offline_metrics(*args)
         metrics["files"] = [str(f) for f in files]
-        ablations = list(o.get("ablations") or [])
         if ablations:  # the same windows and noise with one input taken away
             metrics["ablations"] = {a: offline_metrics(*args, ablation=a) for a in ablations}
         models[label] = {"name": name, "checkpoint": ckpt, "minutes": None, "offline": metrics}
