@@ -129,3 +129,14 @@ def test_watching_never_turns_the_camera_more_than_its_limit_off_the_way():
     travel = np.arctan2(step[:, 1], step[:, 0])
     off = np.abs(wrap_angle(walk.pose[1:, 2] - travel))[far[1:] & moving]
     assert len(off) > 20 and np.percentile(off, 90) < math.radians(10.0 + 8.0)  # + lag of the heading
+
+
+@pytest.mark.parametrize(
+    "field, value",
+    [("face_human_prob", 1.5), ("watch_human", -0.1), ("watch_max_deg", 120.0), ("start_yaw_std_deg", -1.0)],
+)
+def test_bad_walker_params_are_refused_by_name(field, value):
+    from viden.demos.demonstrator import WalkerParams
+
+    with pytest.raises(ValueError, match=rf"WalkerParams\.{field} .*{value}"):
+        WalkerParams(**{field: value})

@@ -96,6 +96,15 @@ class WalkerParams:
     watch_max_deg: float = 20.0
     max_time: float = 90.0
 
+    def __post_init__(self) -> None:
+        for name in ("face_human_prob", "watch_human"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ValueError(f"WalkerParams.{name} must be in [0, 1], got {getattr(self, name)}")
+        if not 0.0 <= self.watch_max_deg <= 90.0:
+            raise ValueError(f"WalkerParams.watch_max_deg must be in [0, 90] degrees, got {self.watch_max_deg}")
+        if self.start_yaw_std_deg < 0:
+            raise ValueError(f"WalkerParams.start_yaw_std_deg must be >= 0, got {self.start_yaw_std_deg}")
+
 
 @dataclass
 class Walk:
@@ -210,10 +219,12 @@ class Demonstrator:
             return None
         c, route = best
         ahead = point_at(route, arc_length(route), p.lookahead)
-        if rng.random() < p.face_human_prob:
-            ahead = human
-        yaw = math.atan2(ahead[1] - c[1], ahead[0] - c[0]) + rng.normal(0.0, math.radians(p.start_yaw_std_deg))
-        return np.array([c[0], c[1], wrap_angle(yaw)]), route
+        return self.start_facing(c, human if rng.random() < p.face_human_prob else ahead, rng), route
+
+    def start_facing(self, xy: np.ndarray, point: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """(3,) start pose at ``xy`` heading for ``point``, with ``start_yaw_std_deg`` of heading noise."""
+        yaw = math.atan2(point[1] - xy[1], point[0] - xy[0]) + rng.normal(0.0, math.radians(self.p.start_yaw_std_deg))
+        return np.array([xy[0], xy[1], wrap_angle(yaw)])
 
     def choose_via(
         self, world: World, rng: np.random.Generator, start: np.ndarray, want: float, n_candidates: int = 6

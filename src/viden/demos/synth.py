@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import dataclasses
 import logging
-import math
 import multiprocessing
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,7 +31,6 @@ from viden.data.demofile import DemoWriter
 from viden.demos.demonstrator import Demonstrator, Walk, WalkerParams
 from viden.demos.simdetector import SimDetector
 from viden.demos.target import target_from_box
-from viden.geometry import wrap_angle
 from viden.sim.camera import DepthCamera, DepthNoise
 from viden.sim.robots import Odometry, OdometryNoise
 from viden.sim.scene import Scene, Target
@@ -197,12 +195,6 @@ def record(walk: Walk, world: World, settings: SynthSettings, rngs: list[np.rand
     }
 
 
-def facing(xy, human: np.ndarray, yaw_std_deg: float, rng: np.random.Generator) -> np.ndarray:
-    """(3,) pose at ``xy`` facing ``human``, with Gaussian heading noise of ``yaw_std_deg`` degrees."""
-    yaw = math.atan2(human[1] - xy[1], human[0] - xy[0]) + rng.normal(0.0, math.radians(yaw_std_deg))
-    return np.array([xy[0], xy[1], wrap_angle(yaw)])
-
-
 def make_demo(seed: int, index: int, task: str, settings: SynthSettings) -> tuple[Demo, GroundTruth]:
     """Synthesizes demo ``index`` of a dataset seeded ``seed``; the same arguments always give the same demo.
 
@@ -226,7 +218,7 @@ def make_demo(seed: int, index: int, task: str, settings: SynthSettings) -> tupl
         else:
             start = None
             if settings.scene_start_prob > 0 and rngs[0].random() < settings.scene_start_prob:
-                start = facing(scene.robot_start[:2], world.target_xy, settings.walker.start_yaw_std_deg, rngs[0])
+                start = demonstrator.start_facing(np.array(scene.robot_start[:2]), world.target_xy, rngs[0])
             walk = demonstrator.walk_to_target(world, rngs[0], start=start)
         if walk is not None:
             break

@@ -23,10 +23,11 @@ from torch import Tensor, nn
 
 class ExpMish(nn.Module):
     """Mish, ``x tanh(softplus(x))``, written as ``x / (1 + 2 / n)`` with ``n = e^x (e^x + 2)``: the same
-    function (``tanh(log u) = (u^2 - 1) / (u^2 + 1)`` with ``u = 1 + e^x``), in six operators that ONNX
-    Runtime's CPU provider vectorises. Its own Mish expands into a Softplus that costs about 50 us per 2048
-    values, 80 x an Exp; the paper-size planner's 126 Mish nodes were a third of its time. It needs no clamp:
-    ``e^x = inf`` gives ``x / (1 + 0) = x`` and ``e^x = 0`` gives ``x / inf = 0``.
+    function (``tanh(log u) = (u^2 - 1) / (u^2 + 1)`` with ``u = 1 + e^x``), in seven operators that ONNX
+    Runtime's CPU provider vectorises (a Reciprocal where the clamped ``x n / (n + 2)`` needed a Clip).
+    Its own Mish expands into a Softplus that costs about 50 us per 2048 values, 80 x an Exp; the
+    paper-size planner's 126 Mish nodes were a third of its time. It needs no clamp: ``e^x = inf`` gives
+    ``x / (1 + 0) = x`` and ``e^x = 0`` gives ``x / inf = 0``.
     """
 
     def forward(self, x: Tensor) -> Tensor:
