@@ -5,6 +5,7 @@ defaults:
   - suite: table1
   - paths: default
   - robot: go2
+  - detector: sim
   - hydra: default
 
 task_name: eval

@@ -3,6 +3,7 @@ defaults:
   - _self_
   - paths: default
   - data: sim
+  - detector: sim
   - model: viden
   - trainer: cpu
   - callbacks: default

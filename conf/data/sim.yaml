@@ -13,3 +13,4 @@ synth:
   env: outdoor
   seed: 0
   workers: 1
+  detector: ${detector}     # conf/detector/sim.yaml: the closed loop's detector too

@@ -121,7 +121,7 @@ def test_hydra_data_configs_build_the_datamodule(name, mixed_file):
     from hydra.utils import instantiate
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        overrides = [f"+data={name}", "+paths=default", "+seed=0", f"data.path={mixed_file}"]
+        overrides = [f"+data={name}", "+paths=default", "+detector=sim", "+seed=0", f"data.path={mixed_file}"]
         overrides += ["data.image_size=[8,8]", "data.horizon=8", "data.min_future=4", "data.batch_size=3"]
         cfg = compose(overrides=[*overrides, "data.num_workers=1"])
     dm = instantiate(cfg.data)
@@ -138,7 +138,7 @@ def test_sim_config_names_the_file_after_its_synthesis_parameters():
     from hydra import compose, initialize_config_dir
 
     with initialize_config_dir(config_dir=str(REPO / "conf"), version_base="1.3"):
-        cfg = compose(overrides=["+data=sim", "+paths=default", "+seed=0", "data.synth.n_demos=7"])
+        cfg = compose(overrides=["+data=sim", "+paths=default", "+detector=sim", "+seed=0", "data.synth.n_demos=7"])
     assert Path(cfg.data.path).as_posix().endswith("data/sim/outdoor_n7_k0.2_s0.h5")
 
 
@@ -149,7 +149,7 @@ def test_a_file_from_another_synthesizer_version_is_made_again(tmp_path, monkeyp
         calls.append(Path(path))
         write_demos(path, [demo(k, "target") for k in range(n_demos)], CAMERA, 10.0, "sim (viden synth v9)")
 
-    fake = types.SimpleNamespace(synthesize=synthesize, SYNTH_SOURCE="sim (viden synth v9)")
+    fake = types.SimpleNamespace(synthesize=synthesize, synth_source=lambda detector=None: "sim (viden synth v9)")
     monkeypatch.setitem(sys.modules, "viden.demos.synth", fake)
     synth = {"n_demos": 3, "seed": 0, "explore_fraction": 0.0, "env": "outdoor", "workers": 1}
     old, imported = tmp_path / "old.h5", tmp_path / "imported.h5"

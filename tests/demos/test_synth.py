@@ -12,8 +12,17 @@ import yaml
 
 from viden.camera import Intrinsics
 from viden.data.demofile import DemoFile
-from viden.demos.synth import SCENE_SEED_BASE, SYNTH_SOURCE, SynthSettings, demo_tasks, make_demo, synthesize
+from viden.demos.synth import (
+    SCENE_SEED_BASE,
+    SYNTH_SOURCE,
+    SynthSettings,
+    demo_tasks,
+    make_demo,
+    synth_source,
+    synthesize,
+)
 from viden.geometry import to_body
+from viden.sim.detector import DetectorParams
 from viden.sim.world import World
 
 REPO = Path(__file__).resolve().parents[2]
@@ -27,7 +36,7 @@ def synth_file(tmp_path_factory) -> Path:
 
 def test_file_validates_with_requested_counts_and_mix(synth_file):
     with DemoFile(synth_file) as f:
-        assert len(f) == 5 and f.source == SYNTH_SOURCE == "sim (viden synth v3)" and f.rate_hz == 10.0
+        assert len(f) == 5 and f.source == SYNTH_SOURCE == "sim (viden synth v4)" and f.rate_hz == 10.0
         assert (f.camera.width, f.camera.height) == (32, 32)
         metas = [f.meta(d) for d in f.demo_ids]
         assert [m["task"] for m in metas].count("explore") == 2
@@ -44,6 +53,12 @@ def test_file_validates_with_requested_counts_and_mix(synth_file):
                 assert not d.target_visible.any()
             else:
                 assert d.target_visible.mean() > 0.1
+
+
+def test_the_source_names_a_detector_other_than_the_default():
+    assert synth_source() == synth_source(DetectorParams()) == SYNTH_SOURCE
+    other = synth_source(DetectorParams(miss_prob=0.2))
+    assert other.startswith("sim (viden synth v4; detector {") and '"miss_prob": 0.2' in other
 
 
 def test_same_file_for_any_worker_count(synth_file, tmp_path):

@@ -29,13 +29,13 @@ def test_straight_reaches_a_human_straight_ahead(go2, scenes):
     fastest = 3.0 / go2.max_lin + go2.max_lin / (2 * go2.max_lin_acc)
     assert fastest - 0.05 <= r.time_to_goal <= fastest + 1.0
     assert 2.95 <= r.path_length <= 3.2
-    assert r.final_distance <= 1.0 and r.min_clearance is None  # no obstacle in the scene
+    assert r.final_distance <= 1.0 and r.min_clearance == pytest.approx(4.0)  # only the fence, 4 m behind at the start
     np.testing.assert_allclose(r.trajectory[:, 1], 0.0, atol=0.02)  # a straight line (up to odometry drift)
 
 
 def test_straight_collides_with_an_obstacle_in_the_way(go2, scenes):
     r = run_trial(StraightPolicy.for_robot(go2), _trial(scenes.blocked()), go2)
-    assert r.outcome == "collision" and r.time_to_goal is None
+    assert r.outcome == "collision" and r.collided_with == "obstacle" and r.time_to_goal is None
     assert r.min_clearance <= go2.radius
     # the crate's near face is 2.7 m ahead: the footprint (0.35 m) touches it after 2.35 m, detected
     # at the next 30 Hz control step (<= 1/30 m later at 1 m/s).

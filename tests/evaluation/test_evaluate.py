@@ -9,10 +9,11 @@ import pytest
 
 from viden.evaluation.run import evaluate
 
-LEVEL_KEYS = {"successes", "trials", "rate", "collisions", "timeouts", "mean_time_to_goal", "mean_path_length",
-              "mean_min_clearance"}  # fmt: skip
-ROW_KEYS = {"model", "level", "scene", "run", "seed", "outcome", "success", "collision", "timeout", "time",
-            "time_to_goal", "path_length", "min_clearance", "final_distance", "frames", "stops", "gif"}  # fmt: skip
+LEVEL_KEYS = {"successes", "trials", "rate", "collisions", "fence_hits", "timeouts", "mean_time_to_goal",
+              "mean_path_length", "mean_min_clearance"}  # fmt: skip
+ROW_KEYS = {"model", "level", "scene", "run", "seed", "outcome", "collided_with", "success", "collision", "timeout",
+            "time", "time_to_goal", "path_length", "min_clearance", "final_distance", "frames", "stops",
+            "gif"}  # fmt: skip
 
 
 @pytest.fixture(scope="module")

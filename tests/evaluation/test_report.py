@@ -14,7 +14,8 @@ def _row(model, level, outcome, t=5.0):
     return {"model": model, "level": level, "outcome": outcome, "success": outcome == "success",
             "collision": outcome == "collision", "timeout": outcome == "timeout",
             "time_to_goal": t if outcome == "success" else None, "path_length": 4.0,
-            "min_clearance": None if level == "easy" else 0.5}  # fmt: skip
+            "min_clearance": None if level == "easy" else 0.5,
+            "collided_with": "fence" if outcome == "collision" else None}  # fmt: skip
 
 
 def _results():
@@ -31,9 +32,10 @@ def test_cells_and_summaries():
     assert cell({"successes": 21, "trials": 25}) == "84% (21/25)"
     assert cell({"successes": 0, "trials": 0}) == "0% (0/0)"
     s = _results()["models"]["viden"]["levels"]
-    assert s["easy"] == {"successes": 2, "trials": 2, "rate": 1.0, "collisions": 0, "timeouts": 0,
+    assert s["easy"] == {"successes": 2, "trials": 2, "rate": 1.0, "collisions": 0, "fence_hits": 0, "timeouts": 0,
                          "mean_time_to_goal": 5.0, "mean_path_length": 4.0, "mean_min_clearance": None}  # fmt: skip
     assert (s["hard"]["successes"], s["hard"]["collisions"], s["hard"]["timeouts"], s["hard"]["rate"]) == (0, 1, 1, 0)
+    assert s["hard"]["fence_hits"] == 1
 
 
 def test_markdown_has_the_paper_layout_and_published_numbers():
@@ -41,6 +43,7 @@ def test_markdown_has_the_paper_layout_and_published_numbers():
     assert "| Model | easy | hard |" in md
     assert "| viden | 100% (2/2) | 0% (0/2) |" in md and "| straight | 0% (0/1) | 100% (1/1) |" in md
     assert "| ViDEN | 100% | 84% |" in md
+    assert "| viden | 0 / 0 / 5.0 / - | 1 (1 fence) / 1 / - / 0.50 |" in md
 
 
 def test_merge_results_of_a_sweep(tmp_path):

@@ -6,6 +6,7 @@ from gymnasium.utils.env_checker import check_env
 
 from viden.camera import Intrinsics
 from viden.geometry import to_body
+from viden.sim.detector import DetectorParams
 from viden.sim.env import NavEnv
 from viden.sim.robots import get_robot
 from viden.sim.scene import Box, Push, Scene, Target
@@ -30,7 +31,7 @@ def test_spaces_and_checker():
     obs, _ = env.reset(seed=1)
     assert env.observation_space.contains(obs)
     assert obs["depth"].shape == (24, 32) and obs["depth"].dtype == np.float32
-    assert obs["target_visible"] == 1 and np.allclose(obs["target"], [4.0, 0.0], atol=0.5)
+    assert obs["detected"] == 1 and obs["box"][0] < 16 < obs["box"][2]  # a box around the image centre
     check_env(env, skip_render_check=True)
 
 
@@ -84,15 +85,16 @@ def test_push_displaces_a_standing_robot():
 
 
 def test_detection_visibility():
-    env = _env(Scene("v", (0.0, 0.0, 0.0), Target((4.0, 0.0)), (Box(2.0, 0.0, 0.2, 2.0, 0.0, 2.0),)))
+    no_miss = DetectorParams(miss_prob=0.0)
+    env = _env(Scene("v", (0.0, 0.0, 0.0), Target((4.0, 0.0)), (Box(2.0, 0.0, 0.2, 2.0, 0.0, 2.0),)), detector=no_miss)
     obs, _ = env.reset(seed=0)
-    assert obs["target_visible"] == 0 and np.all(obs["target"] == 0)  # hidden behind a tall box
-    env = _env(Scene("v", (0.0, 0.0, 0.0), Target((4.0, 0.0)), (Box(2.0, 0.0, 0.2, 2.0, 0.0, 0.3),)))
-    assert env.reset(seed=0)[0]["target_visible"] == 1  # a low box does not hide a standing person
-    env = _env(Scene("v", (0.0, 0.0, 0.0), Target((-4.0, 0.0))))
-    assert env.reset(seed=0)[0]["target_visible"] == 0  # behind the robot
-    env = _env(Scene("v", (0.0, 0.0, 0.0), Target((11.0, 0.0)), bounds=(-12, -12, 12, 12)))
-    assert env.reset(seed=0)[0]["target_visible"] == 0  # beyond max depth
+    assert obs["detected"] == 0 and np.all(obs["box"] == 0)  # hidden behind a tall box
+    env = _env(Scene("v", (0.0, 0.0, 0.0), Target((4.0, 0.0)), (Box(2.0, 0.0, 0.2, 2.0, 0.0, 0.3),)), detector=no_miss)
+    assert env.reset(seed=0)[0]["detected"] == 1  # a low box does not hide a standing person
+    env = _env(Scene("v", (0.0, 0.0, 0.0), Target((-4.0, 0.0))), detector=no_miss)
+    assert env.reset(seed=0)[0]["detected"] == 0  # behind the robot
+    env = _env(Scene("v", (0.0, 0.0, 0.0), Target((9.0, 0.0)), bounds=(-12, -12, 12, 12)), detector=no_miss)
+    assert env.reset(seed=0)[0]["detected"] == 0  # beyond the detector's 8 m range
 
 
 def test_seeded_runs_repeat():
@@ -103,6 +105,31 @@ def test_seeded_runs_repeat():
         obs, info = env.reset(seed=42)
         for _ in range(5):
             obs, *_, info = env.step(_go_to_human(obs["odometry"], info["target_xy"]))
-        runs.append((obs["depth"], obs["target"], obs["odometry"]))
+        runs.append((obs["depth"], obs["box"], obs["odometry"]))
     for a, b in zip(*runs):
         np.testing.assert_array_equal(a, b)
+
+
+def test_the_fence_stops_a_robot_leaving_the_arena():
+    """Driving straight at the arena's edge (2 m away) ends in a collision with the fence, recorded as such."""
+    scene = Scene("f", (4.0, 0.0, 0.0), Target((-4.0, 0.0)), bounds=(-6.0, -6.0, 6.0, 6.0), time_limit=10.0)
+    env = _env(scene, odometry_noise=None)
+    env.reset(seed=0)
+    straight = np.column_stack([np.arange(1, 33) * 0.1, np.zeros(32)])
+    for _ in range(100):
+        _, reward, terminated, _, info = env.step(straight)
+        if terminated:
+            break
+    assert info["collision"] and info["collided_with"] == "fence" and reward == -1.0
+    assert info["pose"][0] == pytest.approx(6.0 - 0.35, abs=0.05)  # the footprint touched the fence's inner face
+    # the fence is seen: straight ahead at the edge, the depth is the distance to its face
+    depth = NavEnv(scene, get_robot("go2"), intrinsics=SMALL, depth_noise=None).reset(seed=0)[0]["depth"]
+    assert depth[12, 16] == pytest.approx(2.0, abs=0.01)
+    # an open scene (fence: false) lets it leave
+    env = _env(Scene("o", (4.0, 0.0, 0.0), Target((-4.0, 0.0)), fence=False, time_limit=3.0), odometry_noise=None)
+    env.reset(seed=0)
+    for _ in range(30):
+        *_, terminated, truncated, info = env.step(straight)
+        if terminated or truncated:
+            break
+    assert not info["collision"] and info["pose"][0] > 6.0

@@ -96,8 +96,9 @@ def test_robustness_conditions(suites):
         (m,) = s.moving_obstacles
         w, path = _plan(s)  # the crate, once pushed in, lands near the route planned without it
         w.step(m.t + m.duration)
-        assert w.boxes[-1, :2].tolist() != list((m.obstacle.x, m.obstacle.y))
-        assert np.min(np.hypot(*(path - w.boxes[-1, :2]).T)) < 0.5
+        crate = w.boxes[len(w.boxes) - w.n_fence - 1, :2]  # the last box before the fence
+        assert crate.tolist() != list((m.obstacle.x, m.obstacle.y))
+        assert np.min(np.hypot(*(path - crate).T)) < 0.5
 
 
 def test_indoor_is_walled_and_out_of_distribution(suites):

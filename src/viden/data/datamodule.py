@@ -177,18 +177,21 @@ class DemoDataModule(L.LightningDataModule):
             log.info("synthesizing the missing dataset %s with %s", path, self.synth)
             synthesize(path=path, **self.synth)
 
-    @staticmethod
-    def _stale_synthesis(path: Path) -> bool:
-        """Whether ``path`` was written by the synthesizer of another version (its ``source`` starts with
-        "sim" but is not the current ``SYNTH_SOURCE``); other files (imports, recordings) never are."""
+    def _stale_synthesis(self, path: Path) -> bool:
+        """Whether ``path`` was written by the synthesizer of another version or with other detector parameters
+        (its ``source`` starts with "sim" but is not ``viden.demos.synth.synth_source`` of the requested
+        settings); other files (imports, recordings) never are."""
         try:
-            from viden.demos.synth import SYNTH_SOURCE
+            from viden.demos.synth import synth_source
+            from viden.sim.detector import DetectorParams
         except ImportError:
             return False
+        expected = synth_source(DetectorParams.from_dict(self.synth.get("detector")))
         with DemoFile(path, validate=False) as f:
             source = f.source
-        if source.startswith("sim") and source != SYNTH_SOURCE:
-            log.warning("%s was synthesized by another version (%r, now %r): synthesizing it again", path, source, SYNTH_SOURCE)
+        if source.startswith("sim") and source != expected:
+            msg = "%s was synthesized by another version or detector (%r, now %r): synthesizing it again"
+            log.warning(msg, path, source, expected)
             return True
         return False
 

@@ -4,36 +4,19 @@
 - :class:`YOLODetector`: a user-supplied Ultralytics YOLO model from a local weights file (optional
   dependency, imported only when such a detector is built; nothing is ever downloaded). The paper used YOLOv5.
 
-A simulated detector (from the simulator's ground truth) lives with the simulator-driven demonstrator and
-returns the same :class:`Detection`.
+The simulator's detector (``viden.sim.detector.SimDetector``, from its ground truth) returns the same
+:class:`~viden.detection.Detection`.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-
-@dataclass(frozen=True)
-class Detection:
-    """One detected object.
-
-    Attributes:
-        box: (4,) float32 (u_min, v_min, u_max, v_max) pixels of the image it was detected in.
-        score: detector confidence (detector-specific scale; higher is surer).
-        label: class name, e.g. "person".
-    """
-
-    box: np.ndarray = field(repr=False)
-    score: float
-    label: str = "person"
-
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "box", np.asarray(self.box, dtype=np.float32).reshape(4))
+from viden.detection import Detection
 
 
 @runtime_checkable

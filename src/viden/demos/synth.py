@@ -5,8 +5,10 @@ generator, seeded per demo from a range disjoint from the evaluation suites' see
 demonstrator walks it (:mod:`viden.demos.demonstrator`); every frame at ``rate_hz`` records
 
 - depth from the simulator's depth camera at the walk's camera height, with the scene's depth noise;
-- the human's box from the simulated detector and the target s_t extracted from it on the noisy depth by
-  :func:`viden.demos.target.target_from_box` (NaN and ``target_visible`` False when there is no detection);
+- the human's box from the simulator's detector (``viden.sim.detector.SimDetector``, the one the closed loop
+  uses, with the parameters of ``conf/detector/sim.yaml``) and the target s_t extracted from it on the noisy
+  depth by :func:`viden.demos.target.target_from_box` (NaN and ``target_visible`` False when there is no
+  detection);
 - odometry with visual-inertial-like drift w.r.t. the demo's start pose (``viden.sim.robots.Odometry``).
 
 Task-agnostic demos (share ``explore_fraction``, the paper's kappa) wander with the human removed from the
@@ -17,6 +19,7 @@ random draw derive from ``(seed, index)`` only, so the file is identical for any
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import multiprocessing
 from dataclasses import dataclass
@@ -29,9 +32,9 @@ from viden.camera import Intrinsics
 from viden.data.demo import Demo
 from viden.data.demofile import DemoWriter
 from viden.demos.demonstrator import Demonstrator, Walk, WalkerParams
-from viden.demos.simdetector import SimDetector
 from viden.demos.target import target_from_box
 from viden.sim.camera import DepthCamera, DepthNoise
+from viden.sim.detector import DetectorParams, SimDetector
 from viden.sim.robots import Odometry, OdometryNoise
 from viden.sim.scene import Scene, Target
 from viden.sim.suites import indoor, outdoor
@@ -44,11 +47,19 @@ SCENE_SEED_BASE = 1_000_000  # demo scenes use seeds from here on; the evaluatio
 VIO_DRIFT = OdometryNoise(scale_std=0.01, yaw_bias_std=0.005, xy_walk=0.005, yaw_walk=0.003)
 HEIGHT_STEP = 0.005  # camera heights are rendered in steps of 5 mm (cameras are cached per height)
 MAX_ATTEMPTS = 20
-SYNTH_VERSION = 3
+SYNTH_VERSION = 4
 """Bump when the simulator, the scene generator or the demonstrator changes what a seed synthesizes: a
 cached file (``data=sim``) written by another version is then synthesized again."""
 SYNTH_SOURCE = f"sim (viden synth v{SYNTH_VERSION})"
-"""The ``source`` attribute of the files :func:`synthesize` writes."""
+"""The ``source`` attribute of the files :func:`synthesize` writes with the default detector."""
+
+
+def synth_source(detector: DetectorParams | None = None) -> str:
+    """The ``source`` attribute of a synthesized file: the synthesizer's version, and the detector's parameters
+    when they are not the defaults (so that a cached file made with other parameters is recognised as stale)."""
+    if detector is None or detector == DetectorParams():
+        return SYNTH_SOURCE
+    return f"{SYNTH_SOURCE[:-1]}; detector {json.dumps(dataclasses.asdict(detector), sort_keys=True)})"
 
 
 @dataclass(frozen=True)
@@ -60,7 +71,7 @@ class SynthSettings:
         camera: the depth camera's intrinsics (the policy resolution).
         rate_hz: frame rate.
         walker: the demonstrator's walking parameters.
-        miss_prob, jitter_px, max_range: the simulated detector's flaws and range.
+        detector: the simulator's person detector (the closed loop's too).
         odometry: drift of the recorded odometry.
         scene_start_prob: probability that a walk to the human starts at its scene's robot start, facing the
             human, as the robot starts its trials (the scene generators put an obstacle across that direct way
@@ -71,9 +82,7 @@ class SynthSettings:
     camera: Intrinsics = dataclasses.field(default_factory=Intrinsics.zed_mini)
     rate_hz: float = 10.0
     walker: WalkerParams = dataclasses.field(default_factory=WalkerParams)
-    miss_prob: float = 0.07
-    jitter_px: float = 1.0
-    max_range: float = 8.0
+    detector: DetectorParams = dataclasses.field(default_factory=DetectorParams)
     odometry: OdometryNoise = VIO_DRIFT
     scene_start_prob: float = 0.0
 
@@ -156,7 +165,7 @@ def record(walk: Walk, world: World, settings: SynthSettings, rngs: list[np.rand
     k = settings.camera
     rng_depth, rng_det, rng_odo = rngs
     cams = _Cameras(k, DepthNoise.for_lighting(world.scene.lighting))
-    detector = SimDetector(k, settings.max_range, settings.miss_prob, settings.jitter_px)
+    detector = SimDetector(k, settings.detector)
     n = len(walk)
     depth = np.zeros((n, k.height, k.width), np.float32)
     target = np.full((n, 2), np.nan, np.float32)
@@ -262,6 +271,7 @@ def synthesize(
     workers: int = 1,
     image_size: tuple[int, int] = (96, 96),
     rate_hz: float = 10.0,
+    detector: DetectorParams | dict | None = None,
     progress: bool = True,
 ) -> Path:
     """Synthesizes a demo file of ``n_demos`` demonstrations (the paper: 120 demos of ~30 s, kappa = 20 %).
@@ -275,6 +285,7 @@ def synthesize(
         workers: processes; > 1 uses a multiprocessing pool (same output for any count).
         image_size: (H, W) of the depth images.
         rate_hz: frame rate.
+        detector: the simulated detector's parameters (a ``DetectorParams`` or its fields; None = defaults).
         progress: show a progress bar.
 
     Returns:
@@ -284,8 +295,13 @@ def synthesize(
         raise ValueError(f"n_demos must be >= 1, got {n_demos}")
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if not isinstance(detector, DetectorParams):
+        detector = DetectorParams.from_dict(detector)
     settings = SynthSettings(
-        env=env, camera=Intrinsics.zed_mini(int(image_size[1]), int(image_size[0])), rate_hz=float(rate_hz)
+        env=env,
+        camera=Intrinsics.zed_mini(int(image_size[1]), int(image_size[0])),
+        rate_hz=float(rate_hz),
+        detector=detector,
     )
     jobs = [(seed, i, task, settings) for i, task in enumerate(demo_tasks(n_demos, explore_fraction, seed))]
     log.info(
@@ -298,7 +314,7 @@ def synthesize(
         workers,
     )
     frames = 0
-    with DemoWriter(path, settings.camera, settings.rate_hz, source=SYNTH_SOURCE) as writer:
+    with DemoWriter(path, settings.camera, settings.rate_hz, source=synth_source(detector)) as writer:
         bar = tqdm(total=n_demos, desc="synth", unit="demo", disable=not progress)
         if workers > 1:
             with multiprocessing.get_context().Pool(min(workers, n_demos)) as pool:

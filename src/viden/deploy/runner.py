@@ -234,6 +234,16 @@ class PolicyRunner:
 
     # ---- one frame ----
 
+    def locate(self, box: np.ndarray, depth: np.ndarray, rgb_size: tuple[int, int] | None = None) -> np.ndarray | None:
+        """The (2,) body-frame target of a detection box in a depth image (metres, any resolution), or None.
+
+        ``viden.demos.target.target_from_box`` with the runner's camera scaled to the depth image: what
+        labelled the demonstrations' targets.
+        """
+        camera = self.settings.camera.scaled(depth.shape[1], depth.shape[0])
+        est = target_from_box(box, depth, camera, rgb_size=rgb_size)
+        return None if est is None else est.position
+
     def preprocess(self, depth_m: np.ndarray) -> np.ndarray:
         """(H', W') metres at any resolution -> (1, H, W) float32 network input, as in training."""
         s = self.settings
@@ -293,9 +303,7 @@ class PolicyRunner:
         if reason:
             return self._stop(reason, start)
         if target is None and box is not None:
-            camera = s.camera.scaled(depth.shape[1], depth.shape[0])
-            est = target_from_box(box, depth, camera, rgb_size=rgb_size)
-            target = None if est is None else est.position
+            target = self.locate(box, depth, rgb_size)
         x = self.preprocess(depth)  # (1, H, W)
         seen = target is not None
         tgt = np.zeros(2, np.float32) if target is None else target.astype(np.float32)

@@ -1,9 +1,10 @@
 """Closed-loop trials: the policy (through the deploy runner) and the PD controller drive a robot in ``NavEnv``.
 
-Per camera frame (10 Hz) the runner gets the depth, the detection (or none), the odometry and the frame's
-stamp, and returns a trajectory; its executed waypoints are the env's action (the PD controller tracks
-them at 30 Hz until the next frame re-plans). A runner stop commands a zero trajectory (stand still) for
-that frame. The episode ends in success, collision or timeout (the scene's time limit).
+Per camera frame (10 Hz) the runner gets the depth, the person detector's box (or none; the detector that
+labelled the demonstrations, ``viden.sim.detector``), the odometry and the frame's stamp; it locates the box
+in the depth as on the robot and returns a trajectory; its executed waypoints are the env's action (the PD
+controller tracks them at 30 Hz until the next frame re-plans). A runner stop commands a zero trajectory
+(stand still) for that frame. The episode ends in success, collision or timeout (the scene's time limit).
 
 ``run_trials`` spreads trials over worker processes; each worker loads every policy once and reuses it.
 All randomness of a trial (depth and detector noise, odometry drift, diffusion noise) comes from its
@@ -25,6 +26,7 @@ import numpy as np
 
 from viden.evaluation.policies import load_runner
 from viden.evaluation.suites import Trial
+from viden.sim.detector import DetectorParams
 from viden.sim.env import NavEnv
 from viden.sim.robots import RobotSpec
 
@@ -37,6 +39,7 @@ class TrialResult:
 
     Attributes:
         outcome: "success", "collision" or "timeout".
+        collided_with: on collision, what was hit: "obstacle", "fence" (the arena's edge) or "human"; else None.
         time: seconds simulated; time_to_goal: the same on success, else None.
         path_length: metres driven. min_clearance: closest approach to an obstacle (m, centre to surface).
         final_distance: robot centre to the human's centre at the end (m).
@@ -51,6 +54,7 @@ class TrialResult:
     run: int
     seed: int
     outcome: str
+    collided_with: str | None
     time: float
     time_to_goal: float | None
     path_length: float
@@ -70,7 +74,13 @@ class TrialResult:
         return d
 
 
-def run_trial(policy, trial: Trial, robot: RobotSpec, gif_path: str | Path | None = None) -> TrialResult:
+def run_trial(
+    policy,
+    trial: Trial,
+    robot: RobotSpec,
+    gif_path: str | Path | None = None,
+    detector: DetectorParams | None = None,
+) -> TrialResult:
     """Runs one episode.
 
     Args:
@@ -78,12 +88,13 @@ def run_trial(policy, trial: Trial, robot: RobotSpec, gif_path: str | Path | Non
         trial: scene, run and seed.
         robot: the embodiment driven by the PD controller.
         gif_path: write a rollout GIF (depth beside top-down) there, or None.
+        detector: the person detector's parameters (None = the defaults of ``conf/detector/sim.yaml``).
 
     Returns:
         The trial's :class:`TrialResult`.
     """
     s = policy.settings
-    env = NavEnv(trial.scene, robot, intrinsics=s.camera, frame_dt=1.0 / s.rate_hz)
+    env = NavEnv(trial.scene, robot, intrinsics=s.camera, frame_dt=1.0 / s.rate_hz, detector=detector)
     env_seed, noise_seed = np.random.SeedSequence(trial.seed).generate_state(2)
     obs, info = env.reset(seed=int(env_seed))
     noise_rng = np.random.default_rng(int(noise_seed))
@@ -96,7 +107,7 @@ def run_trial(policy, trial: Trial, robot: RobotSpec, gif_path: str | Path | Non
         out = policy.step(
             obs["depth"],
             info["time"],
-            target=obs["target"] if obs["target_visible"] else None,
+            box=obs["box"] if obs["detected"] else None,
             odom=obs["odometry"],
             noise=noise_rng.standard_normal((s.horizon, 4)).astype(np.float32),
         )
@@ -119,6 +130,7 @@ def run_trial(policy, trial: Trial, robot: RobotSpec, gif_path: str | Path | Non
         run=trial.run,
         seed=trial.seed,
         outcome=outcome,
+        collided_with=info["collided_with"],
         time=round(float(info["time"]), 4),
         time_to_goal=round(float(info["time"]), 4) if outcome == "success" else None,
         path_length=float(info["path_length"]),
@@ -143,11 +155,20 @@ def _frame(env: NavEnv, depth: np.ndarray, robot: RobotSpec, max_depth: float) -
 _WORKER: dict[str, Any] = {}
 
 
-def _init_worker(checkpoints: list[str], artifacts: list, robot: RobotSpec, gif_dir: str | None, threads: int) -> None:
+def _init_worker(
+    checkpoints: list[str],
+    artifacts: list,
+    robot: RobotSpec,
+    gif_dir: str | None,
+    detector: DetectorParams | None,
+    threads: int,
+) -> None:
     import torch
 
     torch.set_num_threads(threads)
-    _WORKER.update(checkpoints=checkpoints, artifacts=artifacts, robot=robot, gif_dir=gif_dir, policies={})
+    _WORKER.update(
+        checkpoints=checkpoints, artifacts=artifacts, robot=robot, gif_dir=gif_dir, detector=detector, policies={}
+    )
 
 
 def _policy(model: int):
@@ -161,7 +182,7 @@ def _run(trial: Trial) -> TrialResult:
     gif = None
     if trial.record and _WORKER["gif_dir"]:
         gif = Path(_WORKER["gif_dir"]) / f"m{trial.model}_{trial.scene.name}_run{trial.run}.gif"
-    return run_trial(_policy(trial.model), trial, _WORKER["robot"], gif)
+    return run_trial(_policy(trial.model), trial, _WORKER["robot"], gif, _WORKER["detector"])
 
 
 def default_workers() -> int:
@@ -177,6 +198,7 @@ def run_trials(
     gif_dir: str | Path | None = None,
     artifacts: list[str | Path | None] | None = None,
     start_method: str = "spawn",
+    detector: DetectorParams | None = None,
 ) -> Iterator[TrialResult]:
     """Runs trials, in ``workers`` processes when more than one, yielding results as they finish.
 
@@ -188,12 +210,13 @@ def run_trials(
         gif_dir: folder for the GIFs of trials with ``record``; None = no GIFs.
         artifacts: per model, an ONNX artifact folder to run instead of the eager checkpoint (or None).
         start_method: multiprocessing start method of the workers ("spawn" is safe with torch threads).
+        detector: the person detector's parameters (None = the defaults).
 
     Yields:
         :class:`TrialResult` in completion order (sort by (model, level, scene, run) for a stable order).
     """
     arts = [None if a is None else str(a) for a in (artifacts or [None] * len(checkpoints))]
-    args = (list(checkpoints), arts, robot, None if gif_dir is None else str(gif_dir), 1)
+    args = (list(checkpoints), arts, robot, None if gif_dir is None else str(gif_dir), detector, 1)
     if workers <= 1 or len(trials) <= 1:
         import torch
 

@@ -3,11 +3,13 @@
 ``results.json``::
 
     {"suite": str, "kind": "closed_loop" | "offline", "seed": int, "robot": {RobotSpec fields},
+     "detector": {DetectorParams fields} (the simulated person detector),
      "levels": [level, ...], "scenes": {level: {"scenes": [scene name, ...], "runs": int}},
      "published": {model name: {"label": str, level: percent}},
      "models": {row label: {"name": str, "checkpoint": str, "minutes": float | null,
                             "backend": "onnx" | "eager" | "reference" (closed loop: what ran it),
-                            "levels": {level: {"successes", "trials", "rate", "collisions", "timeouts",
+                            "levels": {level: {"successes", "trials", "rate", "collisions",
+                                               "fence_hits" (collisions with the arena's fence), "timeouts",
                                                "mean_time_to_goal", "mean_path_length", "mean_min_clearance"}},
                             "offline": {...} (offline suites)}},
      "trials": [per-trial rows, see TrialResult.row], "wall_s": float, "trials_per_s": float,
@@ -38,6 +40,7 @@ def level_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "trials": n,
         "rate": round(len(ok) / n, 4) if n else 0.0,
         "collisions": sum(bool(r["collision"]) for r in rows),
+        "fence_hits": sum(r.get("collided_with") == "fence" for r in rows),
         "timeouts": sum(bool(r["timeout"]) for r in rows),
         "mean_time_to_goal": mean("time_to_goal", ok),
         "mean_path_length": mean("path_length", rows),
@@ -101,7 +104,12 @@ def markdown(results: dict[str, Any]) -> str:
         for lab, m in models.items()
     ]
     lines += _table(head, body)
-    lines += ["", "Details: collisions / timeouts / mean time to goal (s) / mean minimum clearance (m).", ""]
+    lines += [
+        "",
+        "Details: collisions (of them with the arena's fence) / timeouts / mean time to goal (s) / mean minimum "
+        "clearance (m).",
+        "",
+    ]
     details = [[lab, *(_detail(m["levels"][lv]) for lv in levels)] for lab, m in models.items()]
     lines += _table(["Model", *levels], details)
     published = results.get("published") or {}
@@ -129,7 +137,9 @@ def _pct(x: float | None) -> str:
 def _detail(s: dict[str, Any]) -> str:
     t = "-" if s["mean_time_to_goal"] is None else f"{s['mean_time_to_goal']:.1f}"
     c = "-" if s["mean_min_clearance"] is None else f"{s['mean_min_clearance']:.2f}"
-    return f"{s['collisions']} / {s['timeouts']} / {t} / {c}"
+    fence = s.get("fence_hits", 0)
+    collisions = f"{s['collisions']} ({fence} fence)" if fence else str(s["collisions"])
+    return f"{collisions} / {s['timeouts']} / {t} / {c}"
 
 
 def write_results(results: dict[str, Any], folder: str | Path) -> tuple[Path, Path]:

@@ -31,6 +31,7 @@ from viden.evaluation.policies import (
 from viden.evaluation.reference import STRAIGHT
 from viden.evaluation.report import markdown, merge_results, summarize, write_results
 from viden.evaluation.suites import Suite, load_suite, make_trials
+from viden.sim.detector import DetectorParams
 
 log = logging.getLogger(__name__)
 
@@ -93,11 +94,13 @@ def evaluate_closed_loop(
     progress: bool = True,
     backend: str = "eager",
     artifacts: list[Path | None] | None = None,
+    detector: DetectorParams | None = None,
 ) -> tuple[dict[str, dict], list[TrialResult], float]:
     """Runs every trial of ``suite`` for every checkpoint; returns (summary, results, wall seconds).
 
     ``backend="onnx"`` runs the exported runner of each checkpoint that exports (``artifacts``, default
-    :func:`export_artifacts` into ``out/artifacts/m<i>``) and the eager one of the others.
+    :func:`export_artifacts` into ``out/artifacts/m<i>``) and the eager one of the others. ``detector``: the
+    simulated person detector's parameters (None = defaults).
     """
     if artifacts is None:
         artifacts = export_artifacts(checkpoints, robot, out, backend)
@@ -114,7 +117,8 @@ def evaluate_closed_loop(
     start = time.perf_counter()
     results = []
     bar = tqdm(total=len(trials), desc=f"eval {suite.name}", unit="trial", disable=not progress)
-    for r in run_trials(trials, checkpoints, robot, workers, out / "gifs" if gifs else None, artifacts):
+    gif_dir = out / "gifs" if gifs else None
+    for r in run_trials(trials, checkpoints, robot, workers, gif_dir, artifacts, detector=detector):
         results.append(r)
         bar.update()
         bar.set_postfix(ok=sum(x.outcome == "success" for x in results))
@@ -162,6 +166,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     if not checkpoints:
         raise ValueError("eval: give checkpoint=<path|straight> or checkpoints=[a,b,...]")
     robot = instantiate(cfg.robot)
+    detector = DetectorParams.from_dict(OmegaConf.to_container(cfg.detector) if cfg.get("detector") else None)
     spec = OmegaConf.to_container(cfg.suite, resolve=True) if isinstance(cfg.suite, DictConfig) else str(cfg.suite)
     suite = load_suite(spec, cfg.runs, cfg.max_scenes)
     metas = [checkpoint_config(c) for c in checkpoints]
@@ -174,6 +179,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         "kind": suite.kind,
         "seed": int(cfg.seed),
         "robot": asdict(robot),
+        "detector": asdict(detector),
         "checkpoints": checkpoints,
         "levels": [lv.name for lv in suite.levels],
         "scenes": {lv.name: {"scenes": [sc.name for sc in lv.scenes], "runs": lv.runs} for lv in suite.levels},
@@ -201,6 +207,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             bool(cfg.progress),
             str(cfg.backend),
             artifacts,
+            detector,
         )
         for i, label in enumerate(labels):
             results["models"][label] = {

@@ -2,17 +2,19 @@
 
 One ``step`` is one camera period (0.1 s): the action, a body-frame trajectory (k, 2|3) tracked by the PD
 controller (or a constant velocity command), runs for three 30 Hz control steps while the world moves,
-pushes displace the robot and collisions and success are checked at every control step.
+pushes displace the robot and collisions and success are checked at every control step. A collision records
+what was hit (``info["collided_with"]``: "obstacle", "fence" (the arena's edge) or "human").
 
-Observation (``Dict``): ``depth`` (H, W) float32 metres (0 = invalid), ``target`` (2,) float32 the human's
-centre in the body frame (zeros when not visible), ``target_visible`` 0/1 (inside the horizontal field of
-view, within max depth and not hidden behind an obstacle; 2-D line of sight to the chest), ``odometry``
-(3,) the robot's drifting pose estimate relative to its start. ``info`` carries ground truth.
+Observation (``Dict``): ``depth`` (H, W) float32 metres (0 = invalid), ``box`` (4,) float32 the person
+detector's box (u_min, v_min, u_max, v_max) in the depth image (zeros when nothing is detected),
+``detected`` 0/1, and ``odometry`` (3,) the robot's drifting pose estimate relative to its start. The
+detector is the one that labelled the demonstrations (``viden.sim.detector.SimDetector``); a policy locates
+the box in the depth itself (``viden.demos.target.target_from_box``), as on the robot. ``info`` carries
+ground truth.
 """
 
 from __future__ import annotations
 
-import math
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -23,6 +25,7 @@ from viden.camera import Intrinsics
 from viden.geometry import to_body
 from viden.sim.camera import DepthCamera, DepthNoise
 from viden.sim.controller import PDTracker
+from viden.sim.detector import DetectorParams, SimDetector
 from viden.sim.robots import Odometry, OdometryNoise, RobotSpec, integrate
 from viden.sim.scene import Scene
 from viden.sim.world import World
@@ -39,7 +42,7 @@ class NavEnv(gym.Env):
         intrinsics: the depth camera; ``Intrinsics.zed_mini()`` (96x96) by default.
         depth_noise: "auto" = by the scene's lighting, None = clean depth, or a ``DepthNoise``.
         odometry_noise: odometry drift, or None for perfect odometry.
-        detection_std: std of the detector's position error (m) at 1 m; grows linearly with distance.
+        detector: the person detector's parameters (``conf/detector/sim.yaml``; the demonstrations' detector).
         action: "trajectory" (body-frame (k, 2|3) waypoints, one per frame) or "velocity" (vx, vy, wz).
         horizon: k of the trajectory action space (steps beyond the first 3 frames only matter while tracked).
         frame_dt: camera period (s). control_steps: control steps per camera period (3 = 30 Hz).
@@ -55,7 +58,7 @@ class NavEnv(gym.Env):
         intrinsics: Intrinsics | None = None,
         depth_noise: DepthNoise | str | None = AUTO,
         odometry_noise: OdometryNoise | None = OdometryNoise(),  # noqa: B008 (frozen dataclass)
-        detection_std: float = 0.03,
+        detector: DetectorParams | None = None,
         action: str = "trajectory",
         horizon: int = 32,
         frame_dt: float = 0.1,
@@ -68,7 +71,8 @@ class NavEnv(gym.Env):
         self.intrinsics = intrinsics or Intrinsics.zed_mini()
         noise = DepthNoise.for_lighting(scene.lighting) if depth_noise == AUTO else depth_noise
         self.camera = DepthCamera(self.intrinsics, robot.camera_height, robot.camera_pitch, noise)
-        self.odometry_noise, self.detection_std = odometry_noise, detection_std
+        self.odometry_noise = odometry_noise
+        self.detector = SimDetector(self.intrinsics, detector)
         self.action_kind, self.frame_dt, self.control_steps = action, frame_dt, control_steps
         self.control_dt = frame_dt / control_steps
         self.render_mode = render_mode
@@ -77,8 +81,8 @@ class NavEnv(gym.Env):
         self.observation_space = spaces.Dict(
             {
                 "depth": spaces.Box(0.0, k.max_depth, (k.height, k.width), np.float32),
-                "target": spaces.Box(-2 * k.max_depth, 2 * k.max_depth, (2,), np.float32),
-                "target_visible": spaces.Discrete(2),
+                "box": spaces.Box(0.0, float(max(k.width, k.height)), (4,), np.float32),
+                "detected": spaces.Discrete(2),
                 "odometry": spaces.Box(-1e4, 1e4, (3,), np.float64),
             }
         )
@@ -98,6 +102,7 @@ class NavEnv(gym.Env):
         self._cam_rng = np.random.default_rng(int(cam_seed))
         self._det_rng = np.random.default_rng(int(det_seed))
         self.t, self.path_length, self.collided, self.succeeded = 0.0, 0.0, False, False
+        self.collided_with: str | None = None
         self.world = World(self.scene)
         self.pose = np.array(self.scene.robot_start, dtype=np.float64)
         self.odometry = Odometry(self.pose, self.odometry_noise, np.random.default_rng(int(odo_seed)))
@@ -157,44 +162,42 @@ class NavEnv(gym.Env):
         self.min_clearance = min(self.min_clearance, clear)
         human = self.world.target_xy
         human_gap = float(np.hypot(*(human - self.pose[:2]))) - self.scene.target.radius
-        self.collided = self.collided or clear <= self.robot.radius or human_gap <= self.robot.radius
+        r = self.robot.radius
+        if not self.collided and (clear <= r or human_gap <= r):
+            self.collided = True
+            if human_gap <= r:
+                self.collided_with = "human"
+            elif float(self.world.fence_clearance(self.pose[:2])) <= r:
+                self.collided_with = "fence"
+            else:
+                self.collided_with = "obstacle"
         if not self.collided and np.hypot(*(human - self.pose[:2])) <= self.scene.goal_radius:
             self.succeeded = True
 
-    def detect(self) -> tuple[np.ndarray, bool]:
-        """The detector: the human's centre in the body frame with noise, and whether it is visible."""
-        human = self.world.target_xy
-        rel = to_body(self.pose, human)
-        dist = float(np.hypot(*rel))
-        in_fov = abs(math.atan2(rel[1], rel[0])) <= self.camera.hfov / 2 and rel[0] > 0
-        chest = 0.6 * self.scene.target.height
-        visible = (
-            in_fov
-            and dist <= self.intrinsics.max_depth
-            and not self.world.occluded(self.pose[:2], self.robot.camera_height, human, chest)
-        )
-        if not visible:
-            return np.zeros(2, dtype=np.float32), False
-        noisy = rel + self._det_rng.normal(0.0, self.detection_std * max(1.0, dist), 2)
-        return noisy.astype(np.float32), True
+    def detect(self) -> np.ndarray | None:
+        """The person detector's (4,) box in this frame's depth image, or None."""
+        det = self.detector.detect(self.world, self.pose, self.robot.camera_height, self._det_rng)
+        return None if det is None else det.box
 
     def _observe(self) -> dict[str, Any]:
-        target, visible = self.detect()
+        box = self.detect()
         return {
             "depth": self.camera.render(self.world, self.pose, self._cam_rng),
-            "target": target,
-            "target_visible": int(visible),
+            "box": np.zeros(4, np.float32) if box is None else box,
+            "detected": int(box is not None),
             "odometry": self.odom_pose.copy(),
         }
 
     def _info(self) -> dict[str, Any]:
         return {
             "collision": self.collided,
+            "collided_with": self.collided_with,
             "success": self.succeeded,
             "time": self.t,
             "path_length": self.path_length,
             "min_clearance": self.min_clearance,
             "pose": self.pose.copy(),
             "target_xy": self.world.target_xy,
+            "target_body": to_body(self.pose, self.world.target_xy),
             "distance_to_target": float(np.hypot(*(self.world.target_xy - self.pose[:2]))),
         }

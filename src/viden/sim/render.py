@@ -19,7 +19,7 @@ import numpy as np
 from matplotlib import patches
 
 from viden.sim.scene import Box, Cylinder, Obstacle, Scene, Wall
-from viden.sim.world import World
+from viden.sim.world import FENCE_THICKNESS, World
 
 
 def _patch(o: Obstacle, **style) -> patches.Patch:
@@ -52,7 +52,12 @@ def plot_scene(
         fig, ax = plt.subplots(figsize=(6, 6))
     fig = ax.figure
     x0, y0, x1, y1 = scene.bounds
-    ax.add_patch(patches.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls=":", ec="grey"))
+    if scene.fence:  # the arena's fence: an obstacle, its inner face on the bounds
+        t = FENCE_THICKNESS
+        outline = patches.Rectangle((x0 - t / 2, y0 - t / 2), x1 - x0 + t, y1 - y0 + t, fill=False, lw=3, ec="sienna")
+        ax.add_patch(outline)
+    else:
+        ax.add_patch(patches.Rectangle((x0, y0), x1 - x0, y1 - y0, fill=False, ls=":", ec="grey"))
     for o in scene.obstacles:
         ax.add_patch(_patch(o, fc="tab:brown" if isinstance(o, Cylinder) else "dimgrey", ec="k", alpha=0.8))
     for m in scene.moving_obstacles:
@@ -83,8 +88,8 @@ def plot_scene(
         ax.plot(tr[:, 0], tr[:, 1], lw=1.5, label=labels[i] if labels else None)
     if labels:
         ax.legend(fontsize=7, loc="upper right")
-    ax.set_xlim(x0 - 0.2, x1 + 0.2)
-    ax.set_ylim(y0 - 0.2, y1 + 0.2)
+    ax.set_xlim(x0 - 0.3, x1 + 0.3)
+    ax.set_ylim(y0 - 0.3, y1 + 0.3)
     ax.set_aspect("equal")
     ax.set_title(f"{scene.name} ({scene.level}, {scene.lighting} light)", fontsize=9)
     return fig
@@ -115,6 +120,10 @@ def topdown_image(
     pts = np.stack(np.meshgrid(xs, ys), axis=-1)
     img = np.full((size, size, 3), 245, dtype=np.uint8)
     img[world.clearance(pts, include_target=False) <= 0] = (70, 70, 70)
+    if world.n_fence:  # the fence lies just outside the bounds: a border line
+        img[[0, 1, -2, -1], :] = (140, 80, 40)
+        img[:, [0, 1, -2, -1]] = (140, 80, 40)
+
     img[np.hypot(*(pts - world.target_xy).transpose(2, 0, 1)) <= world.scene.target.radius] = (220, 40, 40)
 
     def to_px(p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

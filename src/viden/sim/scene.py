@@ -6,6 +6,7 @@ A scene file looks like this (every field but ``name``, ``robot_start`` and ``ta
     level: hard                     # easy | moderate | hard | robustness | outdoor | indoor | free text
     environment: outdoor
     bounds: [-6, -6, 6, 6]          # xmin, ymin, xmax, ymax of the arena (planner raster, plots)
+    fence: true                     # the bounds are a 1 m fence: an obstacle, seen in depth (false = open)
     time_limit: 40.0                # seconds
     goal_radius: 1.0                # success: robot centre within this distance of the human's centre
     lighting: normal                # normal | low
@@ -127,7 +128,11 @@ class MovingObstacle:
 
 @dataclass(frozen=True)
 class Scene:
-    """One simulator scene: arena, static and moving obstacles, robot start, human, conditions."""
+    """One simulator scene: arena, static and moving obstacles, robot start, human, conditions.
+
+    With ``fence`` the arena's ``bounds`` are a fence (``viden.sim.world.FENCE_HEIGHT`` tall, its inner face on
+    the bounds): an obstacle like any other, seen by the depth camera and the planner, and a collision when hit.
+    """
 
     name: str
     robot_start: tuple[float, float, float]
@@ -136,6 +141,7 @@ class Scene:
     level: str = "custom"
     environment: str = "outdoor"
     bounds: tuple[float, float, float, float] = (-6.0, -6.0, 6.0, 6.0)
+    fence: bool = True
     time_limit: float = 40.0
     goal_radius: float = 1.0
     lighting: str = "normal"
@@ -155,6 +161,7 @@ class Scene:
             "level": self.level,
             "environment": self.environment,
             "bounds": list(self.bounds),
+            "fence": self.fence,
             "time_limit": self.time_limit,
             "goal_radius": self.goal_radius,
             "lighting": self.lighting,
@@ -347,6 +354,7 @@ class _SceneReader:
             "level",
             "environment",
             "bounds",
+            "fence",
             "time_limit",
             "goal_radius",
             "lighting",
@@ -371,6 +379,9 @@ class _SceneReader:
         bounds = self.vec(d.get("bounds", [-6.0, -6.0, 6.0, 6.0]), "bounds", 4)
         if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
             raise self.fail("bounds", "must be [xmin, ymin, xmax, ymax] with min < max", list(bounds))
+        fence = d.get("fence", True)
+        if not isinstance(fence, bool):
+            raise self.fail("fence", "must be true or false", fence)
         obstacles = d.get("obstacles") or []
         if not isinstance(obstacles, (list, tuple)):
             raise self.fail("obstacles", "must be a list", obstacles)
@@ -383,6 +394,7 @@ class _SceneReader:
             level=strings["level"],
             environment=strings["environment"],
             bounds=bounds,
+            fence=fence,
             time_limit=self.num(d, "time_limit", "", 40.0, ">0"),
             goal_radius=self.num(d, "goal_radius", "", 1.0, ">0"),
             lighting=strings["lighting"],

@@ -2,8 +2,9 @@
 
 All solids are vertical extrusions of circles (cylinders, the human) and oriented rectangles (boxes, walls),
 held as flat numpy arrays so that distance queries, the occupancy raster and the depth camera's ray casts
-are vectorised. The human is always the last circle. ``step(t)`` moves the moving obstacles and the human
-to their positions at absolute time ``t`` (idempotent; any order of times is fine).
+are vectorised. The human is always the last circle. A fenced scene's fence is the last four boxes: a
+``FENCE_HEIGHT`` fence whose inner faces lie on the arena's bounds (the edge of a park). ``step(t)`` moves
+the moving obstacles and the human to their positions at absolute time ``t`` (idempotent; any order of times is fine).
 """
 
 from __future__ import annotations
@@ -14,6 +15,22 @@ import numpy as np
 
 from viden.sim.scene import Box, Cylinder, Obstacle, Scene, Wall
 from viden.sim.shapes import box_ray, box_sdf, circle_ray, circle_sdf
+
+FENCE_HEIGHT = 1.0  # m
+FENCE_THICKNESS = 0.2  # m
+
+
+def fence_boxes(bounds: tuple[float, float, float, float]) -> list[tuple[float, ...]]:
+    """The four fence boxes (x, y, half_length, half_width, cos, sin, height) whose inner faces are ``bounds``."""
+    x0, y0, x1, y1 = bounds
+    t, h = FENCE_THICKNESS / 2, FENCE_HEIGHT
+    cx, cy, hx, hy = (x0 + x1) / 2, (y0 + y1) / 2, (x1 - x0) / 2 + 2 * t, (y1 - y0) / 2 + 2 * t
+    return [
+        (cx, y0 - t, hx, t, 1.0, 0.0, h),
+        (cx, y1 + t, hx, t, 1.0, 0.0, h),
+        (x0 - t, cy, t, hy, 1.0, 0.0, h),
+        (x1 + t, cy, t, hy, 1.0, 0.0, h),
+    ]
 
 
 def _box_params(o: Box | Wall) -> tuple[float, float, float, float, float, float]:
@@ -33,7 +50,8 @@ class World:
         t: the current time (s).
         bounds: (xmin, ymin, xmax, ymax) of the arena.
         circles: (Nc, 4) x, y, radius, height; the last row is the human.
-        boxes: (Nb, 7) x, y, half_length, half_width, cos(yaw), sin(yaw), height.
+        boxes: (Nb, 7) x, y, half_length, half_width, cos(yaw), sin(yaw), height; the fence's last.
+        n_fence: how many of the boxes are the fence (4 or 0).
     """
 
     def __init__(self, scene: Scene) -> None:
@@ -52,6 +70,9 @@ class World:
                 index = ("b", len(boxes) - 1)
             if motion is not None:
                 moving.append((*index, *motion))
+        self.n_fence = 4 if scene.fence else 0
+        if scene.fence:
+            boxes += fence_boxes(scene.bounds)
         tg = scene.target
         circles.append((*tg.start, tg.radius, tg.height))
         self._circles0 = np.array(circles, dtype=np.float64).reshape(-1, 4)
@@ -94,12 +115,13 @@ class World:
 
     # ---- distance queries -------------------------------------------------------------------------------------
 
-    def clearance(self, xy: np.ndarray, include_target: bool = True) -> float | np.ndarray:
+    def clearance(self, xy: np.ndarray, include_target: bool = True, include_fence: bool = True) -> float | np.ndarray:
         """Signed distance from points to the nearest solid surface (negative inside); ``inf`` if none.
 
         Args:
             xy: (..., 2) points in the world.
             include_target: whether the human's body counts as an obstacle.
+            include_fence: whether the arena's fence (if any) counts.
 
         Returns:
             (...) distances, or a float for a single (2,) point.
@@ -107,12 +129,22 @@ class World:
         xy = np.asarray(xy, dtype=np.float64)
         px, py = xy[..., 0][..., None], xy[..., 1][..., None]
         c = self.circles if include_target else self.circles[:-1]
+        b = self.boxes if include_fence else self.boxes[: len(self.boxes) - self.n_fence]
         d = np.full(xy.shape[:-1], np.inf)
         if len(c):
             d = np.minimum(d, circle_sdf(px, py, c[:, 0], c[:, 1], c[:, 2]).min(-1))
-        if len(self.boxes):
-            b = self.boxes
+        if len(b):
             d = np.minimum(d, box_sdf(px, py, b[:, 0], b[:, 1], b[:, 2], b[:, 3], b[:, 4], b[:, 5]).min(-1))
+        return float(d) if d.ndim == 0 else d
+
+    def fence_clearance(self, xy: np.ndarray) -> float | np.ndarray:
+        """Signed distance (..., 2) -> (...) from points to the fence (``inf`` without one)."""
+        xy = np.asarray(xy, dtype=np.float64)
+        if not self.n_fence:
+            return float("inf") if xy.ndim == 1 else np.full(xy.shape[:-1], np.inf)
+        b = self.boxes[len(self.boxes) - self.n_fence :]
+        px, py = xy[..., 0][..., None], xy[..., 1][..., None]
+        d = box_sdf(px, py, b[:, 0], b[:, 1], b[:, 2], b[:, 3], b[:, 4], b[:, 5]).min(-1)
         return float(d) if d.ndim == 0 else d
 
     def collides(self, xy: np.ndarray, radius: float, include_target: bool = True) -> bool | np.ndarray:
@@ -174,17 +206,29 @@ class World:
         Args:
             eye, point: (2,) floor-plan positions; eye_z, point_z: their heights (m).
         """
-        delta = np.asarray(point, dtype=np.float64) - eye
-        dist = float(np.hypot(*delta))
-        if dist < 1e-9:
-            return False
-        r_in, r_out, top = self.ray_hits(eye, np.array([delta[0] / dist]), np.array([delta[1] / dist]))
-        r_in, r_out = r_in[:, 0], r_out[:, 0]
+        return bool(self.sight_blocked(eye, eye_z, np.asarray(point)[None], np.array([point_z]))[0])
+
+    def sight_blocked(self, eye: np.ndarray, eye_z: float, points: np.ndarray, points_z: np.ndarray) -> np.ndarray:
+        """Whether an obstacle (not the human) blocks each 3-D line of sight from ``eye`` to ``points``.
+
+        Args:
+            eye: (2,) floor-plan position of the eye; eye_z: its height (m).
+            points: (N, 2) floor-plan positions; points_z: (N,) their heights (m).
+
+        Returns:
+            (N,) bool.
+        """
+        eye = np.asarray(eye, dtype=np.float64)
+        delta = np.asarray(points, dtype=np.float64).reshape(-1, 2) - eye
+        dist = np.hypot(delta[:, 0], delta[:, 1])  # (N,)
+        safe = np.maximum(dist, 1e-9)
+        r_in, r_out, top = self.ray_hits(eye, delta[:, 0] / safe, delta[:, 1] / safe)  # (P, N), (P, N), (P,)
         keep = np.arange(len(top)) != len(self.circles) - 1  # skip the human
-        r_in, r_out, top = r_in[keep], r_out[keep], top[keep]
-        slope = (point_z - eye_z) / dist
+        r_in, r_out, top = r_in[keep], r_out[keep], top[keep, None]
+        slope = (np.asarray(points_z, dtype=np.float64) - eye_z) / safe  # (N,)
         hit = r_in < dist
         r_end = np.minimum(r_out, dist)
         # the sight line is under the top somewhere in [r_in, r_end] iff it is at one of the ends (it is straight)
-        under = np.minimum(eye_z + slope * r_in, eye_z + slope * r_end) <= top
-        return bool(np.any(hit & under))
+        with np.errstate(invalid="ignore"):
+            under = np.minimum(eye_z + slope * r_in, eye_z + slope * r_end) <= top
+        return np.any(hit & under, axis=0) & (dist >= 1e-9)
