@@ -10,8 +10,10 @@ defaults:
 
 task_name: eval
 seed: 0
-# One checkpoint, or several in one table with checkpoints=[a.ckpt,b.ckpt]; "straight" = the reference
-# policy that always drives straight ahead at the robot's max speed (a sanity check of the scorer).
+# One checkpoint, or several in one table with checkpoints=[a.ckpt,b.ckpt]. Reference policies by name
+# (viden.evaluation.reference): "straight" drives straight ahead at the robot's max speed (a sanity check of
+# the scorer), "reactive" is the classical depth-only controller (what the observation alone allows),
+# "planner" the privileged shortest path (knows the map: the ceiling).
 checkpoint: null
 checkpoints: []
 # The suite is the config group conf/suite (levels -> scene generators or paths; see viden.evaluation.suites).

@@ -93,3 +93,13 @@ def test_a_baseline_drives_through_the_runner_deterministically(name, baseline_c
     a, b = run_trials([trial, trial], [str(baseline_ckpts[name])], go2)  # one torch thread, as eval runs
     assert a.frames == 10 and a.stops == 0 and a.path_length > 0  # a random regressor still moves
     assert a.row() == b.row()
+
+
+@pytest.mark.parametrize("name", ["reactive", "planner"])
+def test_reactive_and_planner_reach_the_human_behind_the_crate(go2, scenes, name):
+    """Where ``straight`` collides (the crate 2.7 m ahead), the classical row and the privileged planner go round."""
+    from viden.evaluation.reference import reference_policy
+
+    r = run_trial(reference_policy(name, go2), _trial(scenes.blocked(time_limit=20.0)), go2)
+    assert r.outcome == "success" and r.min_clearance > go2.radius
+    assert r.path_length > 5.0 - 1.0  # longer than the straight 4 m to the goal radius: it went round

@@ -99,6 +99,8 @@ def run_trial(
     obs, info = env.reset(seed=int(env_seed))
     noise_rng = np.random.default_rng(int(noise_seed))
     policy.reset()
+    if hasattr(policy, "attach"):  # a privileged reference policy (viden.evaluation.reference.PlannerPolicy)
+        policy.attach(env)
     frames: list[np.ndarray] = []
     n, stops, done = 0, 0, False
     while not done:
@@ -204,7 +206,7 @@ def run_trials(
 
     Args:
         trials: what to run (``trial.model`` indexes ``checkpoints``).
-        checkpoints: checkpoint paths or ``"straight"``, one per model.
+        checkpoints: checkpoint paths or reference policy names (``straight``, ``reactive``, ``planner``).
         robot: the robot.
         workers: processes; 1 = in this process (torch limited to one thread, like each worker).
         gif_dir: folder for the GIFs of trials with ``record``; None = no GIFs.

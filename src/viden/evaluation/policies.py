@@ -1,4 +1,4 @@
-"""What the closed loop drives: a ``PolicyRunner`` per checkpoint (or the reference ``straight``), and row labels."""
+"""What the closed loop drives: a ``PolicyRunner`` per checkpoint (or a reference policy by name), and row labels."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from typing import Any
 
 import yaml
 
-from viden.evaluation.reference import STRAIGHT, StraightPolicy
+from viden.evaluation.reference import is_reference, reference_policy
 
 log = logging.getLogger(__name__)
 
@@ -21,10 +21,10 @@ BACKENDS = ("eager", "onnx")
 
 
 def load_runner(checkpoint: str, robot, artifact: str | Path | None = None):
-    """The deploy runner of ``checkpoint`` for ``robot`` (a ``RobotSpec``), or the straight reference policy.
+    """The deploy runner of ``checkpoint`` for ``robot`` (a ``RobotSpec``), or a reference policy.
 
     Args:
-        checkpoint: a checkpoint path, or ``"straight"``.
+        checkpoint: a checkpoint path, or a reference policy's name (``viden.evaluation.reference.REFERENCES``).
         robot: the robot it drives (sets beta).
         artifact: an artifact folder exported by :func:`export_for_eval` to run with ONNX Runtime (one
             thread), or None for the eager PyTorch runner of the checkpoint (ViDEN's caching backend, or the
@@ -33,8 +33,8 @@ def load_runner(checkpoint: str, robot, artifact: str | Path | None = None):
     Returns:
         An object with ``settings``, ``reset()`` and ``step(depth, stamp, target=, odom=, noise=)``.
     """
-    if str(checkpoint) == STRAIGHT:
-        return StraightPolicy.for_robot(robot)
+    if is_reference(checkpoint):
+        return reference_policy(str(checkpoint), robot)
     from viden.deploy.runner import PolicyRunner
 
     if artifact is not None:
@@ -46,10 +46,10 @@ def export_for_eval(checkpoint: str, robot, folder: str | Path) -> Path | None:
     """Exports ``checkpoint`` for ``robot`` as an ONNX artifact (what ``deploy.py`` ships) into ``folder``.
 
     The exported runner matches the eager one to about 1e-4 (the deploy tests) and runs several times
-    faster on a CPU. Returns None for ``straight``, and for a policy that cannot be exported (no split
+    faster on a CPU. Returns None for a reference policy, and for a policy that cannot be exported (no split
     API: the regression baselines), which then runs eagerly (logged).
     """
-    if str(checkpoint) == STRAIGHT:
+    if is_reference(checkpoint):
         return None
     from viden.deploy.export import export_artifact, exportable
     from viden.deploy.settings import settings_from_config
@@ -69,8 +69,8 @@ def export_for_eval(checkpoint: str, robot, folder: str | Path) -> Path | None:
 
 
 def checkpoint_config(checkpoint: str) -> dict[str, Any]:
-    """The run config stored in a checkpoint (``{}`` for ``straight`` or when unknown)."""
-    if str(checkpoint) == STRAIGHT:
+    """The run config stored in a checkpoint (``{}`` for a reference policy or when unknown)."""
+    if is_reference(checkpoint):
         return {}
     import torch
 
@@ -87,7 +87,7 @@ def check_runnable(checkpoint: str, meta: dict[str, Any]) -> None:
     The runner drives ViDEN's split ``encode_frames`` / ``condition`` / ``sample`` API (cached tokens) and any
     policy with the plain ``predict(obs)`` API (the regression baselines, from the assembled observation).
     """
-    if str(checkpoint) == STRAIGHT:
+    if is_reference(checkpoint):
         return
     from hydra.utils import get_class
 
@@ -112,8 +112,8 @@ def _hydra_choice(checkpoint: Path, group: str) -> str | None:
 def model_name(checkpoint: str, meta: dict[str, Any] | None = None) -> str:
     """A checkpoint's model name: ``model_name`` or ``model.name`` of its run config, else the run's Hydra
     ``model=`` choice (``<run>/.hydra/hydra.yaml``), else the policy class name (lower case), else the file stem."""
-    if str(checkpoint) == STRAIGHT:
-        return STRAIGHT
+    if is_reference(checkpoint):
+        return str(checkpoint)
     meta = checkpoint_config(checkpoint) if meta is None else meta
     config = meta.get("config") or {}
     if config.get("model_name"):

@@ -1,8 +1,17 @@
-"""The reference policy ``straight``: always drives straight ahead at the robot's maximum speed.
+"""Reference policies that need no checkpoint, named in place of one (``eval.py checkpoint=<name>``).
 
-It has the deploy runner's interface (``reset()``, ``step(...) -> RunnerOutput``, ``settings``), so the
-closed loop drives it exactly as it drives a trained policy. It sanity-checks the scorer: it must reach a
-human standing straight ahead and must collide with an obstacle in the way.
+- ``straight``: always drives straight ahead at the robot's maximum speed. It sanity-checks the scorer: it must
+  reach a human standing straight ahead and must collide with an obstacle in the way.
+- ``reactive``: the classical row, the controller a robot user would try first (``viden.demos.reactive``): depth
+  projected to a scan, the free heading nearest the detected person, moving on along the freest way while no
+  one is seen. It sees what a policy sees (the depth frame, the detector's box located in the depth, odometry)
+  and calibrates the benchmark: what the observation alone allows.
+- ``planner``: privileged: it knows the map and the human's true position and follows the simulator's
+  shortest path (``viden.sim.planning``), replanned every half second. The ceiling a scene allows.
+
+They have the deploy runner's interface (``settings``, ``reset()``, ``step(...) -> RunnerOutput``), so the
+closed loop drives them exactly as it drives a trained policy; a privileged one also has ``attach(env)``,
+which the closed loop calls after each reset.
 """
 
 from __future__ import annotations
@@ -10,10 +19,50 @@ from __future__ import annotations
 import numpy as np
 
 from viden.camera import Intrinsics
+from viden.demos.reactive import ReactiveController, ReactiveParams
+from viden.demos.target import target_from_box
 from viden.deploy.runner import RunnerOutput
 from viden.deploy.settings import RunnerSettings
+from viden.geometry import to_body
+from viden.sim.planning import plan_path, resample_path, smooth_path
 
-STRAIGHT = "straight"
+STRAIGHT, REACTIVE, PLANNER = "straight", "reactive", "planner"
+REFERENCES = (STRAIGHT, REACTIVE, PLANNER)
+
+
+def is_reference(checkpoint: str) -> bool:
+    """Whether a ``checkpoint=`` value names a reference policy rather than a file."""
+    return str(checkpoint) in REFERENCES
+
+
+def reference_settings(robot, rate_hz: float = 10.0, image_size: tuple[int, int] = (96, 96)) -> RunnerSettings:
+    """Runner settings of a reference policy for ``robot`` (a ``RobotSpec``): the project's camera and rate."""
+    h, w = image_size
+    return RunnerSettings(
+        rate_hz=rate_hz,
+        image_size=(h, w),
+        camera=Intrinsics.zed_mini(w, h),
+        beta=float(robot.max_lin) / rate_hz,
+        robot=str(robot.name),
+        max_lin=float(robot.max_lin),
+        max_ang=float(robot.max_ang),
+        holonomic=bool(robot.holonomic),
+    )
+
+
+def reference_policy(name: str, robot):
+    """The reference policy ``name`` (one of :data:`REFERENCES`) for ``robot``."""
+    makers = {STRAIGHT: StraightPolicy, REACTIVE: ReactivePolicy, PLANNER: PlannerPolicy}
+    if name not in makers:
+        raise ValueError(f"unknown reference policy {name!r}; known: {list(REFERENCES)}")
+    return makers[name].for_robot(robot)
+
+
+def _output(full: np.ndarray, settings: RunnerSettings, target: np.ndarray | None = None) -> RunnerOutput:
+    full = np.asarray(full, np.float32)
+    return RunnerOutput(
+        waypoints=full[: settings.execute], full=full, stop=False, reason="ok", latency_ms=0.0, target=target
+    )
 
 
 class StraightPolicy:
@@ -31,18 +80,7 @@ class StraightPolicy:
     @classmethod
     def for_robot(cls, robot, rate_hz: float = 10.0, image_size: tuple[int, int] = (96, 96)) -> StraightPolicy:
         """The straight policy of ``robot`` (a ``RobotSpec``) at the given camera rate and resolution."""
-        h, w = image_size
-        settings = RunnerSettings(
-            rate_hz=rate_hz,
-            image_size=(h, w),
-            camera=Intrinsics.zed_mini(w, h),
-            beta=float(robot.max_lin) / rate_hz,
-            robot=str(robot.name),
-            max_lin=float(robot.max_lin),
-            max_ang=float(robot.max_ang),
-            holonomic=bool(robot.holonomic),
-        )
-        return cls(settings)
+        return cls(reference_settings(robot, rate_hz, image_size))
 
     def reset(self) -> None:
         """Nothing to forget."""
@@ -60,4 +98,111 @@ class StraightPolicy:
         s = self.settings
         full = np.zeros((s.horizon, 3), np.float32)
         full[:, 0] = s.beta * np.arange(1, s.horizon + 1)
-        return RunnerOutput(waypoints=full[: s.execute], full=full, stop=False, reason="ok", latency_ms=0.0)
+        return _output(full, s)
+
+
+class ReactivePolicy:
+    """The reactive controller behind the runner's interface (the classical row).
+
+    Args:
+        settings: deployment settings (camera, rate, horizon, execute).
+        params: the controller's parameters (footprint, speeds).
+        camera_height, camera_pitch: the robot's camera mounting.
+    """
+
+    name = REACTIVE
+
+    def __init__(
+        self, settings: RunnerSettings, params: ReactiveParams, camera_height: float, camera_pitch: float = 0.0
+    ):
+        self.settings = settings
+        self.controller = ReactiveController(params, settings.camera, camera_height, camera_pitch)
+
+    @classmethod
+    def for_robot(cls, robot, rate_hz: float = 10.0, image_size: tuple[int, int] = (96, 96)) -> ReactivePolicy:
+        """The controller sized for ``robot``: its footprint, maximum speed and yaw rate, its camera mounting."""
+        settings = reference_settings(robot, rate_hz, image_size)
+        params = ReactiveParams(
+            radius=float(robot.radius),
+            max_speed=float(robot.max_lin),
+            max_yaw_rate=float(robot.max_ang),
+            horizon=settings.horizon,
+            dt=settings.frame_dt,
+        )
+        return cls(settings, params, float(robot.camera_height), float(robot.camera_pitch))
+
+    def reset(self) -> None:
+        """Forgets the remembered scan points and target."""
+        self.controller.reset()
+
+    def step(
+        self,
+        depth: np.ndarray,
+        stamp: float,
+        target: np.ndarray | None = None,
+        box: np.ndarray | None = None,
+        odom: np.ndarray | None = None,
+        **_: object,
+    ) -> RunnerOutput:
+        """Plans from a depth frame (metres, at the settings' camera resolution), a target or a box, odometry."""
+        depth = np.asarray(depth, dtype=np.float32)
+        if target is None and box is not None:
+            est = target_from_box(box, depth, self.settings.camera.scaled(depth.shape[1], depth.shape[0]))
+            target = None if est is None else est.position
+        plan = self.controller.step(depth, float(stamp), target, odom)
+        return _output(plan.waypoints, self.settings, None if target is None else np.asarray(target, np.float32))
+
+
+class PlannerPolicy:
+    """Privileged: the simulator's shortest path to the human's true position, replanned every ``replan`` frames.
+
+    Args:
+        settings: deployment settings (horizon, execute, rate).
+        radius: the footprint inflation of the plan (robot radius + margin), m.
+        speed: the speed along the path (m/s).
+        replan: frames between plans (and whenever the path runs out).
+    """
+
+    name = PLANNER
+
+    def __init__(self, settings: RunnerSettings, radius: float, speed: float, replan: int = 5):
+        self.settings, self.radius, self.speed, self.replan = settings, radius, speed, replan
+        self.env = None
+        self.reset()
+
+    @classmethod
+    def for_robot(cls, robot, rate_hz: float = 10.0, image_size: tuple[int, int] = (96, 96)) -> PlannerPolicy:
+        """A plan inflated by the robot's radius + 5 cm, followed at 80 % of its maximum speed."""
+        return cls(reference_settings(robot, rate_hz, image_size), robot.radius + 0.05, 0.8 * robot.max_lin)
+
+    def attach(self, env) -> None:
+        """Gives the policy the environment it drives in (a ``NavEnv`` just reset): its world and true pose."""
+        self.env = env
+
+    def reset(self) -> None:
+        """Forgets the path."""
+        self._path, self._frame = None, 0
+
+    def step(self, depth: np.ndarray, stamp: float, **_: object) -> RunnerOutput:
+        """The next ``horizon`` points of the path, in the body frame of the robot's true pose."""
+        if self.env is None:
+            raise RuntimeError("PlannerPolicy is privileged: attach(env) before step()")
+        s, env = self.settings, self.env
+        here = env.pose[:2]
+        if self._path is None or self._frame % self.replan == 0:
+            path = plan_path(env.world, here, env.world.target_xy, self.radius, 0.1, 0.8)
+            if path is not None:
+                self._path = resample_path(smooth_path(env.world, path, self.radius), self.speed * s.frame_dt)
+        self._frame += 1
+        if self._path is None:
+            return _output(np.zeros((s.horizon, 3)), s)
+        i = int(np.argmin(np.hypot(*(self._path - here).T)))
+        seg = self._path[i + 1 : i + 1 + s.horizon] if i + 1 < len(self._path) else self._path[-1:]
+        seg = np.vstack([seg, np.repeat(seg[-1:], s.horizon - len(seg), axis=0)])
+        xy = to_body(env.pose, seg)
+        steps = np.diff(np.vstack([np.zeros(2), xy]), axis=0)
+        yaw = np.arctan2(steps[:, 1], steps[:, 0])
+        for k in range(len(yaw)):  # hold the heading where the path has ended
+            if np.hypot(*steps[k]) < 1e-3:
+                yaw[k] = yaw[k - 1] if k else 0.0
+        return _output(np.column_stack([xy, yaw]), s)

@@ -28,7 +28,7 @@ from viden.evaluation.policies import (
     model_name,
     row_labels,
 )
-from viden.evaluation.reference import STRAIGHT
+from viden.evaluation.reference import is_reference
 from viden.evaluation.report import markdown, merge_results, summarize, write_results
 from viden.evaluation.suites import Suite, load_suite, make_trials
 from viden.sim.detector import DetectorParams
@@ -164,7 +164,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     out = Path(cfg.paths.output_dir)
     checkpoints = [str(c) for c in (cfg.checkpoints or [])] or ([str(cfg.checkpoint)] if cfg.checkpoint else [])
     if not checkpoints:
-        raise ValueError("eval: give checkpoint=<path|straight> or checkpoints=[a,b,...]")
+        raise ValueError("eval: give checkpoint=<path|straight|reactive|planner> or checkpoints=[a,b,...]")
     robot = instantiate(cfg.robot)
     detector = DetectorParams.from_dict(OmegaConf.to_container(cfg.detector) if cfg.get("detector") else None)
     spec = OmegaConf.to_container(cfg.suite, resolve=True) if isinstance(cfg.suite, DictConfig) else str(cfg.suite)
@@ -232,8 +232,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
 
 
 def _backend(checkpoint: str, artifact: Path | None) -> str:
-    """What ran a model: "onnx" (its artifact), "eager" (PyTorch) or "reference" (the straight policy)."""
-    return "reference" if checkpoint == STRAIGHT else ("onnx" if artifact is not None else "eager")
+    """What ran a model: "onnx" (its artifact), "eager" (PyTorch) or "reference" (a reference policy)."""
+    return "reference" if is_reference(checkpoint) else ("onnx" if artifact is not None else "eager")
 
 
 def _figures(results: dict[str, Any], folder: Path) -> None:
@@ -254,8 +254,8 @@ def _offline(cfg: DictConfig, checkpoints: list[str], names: list[str], labels: 
         raise ValueError(f"offline.ablations: unknown {unknown}; expected some of {list(ABLATIONS)}")
     models = {}
     for ckpt, name, label in zip(checkpoints, names, labels):
-        if ckpt == "straight":
-            raise ValueError("offline: the straight reference policy has no trajectory predictions to score")
+        if is_reference(ckpt):
+            raise ValueError(f"offline: the reference policy {ckpt!r} has no trajectory predictions to score")
         policy, config = load_policy(ckpt)
         files, demos = held_out_demos(config, o.path)
         args = (policy, config, files, demos, o.steps, o.max_windows, int(o.batch_size), int(cfg.seed))

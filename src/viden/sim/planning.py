@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.sparse import coo_matrix
+from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
 from viden.sim.world import World
@@ -19,7 +19,7 @@ from viden.sim.world import World
 _MOVES = ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2.0)), (1, -1, math.sqrt(2.0)))  # (di, dj, cost)
 
 
-def _grid_graph(free: np.ndarray) -> coo_matrix:
+def grid_graph(free: np.ndarray) -> coo_matrix:
     """Undirected 8-connected graph of the free cells of a (ny, nx) raster; cost in cells."""
     ny, nx = free.shape
     idx = np.arange(ny * nx).reshape(ny, nx)
@@ -37,6 +37,78 @@ def _grid_graph(free: np.ndarray) -> coo_matrix:
         costs.append(np.full(int(ok.sum()), cost))
     n = ny * nx
     return coo_matrix((np.concatenate(costs), (np.concatenate(rows), np.concatenate(cols))), shape=(n, n))
+
+
+class GridGraph:
+    """The 8-connected graph of a raster of fixed shape, built once, for many searches of rasters of that shape.
+
+    :meth:`csr` gives the graph of a raster's free cells as one fixed sparse structure whose blocked edges
+    (an end cell, or a side cell of a diagonal step, not free: no corner cutting) weigh :data:`BLOCKED`; search
+    it with ``dijkstra(..., directed=True, limit=BLOCKED / 2)``, which leaves cells behind blocked edges
+    unreached (``inf``). Both directions of every edge are listed, so no symmetrising is needed.
+    """
+
+    BLOCKED = 1e9
+
+    def __init__(self, shape: tuple[int, int]) -> None:
+        ny, nx = shape
+        self.shape = (ny, nx)
+        idx = np.arange(ny * nx).reshape(ny, nx)
+        a, b, s1, s2, costs = [], [], [], [], []
+        for di, dj, cost in _MOVES:
+            i0, i1 = 0, ny - di
+            j0, j1 = max(0, -dj), nx - max(0, dj)
+            ia, ib = idx[i0:i1, j0:j1].ravel(), idx[i0 + di : i1 + di, j0 + dj : j1 + dj].ravel()
+            if di and dj:
+                sa, sb = idx[i0 + di : i1 + di, j0:j1].ravel(), idx[i0:i1, j0 + dj : j1 + dj].ravel()
+            else:
+                sa, sb = ia, ib
+            a.append(ia), b.append(ib), s1.append(sa), s2.append(sb), costs.append(np.full(len(ia), cost))
+        u = np.concatenate([*a, *b])
+        v = np.concatenate([*b, *a])
+        order = np.lexsort((v, u))  # CSR order: by row, then column
+        self._u, self._v = u[order], v[order]
+        self._s1 = np.concatenate([*s1, *s1])[order]
+        self._s2 = np.concatenate([*s2, *s2])[order]
+        self._cost = np.concatenate([*costs, *costs])[order]
+        self._indptr = np.searchsorted(self._u, np.arange(ny * nx + 1)).astype(np.int32)
+        self._indices = self._v.astype(np.int32)
+
+    def csr(self, free: np.ndarray) -> csr_matrix:
+        """The graph of ``free`` (the fixed shape): cost in cells, :data:`BLOCKED` on edges it must not use."""
+        f = np.asarray(free, dtype=bool).ravel()
+        ok = f[self._u] & f[self._v] & f[self._s1] & f[self._s2]
+        n = f.size
+        data = np.where(ok, self._cost, self.BLOCKED)
+        return csr_matrix((data, self._indices, self._indptr), shape=(n, n))
+
+
+def grid_route(free: np.ndarray, start: tuple[int, int], region: np.ndarray) -> np.ndarray | None:
+    """The shortest 8-connected route over the free cells of a raster from a goal region to ``start``.
+
+    Args:
+        free: (ny, nx) bool raster.
+        start: (i, j) cell.
+        region: (ny, nx) bool goal cells (free ones).
+
+    Returns:
+        (N, 2) int (i, j) cells from ``start`` to a goal cell (inclusive), or None when none is reachable.
+    """
+    ny, nx = free.shape
+    sources = np.flatnonzero((region & free).ravel())
+    if not len(sources):
+        return None
+    _, pred, _ = dijkstra(
+        grid_graph(free).tocsr(), directed=False, indices=sources, min_only=True, return_predecessors=True
+    )
+    node = start[0] * nx + start[1]
+    if pred[node] < 0 and not region[start]:
+        return None
+    cells = [node]
+    while pred[node] >= 0:
+        node = int(pred[node])
+        cells.append(node)
+    return np.array(np.unravel_index(np.array(cells), (ny, nx))).T
 
 
 def plan_path(
@@ -86,18 +158,9 @@ def plan_path(
         return None
     if region[si, sj]:
         return np.stack([start, goal]) if goal_in_cell and (si, sj) == (gi, gj) else start[None].copy()
-    sources = np.flatnonzero(region.ravel())
-    _, pred, _ = dijkstra(
-        _grid_graph(free).tocsr(), directed=False, indices=sources, min_only=True, return_predecessors=True
-    )
-    node = si * nx + sj
-    if pred[node] < 0:
+    ij = grid_route(free, (si, sj), region)
+    if ij is None:
         return None
-    cells = [node]
-    while pred[node] >= 0:
-        node = int(pred[node])
-        cells.append(node)
-    ij = np.array(np.unravel_index(np.array(cells), (ny, nx))).T
     pts = np.stack([centres_x[ij[:, 1]], centres_y[ij[:, 0]]], axis=1)
     pts[0] = start
     if goal_in_cell and tuple(ij[-1]) == (gi, gj):

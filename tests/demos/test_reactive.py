@@ -1,0 +1,74 @@
+"""The map-free controller: straight to a visible target, around what it sees, searching, standing at the end."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from viden.camera import Intrinsics
+from viden.demos.reactive import ReactiveController, ReactiveParams
+from viden.sim.camera import DepthCamera
+from viden.sim.scene import Box, Scene, Target
+from viden.sim.world import World
+
+K = Intrinsics.zed_mini(64, 48)
+
+
+def _controller(**kw) -> ReactiveController:
+    return ReactiveController(ReactiveParams(**kw), K, camera_height=0.3)
+
+
+def _depth(obstacles) -> np.ndarray:
+    scene = Scene("r", (0, 0, 0), Target((50.0, 50.0)), tuple(obstacles), fence=False, bounds=(-60, -60, 60, 60))
+    return DepthCamera(K, 0.3).render(World(scene), np.zeros(3))
+
+
+def test_a_visible_target_in_the_open_is_approached_straight_at_full_speed():
+    c = _controller(max_speed=1.0)
+    plan = c.step(_depth([]), 0.0, target=np.array([3.0, 0.0]))
+    assert plan.mode == "target" and plan.speed == pytest.approx(1.0, abs=0.01)  # (the raster bends it < 5 deg)
+    np.testing.assert_allclose(plan.waypoints[:, 1], 0.0, atol=0.06)  # a straight line (the raster's 0.1 m cells)
+    # 1 m/s x 0.1 s per waypoint until stop_distance (0.5 m) short of the target: 2.5 m, then standing
+    np.testing.assert_allclose(plan.waypoints[:10, 0], 0.1 * np.arange(1, 11), atol=0.06)
+    np.testing.assert_allclose(plan.waypoints[25:, 0], 2.5, atol=0.06)
+
+
+def test_a_crate_in_the_way_is_passed_on_a_side_with_the_clearance_kept():
+    crate = Box(2.0, 0.0, 0.6, 1.2, 0.0, 1.0)  # 0.6 m deep, 1.2 m wide, near face 1.7 m ahead
+    c = _controller()
+    plan = c.step(_depth([crate]), 0.0, target=np.array([4.5, 0.0]))
+    assert plan.mode == "target" and abs(plan.heading) > math.radians(10)  # it turns off the straight line
+    world = World(Scene("r", (0, 0, 0), Target((50.0, 50.0)), (crate,), fence=False, bounds=(-60, -60, 60, 60)))
+    clearance = world.clearance(plan.route, include_target=False)
+    assert clearance.min() > 0.35  # the route keeps the footprint off the crate
+    assert abs(plan.route[-1, 1]) < 0.6 and plan.route[-1, 0] > 3.5  # and ends behind it, near the target
+
+
+def test_within_the_stop_distance_it_stands_facing_the_target():
+    c = _controller(stop_distance=0.5)
+    plan = c.step(_depth([]), 0.0, target=np.array([0.4, 0.3]))
+    assert plan.mode == "arrived" and plan.speed == 0.0
+    np.testing.assert_allclose(plan.waypoints[:, :2], 0.0)
+    assert plan.waypoints[-1, 2] == pytest.approx(math.atan2(0.3, 0.4), abs=1e-6)  # turned to face it
+
+
+def test_a_lost_target_is_remembered_then_searched_for_ahead_then_looked_around_for():
+    c = _controller(target_memory_s=2.0, look_s=3.0, search_distance=6.0)
+    c.step(_depth([]), 0.0, target=np.array([5.0, 1.0]))
+    plan = c.step(_depth([]), 0.5, target=None, pose=np.array([0.5, 0.0, 0.0]))
+    assert plan.mode == "memory"
+    np.testing.assert_allclose(plan.goal, [4.5, 1.0])  # the remembered target, carried by the pose
+    plan = c.step(_depth([]), 3.0, target=None, pose=np.array([1.0, 0.0, 0.0]))
+    assert plan.mode == "search"  # forgotten after 2 s: on ahead, 6 m along the heading
+    np.testing.assert_allclose(plan.goal, [6.0, 0.0])
+    plan = c.step(_depth([]), 3.1, target=None, pose=np.array([6.5, 0.0, 0.0]))
+    assert plan.mode == "look" and plan.speed == 0.0  # at the search point: turn on the spot
+    assert c.step(_depth([]), 5.0, None, np.array([6.5, 0.0, 0.5])).mode == "look"
+    assert c.step(_depth([]), 6.2, None, np.array([6.5, 0.0, 1.0])).mode == "search"  # 3 s later: on
+
+
+def test_params_are_validated_by_name():
+    with pytest.raises(ValueError, match="margin"):
+        ReactiveParams(margin=-0.1)
