@@ -68,7 +68,7 @@ class WalkerParams:
         max_time: a walk that has not ended by then fails (s).
     """
 
-    cruise_range: tuple[float, float] = (0.55, 1.3)
+    cruise_range: tuple[float, float] = (0.8, 1.2)
     accel: float = 0.7
     decel: float = 0.8
     lateral_accel: float = 0.4
@@ -118,6 +118,8 @@ class Walk:
         task: "target" or "explore".
         routes: the planned routes, (N_i, 2) each, in the order they were walked (for plots).
         cruise: the walk's cruise speed (m/s).
+        frames: the frames the walker sensed while walking (``viden.demos.operator``: "depth" (T, H, W),
+            "target" (T, 2) NaN where unseen, "bbox" (T, 4)), or None when they are rendered afterwards.
     """
 
     stamp: np.ndarray
@@ -127,6 +129,7 @@ class Walk:
     task: str
     routes: list[np.ndarray] = field(default_factory=list)
     cruise: float = 0.0
+    frames: dict[str, np.ndarray] | None = None
 
     def __len__(self) -> int:
         return len(self.stamp)

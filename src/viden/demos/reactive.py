@@ -12,11 +12,12 @@ along. No map of the scene. Per frame:
    obstacles (looking behind what hid the target), then looks around, turning on the spot for ``look_s``,
    and sets the next search point ahead along its heading; the same on arrival at a remembered target.
 3. **Way**: a shortest route on a local raster around the walker (``grid_*``), where the remembered points
-   inflated by ``radius + margin`` are blocked and everything unseen is free; to the goal, or to the reachable
+   inflated by ``radius + margin`` are blocked, cells near them cost more (``room``) and everything unseen is
+   free; to the goal, or to the reachable
    cell nearest it. A gap or the end of a wall is taken once it has been seen; with no route at ``margin`` a
    tighter one is tried (a narrow gap). The heading is the bearing of the route's point ``carrot`` metres on.
 4. **Speed**: slower near obstacles (the nearest remembered point within ``slow_distance`` of the footprint),
-   turning on the spot when the heading is more than 70 degrees off, and on the final approach; standing
+   turning (on the spot when the way ahead is more than 110 degrees off), and on the final approach; standing
    still, facing the target, within ``stop_distance`` of it.
 5. **Plan**: ``horizon`` waypoints (x, y, yaw) in the body frame, one per frame, at that speed along the
    route, the yaw turning towards the way ahead at up to ``max_yaw_rate``.
@@ -39,7 +40,8 @@ from viden.geometry import to_body, to_world, wrap_angle
 from viden.scan import depth_scan
 from viden.sim.planning import GridGraph
 
-_COS_STILL = math.cos(math.radians(70.0))  # beyond 70 deg off the chosen heading the walker turns on the spot
+_BODY = 0.5  # scan points this near the target (m) are the person's body, not obstacles
+_COS_STILL = math.cos(math.radians(110.0))  # a way ahead more than 110 deg off: the walker turns on the spot
 
 
 @dataclass(frozen=True)
@@ -52,7 +54,9 @@ class ReactiveParams:
             with ``margin`` (a gap of 1.0 m for a 0.7 m robot).
         max_speed: cruise speed (m/s); max_yaw_rate: the plan's yaw rate limit (rad/s).
         carrot: the route point the heading aims at (m along the route).
-        slow_distance: within this distance of the footprint, obstacles slow the walker (to a quarter at contact).
+        room, roominess: a route cell less than ``room`` beyond the margin from an obstacle costs up to
+            ``1 + roominess`` times more, so that routes keep away from obstacles where there is room.
+        slow_distance: within this distance of the footprint, obstacles slow the walker (to 40 % at contact).
         stop_distance: the walk ends this close to the target (m, from the camera to the person's front, which is
             what box + depth measure).
         search_distance: how far ahead a search point lies (m); look_s: how long the walker turns on the spot to
@@ -69,7 +73,9 @@ class ReactiveParams:
     max_speed: float = 1.0
     max_yaw_rate: float = 1.5
     carrot: float = 1.0
-    slow_distance: float = 0.5
+    room: float = 0.6
+    roominess: float = 2.0
+    slow_distance: float = 0.3
     stop_distance: float = 0.5
     search_distance: float = 6.0
     look_s: float = 4.0
@@ -211,12 +217,15 @@ class ReactiveController:
         if len(points):
             j, i, inside = self._cells(points)
             occ[i[inside], j[inside]] = True
-        free = distance_transform_edt(~occ) * res > p.radius + margin if occ.any() else np.ones((ny, nx), bool)
+        clearance = distance_transform_edt(~occ) * res if occ.any() else np.full((ny, nx), np.inf)
+        free = clearance > p.radius + margin
+        # where there is room, keep away: up to (1 + roominess) x the cost within ``room`` beyond the margin
+        penalty = p.roominess * np.clip(1.0 - (clearance - p.radius - p.margin) / p.room, 0.0, 1.0)
         if side:
             free &= side * self._cy > -0.3
         si, sj = self._start
         free[si, sj] = True  # the walker's own cell
-        graph, limit = self._graph.csr(free), GridGraph.BLOCKED / 2
+        graph, limit = self._graph.csr(free, penalty), GridGraph.BLOCKED / 2
         dist, pred = dijkstra(graph, directed=True, indices=si * nx + sj, return_predecessors=True, limit=limit)
         reach = np.isfinite(dist)
         if reach.sum() <= 1:
@@ -300,6 +309,8 @@ class ReactiveController:
         dist = float(np.hypot(*goal))
         if mode != "search" and dist <= p.stop_distance:
             return self._plan(math.atan2(goal[1], goal[0]), 0.0, "arrived", goal, np.zeros((0, 2)))
+        if mode != "search" and len(points):  # the target's own body is where to go, not in the way
+            points = points[np.hypot(points[:, 0] - goal[0], points[:, 1] - goal[1]) > _BODY]
         previous = to_body(pose, self._route) if self._route is not None and mode == self._route_mode else None
         found = self._best_route(points, goal, previous, 0.0)
         turn = _initial_turn(found[0]) if found is not None else 0.0
@@ -322,8 +333,10 @@ class ReactiveController:
         aim = np.array([np.interp(min(p.carrot, s[-1]), s, route[:, k]) for k in (0, 1)])
         heading = math.atan2(aim[1], aim[0])
         clear = float(np.hypot(points[:, 0], points[:, 1]).min()) - p.radius if len(points) else math.inf
-        speed = p.max_speed * float(np.clip((clear - 0.05) / p.slow_distance, 0.4, 1.0))  # slow near obstacles
-        speed *= float(np.clip((math.cos(heading) - _COS_STILL) / (1.0 - _COS_STILL), 0.0, 1.0))  # turn, then go
+        speed = p.max_speed * float(np.clip((clear - 0.02) / p.slow_distance, 0.4, 1.0))  # slow near obstacles
+        # turning: slower the more the way ahead is off the heading, on the spot when it is behind
+        turning = (math.cos(heading) - _COS_STILL) / (1.0 - _COS_STILL)
+        speed *= float(np.clip(turning, 0.25, 1.0)) if turning > 0 else 0.0
         travel = float(s[-1])
         if mode != "search":
             speed = min(speed, p.max_speed * float(np.clip((dist - p.stop_distance) / 1.2, 0.15, 1.0)))

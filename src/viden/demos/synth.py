@@ -32,6 +32,7 @@ from viden.camera import Intrinsics
 from viden.data.demo import Demo
 from viden.data.demofile import DemoWriter
 from viden.demos.demonstrator import Demonstrator, Walk, WalkerParams
+from viden.demos.operator import Operator, OperatorParams
 from viden.demos.target import target_from_box
 from viden.sim.camera import DepthCamera, DepthNoise
 from viden.sim.detector import DetectorParams, SimDetector
@@ -43,11 +44,12 @@ from viden.sim.world import World
 log = logging.getLogger(__name__)
 
 ENVIRONMENTS = ("outdoor", "indoor")
+OPERATORS = ("reactive", "planner")
 SCENE_SEED_BASE = 1_000_000  # demo scenes use seeds from here on; the evaluation suites use small seeds
 VIO_DRIFT = OdometryNoise(scale_std=0.01, yaw_bias_std=0.005, xy_walk=0.005, yaw_walk=0.003)
 HEIGHT_STEP = 0.005  # camera heights are rendered in steps of 5 mm (cameras are cached per height)
 MAX_ATTEMPTS = 20
-SYNTH_VERSION = 4
+SYNTH_VERSION = 5
 """Bump when the simulator, the scene generator or the demonstrator changes what a seed synthesizes: a
 cached file (``data=sim``) written by another version is then synthesized again."""
 SYNTH_SOURCE = f"sim (viden synth v{SYNTH_VERSION})"
@@ -71,6 +73,9 @@ class SynthSettings:
         camera: the depth camera's intrinsics (the policy resolution).
         rate_hz: frame rate.
         walker: the demonstrator's walking parameters.
+        operator: who decides the walk: "reactive" (default: :mod:`viden.demos.operator`, by what its own camera
+            sees, realisable) or "planner" (the privileged planner on the whole map, :mod:`viden.demos.demonstrator`).
+        operator_params: the reactive operator's own parameters.
         detector: the simulator's person detector (the closed loop's too).
         odometry: drift of the recorded odometry.
         scene_start_prob: probability that a walk to the human starts at its scene's robot start, facing the
@@ -82,6 +87,8 @@ class SynthSettings:
     camera: Intrinsics = dataclasses.field(default_factory=Intrinsics.zed_mini)
     rate_hz: float = 10.0
     walker: WalkerParams = dataclasses.field(default_factory=WalkerParams)
+    operator: str = "reactive"
+    operator_params: OperatorParams = dataclasses.field(default_factory=OperatorParams)
     detector: DetectorParams = dataclasses.field(default_factory=DetectorParams)
     odometry: OdometryNoise = VIO_DRIFT
     scene_start_prob: float = 0.0
@@ -89,6 +96,8 @@ class SynthSettings:
     def __post_init__(self) -> None:
         if self.env not in ENVIRONMENTS:
             raise ValueError(f"synth env must be one of {ENVIRONMENTS}, got {self.env!r}")
+        if self.operator not in OPERATORS:
+            raise ValueError(f"synth operator must be one of {OPERATORS}, got {self.operator!r}")
         if not 0.0 <= self.scene_start_prob <= 1.0:
             raise ValueError(f"synth scene_start_prob must be in [0, 1], got {self.scene_start_prob}")
 
@@ -149,11 +158,32 @@ class _Cameras:
         return self._cache[key]
 
 
+def sensor(world: World, settings: SynthSettings, rng_depth: np.random.Generator, rng_det: np.random.Generator):
+    """The demo camera and detector of a world: ``sense(pose, height, t) -> (depth, target or None, box or None)``.
+
+    Renders the depth (the scene's depth noise, from ``rng_depth``), runs the simulator's detector (from
+    ``rng_det``) and locates its box in that depth (:func:`viden.demos.target.target_from_box`); the world must
+    be at time t already. What the operator sees while walking, and what is recorded.
+    """
+    k = settings.camera
+    cams = _Cameras(k, DepthNoise.for_lighting(world.scene.lighting))
+    detector = SimDetector(k, settings.detector)
+
+    def sense(pose: np.ndarray, height: float, t: float) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        depth = cams.at(height).render(world, pose, rng_depth)
+        det = detector.detect(world, pose, height, rng_det)
+        est = None if det is None else target_from_box(det.box, depth, k)
+        return (depth, None, None) if est is None else (depth, est.position, det.box)
+
+    return sense
+
+
 def record(walk: Walk, world: World, settings: SynthSettings, rngs: list[np.random.Generator]) -> dict:
     """The recorded arrays of a walk: depth, drifting odometry, detections and extracted targets.
 
     Args:
-        walk: the ground-truth walk.
+        walk: the ground-truth walk; its frames are rendered here (:func:`sensor`) unless the walker recorded
+            them while walking (``walk.frames``, the realisable operator).
         world: its world.
         settings: camera, detector and odometry settings.
         rngs: three generators: depth noise, detector, odometry.
@@ -162,43 +192,43 @@ def record(walk: Walk, world: World, settings: SynthSettings, rngs: list[np.rand
         Dict of depth (T, H, W) float32, pose (T, 3), target (T, 2) float32, target_visible (T,),
         bbox (T, 4) float32, stamp (T,), target_true (T, 2).
     """
-    k = settings.camera
     rng_depth, rng_det, rng_odo = rngs
-    cams = _Cameras(k, DepthNoise.for_lighting(world.scene.lighting))
-    detector = SimDetector(k, settings.detector)
     n = len(walk)
-    depth = np.zeros((n, k.height, k.width), np.float32)
-    target = np.full((n, 2), np.nan, np.float32)
-    bbox = np.full((n, 4), np.nan, np.float32)
+    frames = walk.frames
+    if frames is None:
+        sense = sensor(world, settings, rng_depth, rng_det)
+        seen = []
+        for i in range(n):
+            world.step(float(walk.stamp[i]))
+            seen.append(sense(walk.pose[i], float(walk.height[i]), float(walk.stamp[i])))
+        frames = {
+            "depth": np.stack([d for d, _, _ in seen]),
+            "target": np.array([np.full(2, np.nan) if t is None else t for _, t, _ in seen]),
+            "bbox": np.array([np.full(4, np.nan) if b is None else b for _, _, b in seen]),
+        }
     true = np.full((n, 2), np.nan)
     odo = Odometry(walk.pose[0], settings.odometry, rng_odo)
     pose = np.zeros((n, 3))
-    explore = walk.task == "explore"
+    radius = world.circles[-1, 2]
     for i in range(n):
-        world.step(float(walk.stamp[i]))
-        p, h = walk.pose[i], float(walk.height[i])
-        depth[i] = cams.at(h).render(world, p, rng_depth)
+        p = walk.pose[i]
         pose[i] = odo.update(p) if i else 0.0  # the start pose is the origin by definition
-        if explore:
+        if walk.task == "explore":
             continue
         rel = walk.human[i] - p[:2]
-        dist = float(np.hypot(*rel))
+        near = rel * (1.0 - radius / max(float(np.hypot(*rel)), 1e-9))  # nearest surface point, world-aligned
         c, s = np.cos(p[2]), np.sin(p[2])
-        near = rel * (1.0 - world.circles[-1, 2] / max(dist, 1e-9))  # nearest surface point, world-aligned
         true[i] = (c * near[0] + s * near[1], -s * near[0] + c * near[1])
-        det = detector.detect(world, p, h, rng_det)
-        if det is None:
-            continue
-        est = target_from_box(det.box, depth[i], k)
-        if est is not None:
-            target[i], bbox[i] = est.position, det.box
+    target = frames["target"].astype(np.float32)
+    if walk.task == "explore":
+        target[:] = np.nan
     visible = np.isfinite(target[:, 0])
     return {
-        "depth": depth,
+        "depth": frames["depth"].astype(np.float32),
         "pose": pose,
         "target": target,
         "target_visible": visible,
-        "bbox": bbox,
+        "bbox": np.where(visible[:, None], frames["bbox"], np.nan).astype(np.float32),
         "stamp": walk.stamp.astype(np.float64),
         "target_true": true,
     }
@@ -222,12 +252,21 @@ def make_demo(seed: int, index: int, task: str, settings: SynthSettings) -> tupl
         rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([seed, index, attempt, 1]).spawn(4)]
         scene, scene_seed = demo_scene(settings.env, seed, index, attempt, explore)
         world = World(scene)
-        if explore:
+        start = None
+        if not explore and settings.scene_start_prob > 0 and rngs[0].random() < settings.scene_start_prob:
+            start = demonstrator.start_facing(np.array(scene.robot_start[:2]), world.target_xy, rngs[0])
+        if settings.operator == "reactive":
+            operator = Operator(settings.walker, settings.operator_params, settings.camera, settings.rate_hz)
+            if start is None and explore:
+                xy = demonstrator.free_points(world, rngs[0], 1)
+                start = None if not len(xy) else np.array([*xy[0], rngs[0].uniform(-np.pi, np.pi)])
+            elif start is None:
+                start = operator.start(world, rngs[0])
+            sense = sensor(world, settings, rngs[1], rngs[2])
+            walk = None if start is None else operator.walk(world, rngs[0], start, sense, task)
+        elif explore:
             walk = demonstrator.wander(world, rngs[0])
         else:
-            start = None
-            if settings.scene_start_prob > 0 and rngs[0].random() < settings.scene_start_prob:
-                start = demonstrator.start_facing(np.array(scene.robot_start[:2]), world.target_xy, rngs[0])
             walk = demonstrator.walk_to_target(world, rngs[0], start=start)
         if walk is not None:
             break

@@ -74,12 +74,19 @@ class GridGraph:
         self._indptr = np.searchsorted(self._u, np.arange(ny * nx + 1)).astype(np.int32)
         self._indices = self._v.astype(np.int32)
 
-    def csr(self, free: np.ndarray) -> csr_matrix:
-        """The graph of ``free`` (the fixed shape): cost in cells, :data:`BLOCKED` on edges it must not use."""
+    def csr(self, free: np.ndarray, penalty: np.ndarray | None = None) -> csr_matrix:
+        """The graph of ``free`` (the fixed shape): cost in cells, :data:`BLOCKED` on edges it must not use.
+
+        Args:
+            free: (ny, nx) bool raster.
+            penalty: (ny, nx) >= 0, optional: an edge into a cell costs ``1 + penalty`` times its length (e.g.
+                to keep away from obstacles where there is room).
+        """
         f = np.asarray(free, dtype=bool).ravel()
         ok = f[self._u] & f[self._v] & f[self._s1] & f[self._s2]
         n = f.size
-        data = np.where(ok, self._cost, self.BLOCKED)
+        cost = self._cost if penalty is None else self._cost * (1.0 + np.asarray(penalty, np.float64).ravel()[self._v])
+        data = np.where(ok, cost, self.BLOCKED)
         return csr_matrix((data, self._indices, self._indptr), shape=(n, n))
 
 

@@ -30,14 +30,15 @@ from viden.sim.world import World
 
 BOUNDS = (-6.0, -6.0, 6.0, 6.0)
 CHECK_RADIUS = 0.35  # Go2 footprint
-_FAMILY_IDS = {"easy": 1, "moderate": 2, "hard": 3, "robustness": 4, "outdoor": 5, "indoor": 6}
+FAMILY_IDS = {"easy": 1, "moderate": 2, "hard": 3, "robustness": 4, "outdoor": 5, "indoor": 6}
+FAMILY_IDS |= {name: 7 + i for i, name in enumerate(("clutter", "trap", "narrow", "low", "hidden", "bystander"))}
 
 
-def _rng(family: str, seed: int) -> np.random.Generator:
-    return np.random.default_rng(np.random.SeedSequence([int(seed), _FAMILY_IDS[family]]))
+def family_rng(family: str, seed: int) -> np.random.Generator:
+    return np.random.default_rng(np.random.SeedSequence([int(seed), FAMILY_IDS[family]]))
 
 
-def _r(x: float) -> float:
+def mm(x: float) -> float:
     """Rounds to millimetres: scene files stay readable."""
     return round(float(x), 3)
 
@@ -57,27 +58,27 @@ def solvable(scene: Scene, radius: float = CHECK_RADIUS) -> bool:
     return True
 
 
-def _rot90(scene: Scene, k: int) -> Scene:
+def rot90(scene: Scene, k: int) -> Scene:
     """The scene rotated by k quarter turns about the arena centre (the arena is square)."""
     k %= 4
     if k == 0:
         return scene
     c, s = round(math.cos(k * math.pi / 2)), round(math.sin(k * math.pi / 2))
-    p = lambda xy: (_r(c * xy[0] - s * xy[1]), _r(s * xy[0] + c * xy[1]))  # noqa: E731
+    p = lambda xy: (mm(c * xy[0] - s * xy[1]), mm(s * xy[0] + c * xy[1]))  # noqa: E731
 
     def ob(o: Obstacle) -> Obstacle:
         if isinstance(o, Wall):
             return dataclasses.replace(o, start=p(o.start), end=p(o.end))
         x, y = p((o.x, o.y))
         if isinstance(o, Box):
-            return dataclasses.replace(o, x=x, y=y, yaw=_r(math.remainder(o.yaw + k * math.pi / 2, 2 * math.pi)))
+            return dataclasses.replace(o, x=x, y=y, yaw=mm(math.remainder(o.yaw + k * math.pi / 2, 2 * math.pi)))
         return dataclasses.replace(o, x=x, y=y)
 
     rs = scene.robot_start
     tg = scene.target
     return dataclasses.replace(
         scene,
-        robot_start=(*p(rs[:2]), _r(math.remainder(rs[2] + k * math.pi / 2, 2 * math.pi))),
+        robot_start=(*p(rs[:2]), mm(math.remainder(rs[2] + k * math.pi / 2, 2 * math.pi))),
         target=dataclasses.replace(tg, start=p(tg.start), path=tuple(p(q) for q in tg.path)),
         obstacles=tuple(ob(o) for o in scene.obstacles),
         pushes=tuple(dataclasses.replace(q, dx=p((q.dx, q.dy))[0], dy=p((q.dx, q.dy))[1]) for q in scene.pushes),
@@ -90,7 +91,7 @@ def _rot90(scene: Scene, k: int) -> Scene:
 # ---- building blocks ----------------------------------------------------------------------------------------------
 
 
-def _start_and_human(rng: np.random.Generator, dist: tuple[float, float], bearing_deg: float) -> tuple:
+def start_and_human(rng: np.random.Generator, dist: tuple[float, float], bearing_deg: float) -> tuple:
     """Robot start on the left (x in [-5, -4]) facing +x roughly, human ``dist`` away within ``bearing_deg``."""
     for _ in range(100):
         x0, y0 = rng.uniform(-5.0, -4.0), rng.uniform(-2.5, 2.5)
@@ -98,28 +99,28 @@ def _start_and_human(rng: np.random.Generator, dist: tuple[float, float], bearin
         d, b = rng.uniform(*dist), yaw + math.radians(rng.uniform(-bearing_deg, bearing_deg))
         hx, hy = x0 + d * math.cos(b), y0 + d * math.sin(b)
         if -5.0 < hx < 5.0 and -5.0 < hy < 5.0:
-            return (_r(x0), _r(y0), _r(yaw)), (_r(hx), _r(hy))
+            return (mm(x0), mm(y0), mm(yaw)), (mm(hx), mm(hy))
     raise RuntimeError("could not place robot and human")
 
 
-def _park_obstacle(rng: np.random.Generator, x: float, y: float) -> Obstacle:
+def park_obstacle(rng: np.random.Generator, x: float, y: float) -> Obstacle:
     """A tree, a bush or a bench at (x, y)."""
     u = rng.random()
     if u < 0.55:
-        return Cylinder(_r(x), _r(y), _r(rng.uniform(0.15, 0.4)), _r(rng.uniform(3.0, 6.0)))
+        return Cylinder(mm(x), mm(y), mm(rng.uniform(0.15, 0.4)), mm(rng.uniform(3.0, 6.0)))
     if u < 0.75:
-        return Cylinder(_r(x), _r(y), _r(rng.uniform(0.4, 0.7)), _r(rng.uniform(0.6, 1.2)))
+        return Cylinder(mm(x), mm(y), mm(rng.uniform(0.4, 0.7)), mm(rng.uniform(0.6, 1.2)))
     return Box(
-        _r(x),
-        _r(y),
-        _r(rng.uniform(1.2, 1.8)),
-        _r(rng.uniform(0.4, 0.6)),
-        _r(rng.uniform(-math.pi, math.pi)),
-        _r(rng.uniform(0.45, 0.8)),
+        mm(x),
+        mm(y),
+        mm(rng.uniform(1.2, 1.8)),
+        mm(rng.uniform(0.4, 0.6)),
+        mm(rng.uniform(-math.pi, math.pi)),
+        mm(rng.uniform(0.45, 0.8)),
     )
 
 
-def _scatter(rng, n: int, keep_clear: list[tuple[float, float, float]], region=(-5.5, -5.5, 5.5, 5.5)) -> list:
+def scatter(rng, n: int, keep_clear: list[tuple[float, float, float]], region=(-5.5, -5.5, 5.5, 5.5)) -> list:
     """Up to ``n`` park obstacles, each at least the given distance from each (x, y, d) and 1.2 m apart."""
     out: list[Obstacle] = []
     spots = list(keep_clear)
@@ -128,27 +129,27 @@ def _scatter(rng, n: int, keep_clear: list[tuple[float, float, float]], region=(
             break
         x, y = rng.uniform(region[0], region[2]), rng.uniform(region[1], region[3])
         if all(math.hypot(x - a, y - b) >= d for a, b, d in spots):
-            out.append(_park_obstacle(rng, x, y))
+            out.append(park_obstacle(rng, x, y))
             spots.append((x, y, 1.6))
     return out
 
 
-def _hedge_row(rng, x: float, gap_y: float, gap: float, corridor: float) -> list[Obstacle]:
+def hedge_row(rng, x: float, gap_y: float, gap: float, corridor: float) -> list[Obstacle]:
     """A hedge across the arena at ``x`` with a ``gap``-wide opening at ``gap_y``, walled ``corridor`` m deep."""
-    w, h = _r(rng.uniform(0.3, 0.5)), _r(rng.uniform(1.0, 1.3))
+    w, h = mm(rng.uniform(0.3, 0.5)), mm(rng.uniform(1.0, 1.3))
     lo, hi = gap_y - gap / 2, gap_y + gap / 2
-    x = _r(x)
+    x = mm(x)
     out: list[Obstacle] = [
-        Box(x, _r((lo - 6.0) / 2), w, _r(lo + 6.0), 0.0, h),
-        Box(x, _r((hi + 6.0) / 2), w, _r(6.0 - hi), 0.0, h),
+        Box(x, mm((lo - 6.0) / 2), w, mm(lo + 6.0), 0.0, h),
+        Box(x, mm((hi + 6.0) / 2), w, mm(6.0 - hi), 0.0, h),
     ]
     if corridor > 0:
-        cx = _r(x + corridor / 2)
-        out += [Box(cx, _r(lo - 0.1), _r(corridor), 0.2, 0.0, h), Box(cx, _r(hi + 0.1), _r(corridor), 0.2, 0.0, h)]
+        cx = mm(x + corridor / 2)
+        out += [Box(cx, mm(lo - 0.1), mm(corridor), 0.2, 0.0, h), Box(cx, mm(hi + 0.1), mm(corridor), 0.2, 0.0, h)]
     return out
 
 
-def _human_walk(rng, start: tuple[float, float], x_min: float) -> tuple[tuple[tuple[float, float], ...], float, float]:
+def human_walk(rng, start: tuple[float, float], x_min: float) -> tuple[tuple[tuple[float, float], ...], float, float]:
     """A walk of 1-2 legs (1.5-3 m each) staying right of ``x_min``; returns path, speed, start time."""
     path, here = [], start
     for _ in range(int(rng.integers(1, 3))):
@@ -156,13 +157,13 @@ def _human_walk(rng, start: tuple[float, float], x_min: float) -> tuple[tuple[tu
             a, d = rng.uniform(-math.pi, math.pi), rng.uniform(1.5, 3.0)
             nxt = (here[0] + d * math.cos(a), here[1] + d * math.sin(a))
             if x_min < nxt[0] < 5.2 and -5.2 < nxt[1] < 5.2:
-                path.append((_r(nxt[0]), _r(nxt[1])))
+                path.append((mm(nxt[0]), mm(nxt[1])))
                 here = nxt
                 break
-    return tuple(path), _r(rng.uniform(0.5, 0.9)), _r(rng.uniform(3.0, 10.0))
+    return tuple(path), mm(rng.uniform(0.5, 0.9)), mm(rng.uniform(3.0, 10.0))
 
 
-def _retry(make: Callable[[np.random.Generator], Scene | None], rng: np.random.Generator) -> Scene:
+def retry(make: Callable[[np.random.Generator], Scene | None], rng: np.random.Generator) -> Scene:
     for _ in range(200):
         scene = make(rng)
         if scene is not None and solvable(scene):
@@ -175,16 +176,16 @@ def _retry(make: Callable[[np.random.Generator], Scene | None], rng: np.random.G
 
 def easy(seed: int = 0, n: int = 5) -> list[Scene]:
     """Static human 3-6 m ahead, roughly in view, no obstacles."""
-    rng = _rng("easy", seed)
+    rng = family_rng("easy", seed)
 
     def make(rng, i):
-        start, human = _start_and_human(rng, (3.0, 6.0), 25.0)
+        start, human = start_and_human(rng, (3.0, 6.0), 25.0)
         return Scene(f"easy_{i}", start, Target(human), level="easy", time_limit=30.0)
 
-    return [_rot90(_retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
+    return [rot90(retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
 
 
-def _obstacle_between(rng, start, human) -> Obstacle:
+def obstacle_between(rng, start, human) -> Obstacle:
     """A tree, a bench across the way or a crate on the straight line from ``start`` to ``human``."""
     f, off = rng.uniform(0.4, 0.6), rng.uniform(-0.2, 0.2)
     dx, dy = human[0] - start[0], human[1] - start[1]
@@ -192,27 +193,27 @@ def _obstacle_between(rng, start, human) -> Obstacle:
     x, y = start[0] + f * dx - off * dy / d, start[1] + f * dy + off * dx / d
     u = rng.random()
     if u < 0.4:
-        return Cylinder(_r(x), _r(y), _r(rng.uniform(0.3, 0.5)), _r(rng.uniform(3.0, 6.0)))
+        return Cylinder(mm(x), mm(y), mm(rng.uniform(0.3, 0.5)), mm(rng.uniform(3.0, 6.0)))
     if u < 0.7:
-        return Box(_r(x), _r(y), _r(rng.uniform(1.2, 2.0)), 0.5, _r(math.atan2(dy, dx) + math.pi / 2), 0.6)
-    return Box(_r(x), _r(y), _r(rng.uniform(0.8, 1.2)), _r(rng.uniform(0.8, 1.2)), _r(rng.uniform(0, 1.5)), 1.0)
+        return Box(mm(x), mm(y), mm(rng.uniform(1.2, 2.0)), 0.5, mm(math.atan2(dy, dx) + math.pi / 2), 0.6)
+    return Box(mm(x), mm(y), mm(rng.uniform(0.8, 1.2)), mm(rng.uniform(0.8, 1.2)), mm(rng.uniform(0, 1.5)), 1.0)
 
 
 def moderate(seed: int = 0, n: int = 5) -> list[Scene]:
     """One obstacle on the straight line between robot and human (4-7 m apart)."""
-    rng = _rng("moderate", seed)
+    rng = family_rng("moderate", seed)
 
     def make(rng, i):
-        start, human = _start_and_human(rng, (4.0, 7.0), 20.0)
-        ob = _obstacle_between(rng, start, human)
+        start, human = start_and_human(rng, (4.0, 7.0), 20.0)
+        ob = obstacle_between(rng, start, human)
         scene = Scene(f"moderate_{i}", start, Target(human), (ob,), level="moderate", time_limit=35.0)
         return None if segment_free(World(scene), np.array(start[:2]), np.array(human), CHECK_RADIUS) else scene
 
-    return [_rot90(_retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
+    return [rot90(retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
 
 
 def _hard_scene(rng: np.random.Generator, name: str, level: str = "hard") -> Scene | None:
-    start, human = _start_and_human(rng, (5.0, 8.0), 25.0)
+    start, human = start_and_human(rng, (5.0, 8.0), 25.0)
     fence_x = rng.uniform(-1.8, -0.2)
     if human[0] < fence_x + 2.0:
         return None
@@ -221,7 +222,7 @@ def _hard_scene(rng: np.random.Generator, name: str, level: str = "hard") -> Sce
     if abs(gap_y - line_y) < 1.2:
         return None
     gap, corridor = rng.uniform(1.0, 1.4), rng.choice([0.0, rng.uniform(1.5, 2.5)])
-    hedge = _hedge_row(rng, fence_x, gap_y, gap, float(corridor))
+    hedge = hedge_row(rng, fence_x, gap_y, gap, float(corridor))
     clear = [
         (start[0], start[1], 1.3),
         (human[0], human[1], 1.5),
@@ -229,8 +230,8 @@ def _hard_scene(rng: np.random.Generator, name: str, level: str = "hard") -> Sce
         (fence_x + corridor, gap_y, 2.0),
     ]
     clear += [(fence_x, y, 1.2) for y in np.linspace(-6, 6, 25)]
-    trees = _scatter(rng, int(rng.integers(2, 6)), clear)
-    path, speed, t0 = _human_walk(rng, human, fence_x + corridor + 1.5)
+    trees = scatter(rng, int(rng.integers(2, 6)), clear)
+    path, speed, t0 = human_walk(rng, human, fence_x + corridor + 1.5)
     if not path:
         return None
     return Scene(name, start, Target(human, path, speed, t0), tuple(hedge + trees), level=level, time_limit=40.0)
@@ -238,8 +239,8 @@ def _hard_scene(rng: np.random.Generator, name: str, level: str = "hard") -> Sce
 
 def hard(seed: int = 0, n: int = 5) -> list[Scene]:
     """A hedge row crossed only through a 1.0-1.4 m gap or corridor off the straight line, trees, walking human."""
-    rng = _rng("hard", seed)
-    return [_rot90(_retry(lambda g, i=i: _hard_scene(g, f"hard_{i}"), rng), int(rng.integers(4))) for i in range(n)]
+    rng = family_rng("hard", seed)
+    return [rot90(retry(lambda g, i=i: _hard_scene(g, f"hard_{i}"), rng), int(rng.integers(4))) for i in range(n)]
 
 
 def _crate_in_path(rng: np.random.Generator, scene: Scene) -> Scene | None:
@@ -252,29 +253,29 @@ def _crate_in_path(rng: np.random.Generator, scene: Scene) -> Scene | None:
     p, d = path[i], path[min(i + 3, len(path) - 1)] - path[max(i - 3, 0)]
     n = np.array([-d[1], d[0]]) / max(np.hypot(*d), 1e-9) * rng.choice([-1, 1])
     from0 = p + 2.0 * n
-    crate = Box(_r(from0[0]), _r(from0[1]), 0.6, 0.6, 0.0, 0.8)
+    crate = Box(mm(from0[0]), mm(from0[1]), 0.6, 0.6, 0.0, 0.8)
     if world.clearance(from0) < 0.6:
         return None
     s = float(np.linalg.norm(np.diff(path[: i + 1], axis=0), axis=1).sum())
     if s < 4.0:
         return None
-    move = MovingObstacle(crate, _r(max(0.5, s - 2.5 - 2.0)), (_r(-n[0]), _r(-n[1])), 2.0)
+    move = MovingObstacle(crate, mm(max(0.5, s - 2.5 - 2.0)), (mm(-n[0]), mm(-n[1])), 2.0)
     return dataclasses.replace(scene, moving_obstacles=(move,))
 
 
 def robustness(seed: int = 0) -> list[Scene]:
     """Table II: 3 hard scenes in low light, 3 with pushes on the robot, 3 with a crate pushed into the path."""
-    rng = _rng("robustness", seed)
+    rng = family_rng("robustness", seed)
     out = []
     for i in range(3):
-        s = _retry(lambda g, i=i: _hard_scene(g, f"lowlight_{i}", "robustness"), rng)
+        s = retry(lambda g, i=i: _hard_scene(g, f"lowlight_{i}", "robustness"), rng)
         out.append(dataclasses.replace(s, lighting="low"))
     for i in range(3):
-        s = _retry(lambda g, i=i: _hard_scene(g, f"push_{i}", "robustness"), rng)
+        s = retry(lambda g, i=i: _hard_scene(g, f"push_{i}", "robustness"), rng)
         pushes = []
         for t_lo, t_hi in ((3.0, 6.0), (9.0, 14.0)):
             a, m = rng.uniform(-math.pi, math.pi), rng.uniform(0.3, 0.6)
-            pushes.append(Push(_r(rng.uniform(t_lo, t_hi)), _r(m * math.cos(a)), _r(m * math.sin(a)), 0.3))
+            pushes.append(Push(mm(rng.uniform(t_lo, t_hi)), mm(m * math.cos(a)), mm(m * math.sin(a)), 0.3))
         out.append(dataclasses.replace(s, pushes=tuple(pushes)))
     for i in range(3):
 
@@ -282,17 +283,17 @@ def robustness(seed: int = 0) -> list[Scene]:
             base = _hard_scene(g, f"dynamic_{i}", "robustness")
             return None if base is None else _crate_in_path(g, base)
 
-        out.append(_retry(make, rng))
-    return [_rot90(s, int(rng.integers(4))) for s in out]
+        out.append(retry(make, rng))
+    return [rot90(s, int(rng.integers(4))) for s in out]
 
 
 def outdoor(seed: int = 0, n: int = 100) -> list[Scene]:
     """The training distribution: park scenes with 0-10 obstacles, sometimes a hedge row with a narrow gap,
     and in half of the others an obstacle across the direct way to the human (as in the moderate level)."""
-    rng = _rng("outdoor", seed)
+    rng = family_rng("outdoor", seed)
 
     def make(rng, i):
-        start, human = _start_and_human(rng, (3.0, 8.0), 50.0)
+        start, human = start_and_human(rng, (3.0, 8.0), 50.0)
         obstacles: list[Obstacle] = []
         clear = [(start[0], start[1], 1.2), (human[0], human[1], 1.3)]
         if rng.random() < 0.35 and human[0] > start[0] + 4.0:
@@ -300,22 +301,22 @@ def outdoor(seed: int = 0, n: int = 100) -> list[Scene]:
             gap_y = rng.uniform(-4.5, 4.5)
             corridor = float(rng.choice([0.0, rng.uniform(1.0, 2.5)]))
             if fence_x + corridor < human[0] - 1.2:
-                obstacles += _hedge_row(rng, fence_x, gap_y, rng.uniform(1.0, 1.6), corridor)
+                obstacles += hedge_row(rng, fence_x, gap_y, rng.uniform(1.0, 1.6), corridor)
                 clear += [(fence_x, y, 1.2) for y in np.linspace(-6, 6, 25)]
                 clear += [(fence_x, gap_y, 2.0), (fence_x + corridor, gap_y, 2.0)]
         # Half of the scenes without a hedge have a tree, bench or crate across the direct way.
         if not obstacles and rng.random() < 0.5:
-            obstacles.append(_obstacle_between(rng, start, human))
+            obstacles.append(obstacle_between(rng, start, human))
             clear.append((obstacles[-1].x, obstacles[-1].y, 1.6))
-        obstacles += _scatter(rng, int(rng.integers(0, 11)), clear)
+        obstacles += scatter(rng, int(rng.integers(0, 11)), clear)
         return Scene(f"outdoor_{seed}_{i}", start, Target(human), tuple(obstacles), level="outdoor", time_limit=40.0)
 
-    return [_rot90(_retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
+    return [rot90(retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
 
 
 def indoor(seed: int = 0, n: int = 5) -> list[Scene]:
     """Out of distribution: two or three rooms joined by doors (0.9-1.3 m), furniture, a walking human."""
-    rng = _rng("indoor", seed)
+    rng = family_rng("indoor", seed)
 
     def make(rng, i):
         walls: list[Obstacle] = [
@@ -324,20 +325,20 @@ def indoor(seed: int = 0, n: int = 5) -> list[Scene]:
             Wall((6.0, 6.0), (-6.0, 6.0)),
             Wall((-6.0, 6.0), (-6.0, -6.0)),
         ]
-        wx, door_y, door = _r(rng.uniform(-1.5, 0.5)), rng.uniform(-4.0, 4.0), rng.uniform(0.9, 1.3)
+        wx, door_y, door = mm(rng.uniform(-1.5, 0.5)), rng.uniform(-4.0, 4.0), rng.uniform(0.9, 1.3)
         walls += [
-            Wall((wx, -6.0), (wx, _r(door_y - door / 2)), 0.15),
-            Wall((wx, _r(door_y + door / 2)), (wx, 6.0), 0.15),
+            Wall((wx, -6.0), (wx, mm(door_y - door / 2)), 0.15),
+            Wall((wx, mm(door_y + door / 2)), (wx, 6.0), 0.15),
         ]
         clear = [(wx, door_y, 1.6)] + [(wx, y, 0.9) for y in np.linspace(-6, 6, 25)]
         if rng.random() < 0.6:  # a second room in the far half, with its own door
-            wy, door_x, door2 = _r(rng.uniform(-2.0, 2.0)), rng.uniform(wx + 1.5, 4.5), rng.uniform(0.9, 1.3)
+            wy, door_x, door2 = mm(rng.uniform(-2.0, 2.0)), rng.uniform(wx + 1.5, 4.5), rng.uniform(0.9, 1.3)
             walls += [
-                Wall((wx, wy), (_r(door_x - door2 / 2), wy), 0.15),
-                Wall((_r(door_x + door2 / 2), wy), (6.0, wy), 0.15),
+                Wall((wx, wy), (mm(door_x - door2 / 2), wy), 0.15),
+                Wall((mm(door_x + door2 / 2), wy), (6.0, wy), 0.15),
             ]
             clear += [(door_x, wy, 1.6)] + [(x, wy, 0.9) for x in np.linspace(wx, 6, 15)]
-        start, human = _start_and_human(rng, (4.0, 8.0), 30.0)
+        start, human = start_and_human(rng, (4.0, 8.0), 30.0)
         if human[0] < wx + 1.2:
             return None
         clear += [(start[0], start[1], 1.2), (human[0], human[1], 1.3)]
@@ -348,9 +349,9 @@ def indoor(seed: int = 0, n: int = 5) -> list[Scene]:
             x, y = rng.uniform(-5.5, 5.5), rng.uniform(-5.5, 5.5)
             if all(math.hypot(x - a, y - b) >= d for a, b, d in clear):
                 size = [(1.2, 0.8, 0.75), (1.0, 0.4, 1.8), (0.5, 0.5, 0.9), (2.0, 0.9, 0.8)][int(rng.integers(4))]
-                furniture.append(Box(_r(x), _r(y), size[0], size[1], _r(rng.choice([0.0, math.pi / 2])), size[2]))
+                furniture.append(Box(mm(x), mm(y), size[0], size[1], mm(rng.choice([0.0, math.pi / 2])), size[2]))
                 clear.append((x, y, 1.4))
-        path, speed, t0 = _human_walk(rng, human, wx + 0.8)
+        path, speed, t0 = human_walk(rng, human, wx + 0.8)
         scene = Scene(
             f"indoor_{i}",
             start,
@@ -362,20 +363,25 @@ def indoor(seed: int = 0, n: int = 5) -> list[Scene]:
         )
         return scene if all(World(scene).clearance(np.array(q)) > 0.6 for q in path) else None
 
-    return [_rot90(_retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
+    return [rot90(retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
 
 
 def make_suite(name: str, seed: int = 0, n: int | None = None) -> list[Scene]:
-    """A suite by name: easy | moderate | hard | table1 (= the three) | robustness | outdoor | indoor.
+    """A suite by name: easy | moderate | hard | table1 (= the three) | robustness | outdoor | indoor | stress
+    (its six levels, ``viden.sim.stress``) or one stress level (clutter, trap, narrow, low, hidden, bystander).
 
     ``n`` overrides the number of scenes of the generators that take one (not robustness / table1).
     """
+    from viden.sim import stress  # (it builds on this module)
+
     makers: dict[str, Callable[..., list[Scene]]] = {
         "easy": easy,
         "moderate": moderate,
         "hard": hard,
         "outdoor": outdoor,
         "indoor": indoor,
+        "stress": stress.stress,
+        **stress.GENERATORS,
     }
     if name == "table1":
         return easy(seed) + moderate(seed) + hard(seed)
