@@ -14,3 +14,5 @@ synth:
   seed: 0
   workers: 1
   detector: ${detector}     # conf/detector/sim.yaml: the closed loop's detector too
+  scene_start_prob: 0.0     # share of walks to the human started at their scene's robot start
+  operator: reactive        # who walks: reactive (by what the camera sees) | planner (privileged, whole map)

@@ -57,8 +57,9 @@ def test_file_validates_with_requested_counts_and_mix(synth_file):
 
 def test_the_source_names_a_detector_other_than_the_default():
     assert synth_source() == synth_source(DetectorParams()) == SYNTH_SOURCE
-    other = synth_source(DetectorParams(miss_prob=0.2))
-    assert other.startswith("sim (viden synth v5; detector {") and '"miss_prob": 0.2' in other
+    other = synth_source(DetectorParams(miss_prob=0.2), scene_start_prob=0.5)
+    assert other.startswith('sim (viden synth v5; {"detector": {') and '"miss_prob": 0.2' in other
+    assert '"scene_start_prob": 0.5' in other and other.endswith("})")
 
 
 def test_same_file_for_any_worker_count(synth_file, tmp_path):

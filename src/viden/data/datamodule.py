@@ -186,7 +186,9 @@ class DemoDataModule(L.LightningDataModule):
             from viden.sim.detector import DetectorParams
         except ImportError:
             return False
-        expected = synth_source(DetectorParams.from_dict(self.synth.get("detector")))
+        synth = self.synth
+        detector = DetectorParams.from_dict(synth.get("detector"))
+        expected = synth_source(detector, synth.get("scene_start_prob", 0.0), synth.get("operator", "reactive"))
         with DemoFile(path, validate=False) as f:
             source = f.source
         if source.startswith("sim") and source != expected:

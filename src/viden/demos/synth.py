@@ -56,12 +56,19 @@ SYNTH_SOURCE = f"sim (viden synth v{SYNTH_VERSION})"
 """The ``source`` attribute of the files :func:`synthesize` writes with the default detector."""
 
 
-def synth_source(detector: DetectorParams | None = None) -> str:
-    """The ``source`` attribute of a synthesized file: the synthesizer's version, and the detector's parameters
-    when they are not the defaults (so that a cached file made with other parameters is recognised as stale)."""
-    if detector is None or detector == DetectorParams():
-        return SYNTH_SOURCE
-    return f"{SYNTH_SOURCE[:-1]}; detector {json.dumps(dataclasses.asdict(detector), sort_keys=True)})"
+def synth_source(
+    detector: DetectorParams | None = None, scene_start_prob: float = 0.0, operator: str = "reactive"
+) -> str:
+    """The ``source`` attribute of a synthesized file: the synthesizer's version, and the synthesis options that
+    are not the defaults (so that a cached file made with other options is recognised as stale)."""
+    extra: dict = {}
+    if detector is not None and detector != DetectorParams():
+        extra["detector"] = dataclasses.asdict(detector)
+    if scene_start_prob:
+        extra["scene_start_prob"] = float(scene_start_prob)
+    if operator != "reactive":
+        extra["operator"] = operator
+    return SYNTH_SOURCE if not extra else f"{SYNTH_SOURCE[:-1]}; {json.dumps(extra, sort_keys=True)})"
 
 
 @dataclass(frozen=True)
@@ -311,6 +318,8 @@ def synthesize(
     image_size: tuple[int, int] = (96, 96),
     rate_hz: float = 10.0,
     detector: DetectorParams | dict | None = None,
+    scene_start_prob: float = 0.0,
+    operator: str = "reactive",
     progress: bool = True,
 ) -> Path:
     """Synthesizes a demo file of ``n_demos`` demonstrations (the paper: 120 demos of ~30 s, kappa = 20 %).
@@ -325,6 +334,9 @@ def synthesize(
         image_size: (H, W) of the depth images.
         rate_hz: frame rate.
         detector: the simulated detector's parameters (a ``DetectorParams`` or its fields; None = defaults).
+        scene_start_prob: share of walks to the human that start at their scene's robot start
+            (``SynthSettings.scene_start_prob``).
+        operator: "reactive" (the realisable operator) or "planner" (the privileged planner walks).
         progress: show a progress bar.
 
     Returns:
@@ -341,6 +353,8 @@ def synthesize(
         camera=Intrinsics.zed_mini(int(image_size[1]), int(image_size[0])),
         rate_hz=float(rate_hz),
         detector=detector,
+        scene_start_prob=float(scene_start_prob),
+        operator=str(operator),
     )
     jobs = [(seed, i, task, settings) for i, task in enumerate(demo_tasks(n_demos, explore_fraction, seed))]
     log.info(
@@ -353,7 +367,9 @@ def synthesize(
         workers,
     )
     frames = 0
-    with DemoWriter(path, settings.camera, settings.rate_hz, source=synth_source(detector)) as writer:
+    with DemoWriter(
+        path, settings.camera, settings.rate_hz, source=synth_source(detector, scene_start_prob, operator)
+    ) as writer:
         bar = tqdm(total=n_demos, desc="synth", unit="demo", disable=not progress)
         if workers > 1:
             with multiprocessing.get_context().Pool(min(workers, n_demos)) as pool:

@@ -1,0 +1,27 @@
+# @package _global_
+# The ViDEN that learns to go around what its camera sees on a 2-core CPU within an hour (synthesis included):
+# python train.py experiment=cpu
+# experiment=quick's network, 300 demonstrations by the realisable operator (half of the walks to the human
+# start where the scene's robot starts), bf16 autocast (AMX / AVX-512 BF16 CPUs; docs/training.md has the
+# speed-up), more epochs.
+defaults:
+  - quick
+  - _self_
+
+data:
+  synth:
+    n_demos: 300
+    workers: 2
+    scene_start_prob: 0.5
+  normalizer_windows: 20000
+
+module:
+  ema_beta: 0.998
+  ema_update_after_step: 200
+  scheduler:
+    warmup_steps: 300
+
+trainer:
+  max_epochs: 8
+  precision: bf16-mixed
+  log_every_n_steps: 50
