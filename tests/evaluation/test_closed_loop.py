@@ -81,8 +81,10 @@ def test_baselines_are_runnable_and_a_class_without_either_api_is_refused():
     ):
         check_runnable("m.ckpt", {"model_cfg": {"_target_": target}})
     check_runnable("straight", {})
-    with pytest.raises(ValueError, match=r"torch\.nn\.Linear has neither"):
-        check_runnable("x.ckpt", {"model_cfg": {"_target_": "torch.nn.Linear"}})
+    with pytest.raises(ValueError, match=r"viden\.data\.normalize\.Normalizer has neither"):
+        check_runnable("x.ckpt", {"model_cfg": {"_target_": "viden.data.normalize.Normalizer"}})
+    with pytest.raises(ValueError, match=r"x\.ckpt: viden\.model_cfg\._target_ = 'torch\.nn\.Linear' is not one"):
+        check_runnable("x.ckpt", {"model_cfg": {"_target_": "torch.nn.Linear"}})  # not a viden policy: not imported
 
 
 @pytest.mark.parametrize("name", ["bc_convmlp", "vint_relative"])

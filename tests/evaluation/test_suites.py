@@ -63,3 +63,28 @@ def test_trial_seeds_depend_on_seed_scene_and_run_only():
     by_model = [[t.seed for t in trials if t.model == m] for m in (0, 1)]
     assert by_model[0] == by_model[1]  # every model meets the same noise
     assert [t.record for t in trials if t.model == 0] == [True, False, False, False, False, False]
+
+
+def test_a_suite_file_naming_a_foreign_target_is_refused_and_runs_nothing(tmp_path, monkeypatch):
+    import sys
+
+    from viden.trusted import UntrustedConfigError
+
+    (tmp_path / "canary_suite_mod.py").write_text(f"open({str(tmp_path / 'imported.txt')!r}, 'w')\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    victim = tmp_path / "victim.txt"
+    for target, args in (("builtins.open", f"file: {victim}, mode: w"), ("canary_suite_mod.scenes", "n: 1")):
+        suite = tmp_path / "planted.yaml"
+        suite.write_text(f"name: planted\nlevels:\n  easy: {{scenes: {{_target_: {target}, {args}}}}}\n")
+        with pytest.raises(UntrustedConfigError) as e:
+            load_suite(str(suite))
+        assert str(e.value).startswith(f"{suite}: levels.easy.scenes._target_ = {target!r} is not one of the viden")
+    assert not victim.exists() and not (tmp_path / "imported.txt").exists() and "canary_suite_mod" not in sys.modules
+
+
+def test_a_suite_file_with_a_yaml_syntax_error_names_the_file_and_line(tmp_path):
+    suite = tmp_path / "broken.yaml"
+    suite.write_text("name: broken\nlevels:\n  easy: {path: [courses\n")
+    with pytest.raises(ValueError) as e:
+        load_suite(str(suite))
+    assert str(e.value).startswith(f"suite file {suite}: not valid YAML") and f'in "{suite}", line 4' in str(e.value)

@@ -69,16 +69,16 @@ def export_for_eval(checkpoint: str, robot, folder: str | Path) -> Path | None:
 
 
 def checkpoint_config(checkpoint: str) -> dict[str, Any]:
-    """The run config stored in a checkpoint (``{}`` for a reference policy or when unknown)."""
+    """The run config stored in a checkpoint (``{}`` for a reference policy or when unknown).
+
+    Raises ``viden.models.io.CheckpointError`` naming the file when it is not a usable viden checkpoint.
+    """
     if is_reference(checkpoint):
         return {}
-    import torch
+    from viden.models.io import read_checkpoint
 
-    ckpt = torch.load(Path(checkpoint), map_location="cpu", weights_only=True)
-    meta = ckpt.get("viden") if isinstance(ckpt, dict) else None
-    if not meta:
-        raise ValueError(f"{checkpoint}: not a viden checkpoint (no 'viden' entry)")
-    return {"config": meta.get("config") or {}, "model_cfg": meta.get("model_cfg") or {}}
+    _, meta = read_checkpoint(checkpoint)
+    return {"config": meta.get("config") or {}, "model_cfg": meta["model_cfg"]}
 
 
 def check_runnable(checkpoint: str, meta: dict[str, Any]) -> None:
@@ -86,12 +86,17 @@ def check_runnable(checkpoint: str, meta: dict[str, Any]) -> None:
 
     The runner drives ViDEN's split ``encode_frames`` / ``condition`` / ``sample`` API (cached tokens) and any
     policy with the plain ``predict(obs)`` API (the regression baselines, from the assembled observation).
+    Only the policy classes of ``viden.trusted.POLICIES`` are imported to look (anything else is refused).
     """
     if is_reference(checkpoint):
         return
     from hydra.utils import get_class
 
-    target = (meta.get("model_cfg") or {}).get("_target_")
+    from viden.trusted import POLICIES, check_config
+
+    model_cfg = meta.get("model_cfg") or {}
+    check_config(model_cfg, POLICIES, checkpoint, "viden.model_cfg")
+    target = model_cfg.get("_target_")
     if target and not any(hasattr(get_class(target), name) for name in ("encode_frames", "predict")):
         raise ValueError(
             f"{checkpoint}: the deploy runner drives policies with the split encode_frames/condition/sample API "

@@ -7,7 +7,7 @@ A suite is data, a config of the Hydra group ``conf/suite`` (``suite=table1``) o
     runs: 5                         # runs per scene (per level: ``levels.<name>.runs``)
     levels:                         # table columns, in order
       easy:
-        scenes: {_target_: viden.sim.suites.easy, seed: 0, n: 5}   # anything returning list[Scene]
+        scenes: {_target_: viden.sim.suites.easy, seed: 0, n: 5}   # a generator of viden.trusted.SCENE_GENERATORS
       low_light:
         scenes: {_target_: viden.sim.suites.robustness, seed: 0}
         prefix: lowlight_           # keep only scenes whose name starts with this
@@ -18,6 +18,10 @@ A suite is data, a config of the Hydra group ``conf/suite`` (``suite=table1``) o
 A suite with ``path`` (``suite=scenes suite.path=<scene file | folder | suite YAML>``) takes its levels
 from there: a suite YAML's ``levels``, or the scene files grouped into levels by their ``level`` field
 (so ``write_suite(make_suite("table1"), folder)`` gives Table I's columns back).
+
+A suite file may come from anyone: its ``scenes`` may only name the scene generators of
+``viden.trusted.SCENE_GENERATORS`` (anything else is refused before it is imported), and every error names
+the file and the field.
 """
 
 from __future__ import annotations
@@ -29,9 +33,10 @@ from typing import Any
 
 import numpy as np
 import yaml
-from hydra.utils import instantiate
+from hydra.errors import InstantiationException
 
 from viden.sim.scene import Scene, load_scene
+from viden.trusted import SCENE_GENERATORS, instantiate_trusted
 
 SCENE_SUFFIXES = (".yaml", ".yml", ".json")
 
@@ -116,7 +121,15 @@ def _level(name: str, spec: dict[str, Any], runs: int, source: str, base: Path) 
         p = Path(spec["path"])
         scenes = [load_scene(f) for f in scene_files(p if p.is_absolute() or p.exists() else base / p)]
     else:
-        scenes = list(instantiate(spec["scenes"]))
+        where = f"levels.{name}.scenes"
+        if not isinstance(spec["scenes"], dict) or "_target_" not in spec["scenes"]:
+            raise ValueError(f"{source}: {where} = {spec['scenes']!r}, expected a generator config with a _target_")
+        try:
+            scenes = instantiate_trusted(spec["scenes"], SCENE_GENERATORS, source, where)
+        except InstantiationException as e:
+            raise ValueError(f"{source}: {where} does not build its scenes: {e}") from e
+        if not isinstance(scenes, list) or not all(isinstance(sc, Scene) for sc in scenes):
+            raise ValueError(f"{source}: {where} built a {type(scenes).__name__}, expected a list of scenes")
     prefix = spec.get("prefix")
     if prefix:
         scenes = [s for s in scenes if s.name.startswith(prefix)]
@@ -181,11 +194,22 @@ def _from_path(path: Path, runs: int) -> Suite:
     """A suite YAML file (``levels`` / ``kind``), or scene file(s)."""
     if not path.exists():
         raise FileNotFoundError(f"suite path {path}: no such file or folder")
-    d = yaml.safe_load(path.read_text()) if path.is_file() else None
+    d = read_yaml(path) if path.is_file() else None
     if isinstance(d, dict) and ("levels" in d or "kind" in d):
         d.pop("path", None)
         return suite_from_dict({"runs": runs, **d}, str(d.get("name", path.stem)), str(path), path.parent)
     return suite_from_scenes(path, runs)
+
+
+def read_yaml(path: Path) -> Any:
+    """A YAML file's content; a syntax error names the file, line and column."""
+    try:
+        with open(path) as f:  # an open file: PyYAML's marks then name it
+            return yaml.safe_load(f)
+    except (OSError, UnicodeDecodeError) as e:
+        raise ValueError(f"suite file {path}: cannot read it ({e})") from e
+    except yaml.YAMLError as e:
+        raise ValueError(f"suite file {path}: not valid YAML: {e}") from e
 
 
 def make_trials(suite: Suite, n_models: int, seed: int, gifs: int = 0) -> list[Trial]:
