@@ -5,13 +5,13 @@ import math
 import numpy as np
 import pytest
 
+from viden.camera import Intrinsics
 from viden.evaluation.suites import load_suite
 from viden.sim.detector import SimDetector
 from viden.sim.scene import Box, Cylinder, Wall, load_scene
 from viden.sim.stress import GENERATORS, PERSON
 from viden.sim.suites import make_suite, solvable, write_suite
 from viden.sim.world import World
-from viden.camera import Intrinsics
 
 
 @pytest.fixture(scope="module")

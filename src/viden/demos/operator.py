@@ -64,7 +64,9 @@ class OperatorParams:
             if not getattr(self, name) > 0:
                 raise ValueError(f"OperatorParams.{name} must be > 0, got {getattr(self, name)!r}")
         if self.drift_rate < 0 or self.margin < 0:
-            raise ValueError(f"OperatorParams: drift_rate and margin must be >= 0, got {self.drift_rate}, {self.margin}")
+            raise ValueError(
+                f"OperatorParams: drift_rate and margin must be >= 0, got {self.drift_rate}, {self.margin}"
+            )
 
 
 class Operator:
@@ -126,7 +128,7 @@ class Operator:
         speed, drift_until, drift = 0.0, -1.0, 0.0
         rows, depth, target, bbox = [], [], [], []
         dwell, ended = 0.0, False
-        for k in range(int(round(duration / dt)) + 1):
+        for k in range(round(duration / dt) + 1):
             t = k * dt
             world.step(t)
             height = float(np.clip(h0 + h_noise.step(), lo, hi))

@@ -63,10 +63,14 @@ def clutter(seed: int = 0, n: int = 5) -> list[Scene]:
                 continue
             if all(math.hypot(p[0] - a, p[1] - b) >= r for a, b, r in spots):
                 if rng.random() < 0.7:  # trees and bushes mostly; some crates
-                    obstacles.append(Cylinder(mm(p[0]), mm(p[1]), mm(rng.uniform(0.15, 0.4)), mm(rng.uniform(1.0, 5.0))))
+                    obstacles.append(
+                        Cylinder(mm(p[0]), mm(p[1]), mm(rng.uniform(0.15, 0.4)), mm(rng.uniform(1.0, 5.0)))
+                    )
                 else:
                     side = mm(rng.uniform(0.4, 0.7))
-                    obstacles.append(Box(mm(p[0]), mm(p[1]), side, side, mm(rng.uniform(0, 1.5)), mm(rng.uniform(0.5, 1.0))))
+                    obstacles.append(
+                        Box(mm(p[0]), mm(p[1]), side, side, mm(rng.uniform(0, 1.5)), mm(rng.uniform(0.5, 1.0)))
+                    )
                 spots.append((p[0], p[1], spacing))
         if len(obstacles) < 14:
             return None
@@ -189,7 +193,9 @@ def bystander(seed: int = 0, n: int = 5) -> list[Scene]:
             q = p + side * 2.5 * nrm
             speed = rng.uniform(0.4, 0.7)
             other = Cylinder(mm(q[0]), mm(q[1]), *PERSON)
-            moving = (MovingObstacle(other, mm(rng.uniform(0.5, 3.0)), tuple(map(mm, -side * speed * nrm)), mm(5.0 / speed)),)
+            moving = (
+                MovingObstacle(other, mm(rng.uniform(0.5, 3.0)), tuple(map(mm, -side * speed * nrm)), mm(5.0 / speed)),
+            )
             obstacles = ()
         trees = scatter(rng, int(rng.integers(1, 4)), [(*s, 1.5), (*human, 1.3), (*p, 2.0)])
         scene = Scene(f"bystander_{i}", start, Target(human), obstacles + tuple(trees), level="bystander",
