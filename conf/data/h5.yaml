@@ -36,4 +36,5 @@ augment:
   dropout_frac: 0.05
   jitter_p: 0.1
   mirror_p: 0.0             # beyond the paper: mirror whole samples left-right (viden.data.augment.mirror_sample)
-synth: null
+synth: null                 # the synthesizer's arguments (data=sim; experiments set n_demos)
+synthesize: false           # never write data.path: a missing file is an error (data=sim: true)

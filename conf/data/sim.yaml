@@ -1,12 +1,13 @@
-# The simulator's synthetic dataset; prepare_data() synthesizes the file when it is missing
-# (viden.demos.synth.synthesize(path, **synth)). The file name carries the synthesis parameters,
-# so changing one makes (and then reuses) another file.
+# The simulator's synthetic dataset; prepare_data() synthesizes the file when it is missing or was written by
+# another synthesizer version (viden.demos.synth.synthesize(path, **synth)). The file name carries the synthesis
+# parameters, so changing one makes (and then reuses) another file. data=h5 never writes its data.path.
 defaults:
   - h5
   - _self_
 
 path: ${paths.data_dir}/sim/${.synth.env}_n${.synth.n_demos}_k${.synth.explore_fraction}_s${.synth.seed}.h5
 cache: true
+synthesize: true            # path is the synthesizer's cache under data/sim/
 synth:
   n_demos: 120              # the paper's N
   explore_fraction: 0.2     # share of task-agnostic demos synthesized (>= data.explore_fraction)

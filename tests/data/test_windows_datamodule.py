@@ -93,10 +93,10 @@ def test_missing_file_explains_how_to_make_it(tmp_path, monkeypatch):
         module(missing).prepare_data()
     monkeypatch.setitem(sys.modules, "viden.demos.synth", None)  # the synthesizer is not there
     with pytest.raises(FileNotFoundError, match="synthesizer"):
-        module(missing, synth={"n_demos": 2}).prepare_data()
+        module(missing, synth={"n_demos": 2}, synthesize=True).prepare_data()
 
 
-def test_missing_file_is_synthesized_when_synth_is_given(tmp_path, monkeypatch):
+def test_missing_file_is_synthesized_when_synthesize_is_set(tmp_path, monkeypatch):
     calls = []
 
     def synthesize(path, n_demos, seed, explore_fraction, env, workers):
@@ -107,7 +107,7 @@ def test_missing_file_is_synthesized_when_synth_is_given(tmp_path, monkeypatch):
     path = tmp_path / "sim" / "x.h5"
     path.parent.mkdir()
     synth = {"n_demos": 3, "seed": 0, "explore_fraction": 0.0, "env": "outdoor", "workers": 1}
-    dm = module(path, synth=synth)
+    dm = module(path, synth=synth, synthesize=True)
     dm.prepare_data()
     dm.prepare_data()  # exists now: not made again
     assert calls == [(path, 3, "outdoor")]
@@ -126,7 +126,7 @@ def test_hydra_data_configs_build_the_datamodule(name, mixed_file):
         cfg = compose(overrides=[*overrides, "data.num_workers=1"])
     dm = instantiate(cfg.data)
     assert isinstance(dm, DemoDataModule) and dm.augment is not None and dm.window.horizon == 8
-    assert (dm.synth is not None) == (name == "sim")
+    assert (dm.synth is not None) == dm.synthesize == (name == "sim")
     dm.prepare_data()
     dm.setup("fit")
     batch = next(iter(dm.train_dataloader()))  # one worker process opens the file itself
@@ -155,8 +155,45 @@ def test_a_file_from_another_synthesizer_version_is_made_again(tmp_path, monkeyp
     old, imported = tmp_path / "old.h5", tmp_path / "imported.h5"
     write_demos(old, [demo(k, "target") for k in range(2)], CAMERA, 10.0, "sim")  # an older synthesizer's
     write_demos(imported, [demo(k, "target") for k in range(2)], CAMERA, 10.0, "rosbag: run1.bag")
-    module(old, synth=synth).prepare_data()
+    module(old, synth=synth, synthesize=True).prepare_data()
     assert calls == [old] and DemoFile(old).source == "sim (viden synth v9)" and len(DemoFile(old)) == 3
-    module(old, synth=synth).prepare_data()  # current now: kept
-    module(imported, synth=synth).prepare_data()  # not a synthesized file: never replaced
+    module(old, synth=synth, synthesize=True).prepare_data()  # current now: kept
+    module(imported, synth=synth, synthesize=True).prepare_data()  # not a synthesized file: never replaced
     assert calls == [old] and DemoFile(imported).source == "rosbag: run1.bag"
+
+
+@pytest.fixture
+def fake_synth(monkeypatch):
+    """A stand-in synthesizer that records its calls (and would write 8 demos, as experiment=tiny asks)."""
+    calls = []
+
+    def synthesize(path, **kw):
+        calls.append(Path(path))
+        write_demos(path, [demo(k, "target") for k in range(kw["n_demos"])], CAMERA, 10.0, "sim (viden synth v9)")
+
+    fake = types.SimpleNamespace(synthesize=synthesize, synth_source=lambda detector=None: "sim (viden synth v9)")
+    monkeypatch.setitem(sys.modules, "viden.demos.synth", fake)
+    return calls
+
+
+@pytest.mark.parametrize("experiment", ["tiny", "quick", "paper"])
+def test_data_h5_with_an_experiment_never_writes_the_file_it_names(experiment, tmp_path, fake_synth):
+    from hydra.utils import instantiate
+
+    from tests.conftest import compose_config
+
+    older = tmp_path / "imported.h5"  # a file an older synthesizer wrote, then given as data=h5
+    write_demos(older, [demo(k, "target") for k in range(3)], CAMERA, 10.0, "sim (viden synth v1)")
+    before = older.read_bytes()
+    missing = tmp_path / "typo.h5"
+    for path in (older, missing):
+        cfg = compose_config("train", [f"experiment={experiment}", "data=h5", f"data.path={path}"], tmp_path / "run")
+        assert cfg.data.synth.n_demos > 0 and cfg.data.synthesize is False  # the experiment sets data.synth
+        dm = instantiate(cfg.data, _convert_="all")
+        if path == missing:
+            with pytest.raises(FileNotFoundError) as e:
+                dm.prepare_data()
+            assert str(e.value).startswith(f"demo file {missing} (data.path) does not exist; training never writes")
+        else:
+            dm.prepare_data()
+    assert fake_synth == [] and not missing.exists() and older.read_bytes() == before

@@ -10,10 +10,12 @@
   every demo of its split.
 - **Normaliser**: after ``setup("fit")``, ``normalizer`` is a :class:`Normalizer` fitted on the training
   windows' labels only (straight from the poses, subsampled to ``normalizer_windows``).
-- **Missing dataset**: ``prepare_data`` synthesizes it with ``viden.demos.synth.synthesize`` when
-  ``synth`` (its keyword arguments) is given; otherwise it raises, saying how to make one. With ``synth``,
-  a file the synthesizer of another version wrote (``source`` attribute, ``viden.demos.synth.SYNTH_SOURCE``)
-  is synthesized again; files of any other source are never touched.
+- **Missing dataset**: a file the user named (``data=h5``) is never written: a missing one is an error that
+  says how to make one. Only with ``synthesize`` (``data=sim``, whose ``path`` is the synthesizer's own cache
+  under ``data/sim/``) ``prepare_data`` makes a missing file with ``viden.demos.synth.synthesize(path, **synth)``
+  and makes again a file that the synthesizer of another version wrote (``source`` attribute,
+  ``viden.demos.synth.SYNTH_SOURCE``); files of any other source are never touched. ``synth`` alone (set by
+  ``experiment=tiny|quick|paper`` for ``data=sim``) writes nothing.
 """
 
 from __future__ import annotations
@@ -108,6 +110,8 @@ class DemoDataModule(L.LightningDataModule):
         fit_normalizer: fit ``normalizer`` in ``setup("fit")``; else it stays the identity-like default.
         normalizer_windows: most training windows used to fit the normaliser.
         synth: keyword arguments of ``viden.demos.synth.synthesize`` (all but ``path``) to make a missing file.
+        synthesize: ``path`` is the synthesizer's cache (``data=sim``): make it with ``synth`` when missing or
+            written by another synthesizer version. False (``data=h5``): the file is the user's, never written.
     """
 
     def __init__(
@@ -133,6 +137,7 @@ class DemoDataModule(L.LightningDataModule):
         fit_normalizer: bool = True,
         normalizer_windows: int = 20000,
         synth: Mapping | None = None,
+        synthesize: bool = False,
     ):
         super().__init__()
         self.paths = [Path(p) for p in ([path] if isinstance(path, (str, Path)) else path)]
@@ -153,20 +158,28 @@ class DemoDataModule(L.LightningDataModule):
         self.fit_normalizer = fit_normalizer
         self.normalizer_windows = normalizer_windows
         self.synth = dict(synth) if synth is not None else None
+        if synthesize and self.synth is None:
+            raise ValueError("data.synthesize is true but data.synth is null: expected the synthesizer's arguments")
+        self.synthesize = bool(synthesize)
         self.normalizer = Normalizer()
         self.train_set: WindowDataset | None = None
         self.val_set: WindowDataset | None = None
 
     def prepare_data(self) -> None:
-        """Makes missing demo files with the synthesizer, or explains how to make them."""
+        """Makes missing (or stale) files of the synthesizer's cache; a missing file the user named is an error."""
         for path in self.paths:
-            if path.exists() and not (self.synth is not None and self._stale_synthesis(path)):
+            if path.is_dir():
+                raise FileNotFoundError(f"data.path {path} is a folder, expected a demo file (.h5)")
+            if not self.synthesize:
+                if not path.exists():
+                    raise FileNotFoundError(
+                        f"demo file {path} (data.path) does not exist; training never writes a file it is given: "
+                        "point data.path at a demo file, make one with `viden synth` / `viden import-bag` / "
+                        "`viden import-folder`, or use data=sim (which synthesizes its own file under data/sim/)"
+                    )
                 continue
-            if self.synth is None:
-                raise FileNotFoundError(
-                    f"demo file {path} does not exist; point data.path at a demo file, or use data=sim "
-                    "(which synthesizes it), or make one with `viden synth` / `viden import-bag`"
-                )
+            if path.exists() and not self._stale_synthesis(path):
+                continue
             try:
                 from viden.demos.synth import synthesize
             except ImportError as e:
@@ -174,7 +187,7 @@ class DemoDataModule(L.LightningDataModule):
                     f"demo file {path} does not exist and the synthesizer viden.demos.synth.synthesize is not "
                     f"available ({e}); make the file with `viden synth` or point data.path at an existing one"
                 ) from e
-            log.info("synthesizing the missing dataset %s with %s", path, self.synth)
+            log.info("synthesizing the dataset %s with %s", path, self.synth)
             synthesize(path=path, **self.synth)
 
     def _stale_synthesis(self, path: Path) -> bool:
