@@ -57,3 +57,57 @@ def test_import_commands(realdata, tmp_path, capsys):
     assert main(["info", str(folder), "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
     assert s["frames"] == 585 and np.isclose(s["minutes"], 585 / 20 / 60)
+
+
+def _tmp_files(folder):
+    return sorted(p.name for p in folder.iterdir() if p.name.endswith(".tmp"))
+
+
+@pytest.mark.parametrize("command", ["import-folder", "import-bag"])
+def test_imports_never_replace_an_existing_file_without_force(command, tmp_path, capsys):
+    from tests.data.test_viden_folder import write_later_layout
+
+    source = write_later_layout(tmp_path / "walk_1") if command == "import-folder" else tmp_path / "run.bag"
+    out = tmp_path / "notes.txt"
+    out.write_text("my notes, not a demo file\n")
+    before = out.read_bytes()
+    assert main([command, str(source), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert f"{out}: exists already and would be replaced; refused (pass --append" in err and "--force" in err
+    assert main([command, str(source), "--out", str(out), "--append"]) == 2  # appending needs a demo file
+    assert "not a readable HDF5 demo file" in capsys.readouterr().err
+    assert out.read_bytes() == before and _tmp_files(tmp_path) == []
+    if command == "import-folder":
+        assert main([command, str(source), "--out", str(out), "--force"]) == 0
+        with h5py.File(out, "r") as f:
+            assert list(f) == ["walk_1"]
+
+
+@pytest.mark.parametrize("command", ["import-folder", "synth"])
+def test_an_out_folder_is_refused_and_leaves_no_temporary_file(command, tmp_path, capsys):
+    from tests.data.test_viden_folder import write_later_layout
+
+    out = tmp_path / "outdir"
+    out.mkdir()
+    args = [str(write_later_layout(tmp_path / "walk_1"))] if command == "import-folder" else ["--demos", "1"]
+    assert main([command, *args, "--out", str(out), "--force"]) == 2
+    assert f"{out}: is a folder, expected the path of a demo file (.h5) to write" in capsys.readouterr().err
+    assert list(out.iterdir()) == [] and _tmp_files(tmp_path) == []
+
+
+def test_synth_refuses_an_existing_file_and_a_size_it_cannot_hold(tiny_demo_file, capsys):
+    before = tiny_demo_file.read_bytes()
+    assert main(["synth", "--out", str(tiny_demo_file), "--demos", "1", "--size", "8"]) == 2
+    assert f"{tiny_demo_file}: exists already and would be replaced; refused (pass --force" in capsys.readouterr().err
+    assert main(["synth", "--out", str(tiny_demo_file.with_name("new.h5")), "--demos", "1", "--size", "100000"]) == 2
+    assert "--size 100000: expected 8 to 1024 pixels" in capsys.readouterr().err
+    assert tiny_demo_file.read_bytes() == before and not tiny_demo_file.with_name("new.h5").exists()
+
+
+def test_show_refuses_an_image_type_it_cannot_write(tiny_demo_file, capsys):
+    out = tiny_demo_file.with_name("x.bmp")
+    assert main(["show", str(tiny_demo_file), "--demo", "0", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert (
+        err == f"viden show: error: {out}: cannot write '.bmp' images, expected ('.png', '.gif')" and not out.exists()
+    )

@@ -21,6 +21,15 @@ class UserError(Exception):
     """An error to report to the user in one line (exit code 2)."""
 
 
+def check_out(args) -> None:
+    """Refuses ``--out`` before any work when it is a folder, or an existing file without --append / --force."""
+    from viden.data.demofile import check_out_path
+
+    appends = hasattr(args, "append")
+    how = "pass --append to add demos to it or --force to replace it" if appends else "pass --force to replace it"
+    check_out_path(args.out, appends and args.append, args.force, how)
+
+
 # --- info ---------------------------------------------------------------------------------------------------
 def summarize(path) -> dict:
     """Summary figures of a demo file (reads only the small arrays and, for validity, the depth frames)."""
@@ -96,11 +105,13 @@ def cmd_import_bag(args) -> int:
         target=args.target_topic,
     )
     resize = tuple(args.resize) if args.resize else None
+    check_out(args)
     frames = import_bag(
         args.bag,
         args.out,
         topics,
         append=args.append,
+        overwrite=args.force,
         rate_hz=args.rate,
         resize=resize,
         max_duration_s=args.max_duration,
@@ -131,6 +142,7 @@ def add_import_bag(sub) -> None:
     p.add_argument("--max-duration", type=float, default=None, help="split into demos of at most this many s")
     p.add_argument("--environment", default="unknown", help="environment attribute of the demos")
     p.add_argument("--append", action="store_true", help="add to an existing demo file")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--allow-missing-depth", action="store_true", help="import odometry only (zero depth)")
     p.set_defaults(func=cmd_import_bag)
 
@@ -139,10 +151,12 @@ def add_import_bag(sub) -> None:
 def cmd_import_folder(args) -> int:
     from viden.data.importers.viden_folder import import_folder
 
+    check_out(args)
     frames = import_folder(
         args.dir,
         args.out,
         append=args.append,
+        overwrite=args.force,
         allow_missing_depth=args.allow_missing_depth,
         rgb=args.rgb,
         environment=args.environment,
@@ -158,18 +172,25 @@ def add_import_folder(sub) -> None:
     p.add_argument("--rgb", action="store_true", help="also store the RGB frames")
     p.add_argument("--environment", default="unknown", help="environment attribute of the demos")
     p.add_argument("--append", action="store_true", help="add to an existing demo file")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--allow-missing-depth", action="store_true", help="import RGB-only folders with zero depth")
     p.set_defaults(func=cmd_import_folder)
 
 
 # --- synth --------------------------------------------------------------------------------------------------
+MIN_SIZE, MAX_SIZE = 8, 1024  # depth image side in pixels; 1024 x 1024 uint16 frames are 2 MiB each
+
+
 def cmd_synth(args) -> int:
     from viden.demos.synth import synthesize
 
     if not 0.0 <= args.explore_fraction <= 1.0:
         raise UserError(f"--explore-fraction must be in [0, 1], got {args.explore_fraction}")
-    if args.demos < 1 or args.workers < 1 or args.size < 8:
-        raise UserError(f"need --demos, --workers >= 1 and --size >= 8; got {args.demos}, {args.workers}, {args.size}")
+    if args.demos < 1 or args.workers < 1:
+        raise UserError(f"need --demos and --workers >= 1; got {args.demos}, {args.workers}")
+    if not MIN_SIZE <= args.size <= MAX_SIZE:
+        raise UserError(f"--size {args.size}: expected {MIN_SIZE} to {MAX_SIZE} pixels (the paper uses 96)")
+    check_out(args)
     synthesize(
         args.out,
         args.demos,
@@ -179,6 +200,7 @@ def cmd_synth(args) -> int:
         workers=args.workers,
         image_size=(args.size, args.size),
         progress=True,
+        overwrite=args.force,
     )
     s = summarize(args.out)
     tasks = ", ".join(f"{k} {v}" for k, v in sorted(s["tasks"].items()))
@@ -191,7 +213,8 @@ def cmd_synth(args) -> int:
 
 def add_synth(sub) -> None:
     p = sub.add_parser("synth", help="synthesize hand-held demonstrations in the simulator")
-    p.add_argument("--out", type=Path, required=True, help="demo file to write (replaced if it exists)")
+    p.add_argument("--out", type=Path, required=True, help="demo file to write (a new one, or --force)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--demos", type=int, required=True, help="number of demos (the paper: 120)")
     p.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
     p.add_argument("--explore-fraction", type=float, default=0.2, help="share of task-agnostic demos (default 0.2)")
@@ -203,12 +226,17 @@ def add_synth(sub) -> None:
 
 # --- show ---------------------------------------------------------------------------------------------------
 def cmd_show(args) -> int:
+    from viden.data.demofile import DemoFileError
     from viden.demos.show import show_demo
 
     try:
         out = show_demo(args.file, args.demo, args.out)
     except KeyError as e:
         raise UserError(e.args[0]) from e
+    except DemoFileError:
+        raise
+    except ValueError as e:  # an image type it cannot write
+        raise UserError(str(e)) from e
     print(f"{out}: demo {args.demo} of {args.file}")
     return 0
 

@@ -162,3 +162,23 @@ def test_pickle_reopens(tmp_path):
     np.testing.assert_array_equal(g.depth_frames("d0", np.array([1, 2])), f.depth_frames("d0", np.array([1, 2])))
     f.close()
     g.close()
+
+
+def test_a_killed_writer_leaves_a_temporary_file_that_the_next_writer_removes(tmp_path):
+    import subprocess
+    import sys
+
+    from tests.conftest import make_tiny_demos
+    from viden.data.demofile import DemoFile, write_demos
+
+    out = tmp_path / "d.h5"
+    code = (
+        "import os, signal, sys; from viden.camera import Intrinsics; from viden.data.demofile import DemoWriter; "
+        "w = DemoWriter(sys.argv[1], Intrinsics.zed_mini(32, 32), 10.0, 'test'); w.open(); "
+        "os.kill(os.getpid(), signal.SIGKILL)"
+    )
+    killed = subprocess.run([sys.executable, "-c", code, str(out)])
+    assert killed.returncode == -9 and len(sorted(p.name for p in tmp_path.glob(".*.tmp"))) == 1 and not out.exists()
+    camera, demos = make_tiny_demos(n=1, frames=5)
+    write_demos(out, demos, camera, 10.0, "test")
+    assert sorted(p.name for p in tmp_path.glob(".*.tmp")) == [] and len(DemoFile(out)) == 1

@@ -37,12 +37,11 @@ def test_turtlebot_demos_import(realdata, tmp_path):
             assert not a["target_visible"].any() and f.meta(name)["task"] == "explore"
 
 
-def test_later_layout(tmp_path):
-    """A made-up folder in the later layout: 8-bit depth JPEGs, targets with zero rows meaning 'none'."""
-    demo = tmp_path / "walk_1"
+def write_later_layout(demo, W: int = 32, H: int = 24):
+    """Writes a made-up 3-frame demo folder in the later layout (see test_later_layout); returns ``demo``."""
+    T = 3
     (demo / "visual_data" / "rgb").mkdir(parents=True)
     (demo / "visual_data" / "depth").mkdir(parents=True)
-    T, W, H = 3, 32, 24
     mm = np.full((H, W), 2000.0)
     mm[:, W // 2 :] = 6000.0
     for i in range(T):
@@ -58,6 +57,13 @@ def test_later_layout(tmp_path):
     ]
     (demo / "traj_target_data.json").write_text(json.dumps(targets))
     (demo / "metadata.json").write_text(json.dumps({"sync_rate": 10}))
+    return demo
+
+
+def test_later_layout(tmp_path):
+    """A made-up folder in the later layout: 8-bit depth JPEGs, targets with zero rows meaning 'none'."""
+    T, W, H = 3, 32, 24
+    demo = write_later_layout(tmp_path / "walk_1", W, H)
     cam, d = read_folder(demo)
     assert cam == Intrinsics.zed_mini(W, H) and d.task == "target" and d.attrs["depth_missing"] is False
     # 2000 mm -> 51 -> 2000 mm; 6000 mm -> 153 -> 6000 mm (up to JPEG ringing at the edge)
@@ -71,3 +77,18 @@ def test_later_layout(tmp_path):
     assert import_folder(tmp_path, out) == 3  # the parent folder of one demo folder
     with DemoFile(out) as f:
         assert f.demo_ids == ["walk_1"]
+
+
+def test_an_import_that_fails_at_the_rename_leaves_no_temporary_file(tmp_path, monkeypatch):
+    import os
+
+    write_later_layout(tmp_path / "in" / "walk_1")
+    out = tmp_path / "out" / "walk.h5"
+
+    def fail(src, dst):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", fail)
+    with pytest.raises(OSError, match="No space left"):
+        import_folder(tmp_path / "in", out)
+    assert list(out.parent.iterdir()) == []  # no .walk.h5.*.tmp left behind, and no walk.h5

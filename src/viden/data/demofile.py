@@ -21,7 +21,11 @@ use this to avoid a float copy), with the same clipping at ``max_depth``. On rea
 
 Writing is streaming and atomic: :class:`DemoWriter` writes into a temporary file beside the target
 (a copy of the existing file when appending) and renames it over the target only when the ``with`` block
-ends without an exception; otherwise the temporary file is removed and the original is untouched.
+ends without an exception; otherwise the temporary file is removed and the original is untouched. A
+temporary file left by a writer that was killed (``.<name>.<host>-<pid>.<random>.tmp``, its process gone)
+is removed by the next writer of the same target. A target that is a folder is refused, and so is an
+existing file unless the writer appends to it or was told to replace it (``overwrite``; the importers and
+``viden synth`` default to refusing: ``--force``).
 Compression: gzip level 1 with the shuffle filter. Measured on real Kinect depth resized to 96x96 (+-3 mm
 noise), one core: raw 18.1 KiB/frame; lzf+shuffle 10.7 KiB, ~21k random frame reads/s; gzip-1+shuffle
 9.6 KiB, ~13k reads/s, ~4k frame writes/s; gzip-4 barely smaller and slower. gzip wins on portability (any
@@ -36,12 +40,14 @@ Reading validates the whole layout on open (attributes, dtypes, shapes, lengths,
 from __future__ import annotations
 
 import contextlib
+import glob
 import json
 import logging
 import math
 import os
 import re
 import shutil
+import socket
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -153,6 +159,52 @@ def _check_stamps(stamp: np.ndarray, path: Path, did: str) -> None:
         raise DemoFileError(f"{_where(path, did, 'stamp')}: contains NaN/inf, expected finite seconds")
 
 
+def check_out_path(
+    path, append: bool = False, overwrite: bool = False, how: str = "append=True adds demos, overwrite=True replaces it"
+) -> Path:
+    """Raises :class:`DemoFileError` unless ``path`` may be written as a demo file; returns it as a Path.
+
+    A folder is never a demo file; an existing file is only written when appended to (it must then be a valid
+    demo file) or when ``overwrite``.
+
+    Args:
+        path: the demo file to write.
+        append: the writer will add to an existing file.
+        overwrite: the writer may replace an existing file.
+        how: what the caller can do about an existing file (named in the error).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise DemoFileError(f"{path}: is a folder, expected the path of a demo file (.h5) to write")
+    if path.exists() and not (append or overwrite):
+        raise DemoFileError(f"{path}: exists already and would be replaced; refused ({how})")
+    if path.exists() and append:
+        DemoFile(path).close()  # validates it
+    return path
+
+
+def _tmp_prefix(path: Path) -> str:
+    """``.<name>.<host>-`` : the temporary files of ``path``'s writers on this host (the pid follows)."""
+    host = re.sub(r"[^A-Za-z0-9]", "-", socket.gethostname()) or "host"
+    return f".{path.name}.{host}-"
+
+
+def _remove_orphans(path: Path) -> None:
+    """Removes the temporary files of ``path`` left by writers on this host whose process has gone (killed)."""
+    prefix = _tmp_prefix(path)
+    for tmp in path.parent.glob(f"{glob.escape(prefix)}*.tmp"):
+        pid = tmp.name[len(prefix) :].split(".", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            log.info("removing %s, left by a writer (pid %s) that is gone", tmp, pid)
+            tmp.unlink(missing_ok=True)
+        except PermissionError:  # the process exists (someone else's)
+            continue
+
+
 def _write_root_attrs(f: h5py.File, camera: Intrinsics, rate_hz: float, source: str) -> None:
     f.attrs["format_version"] = FORMAT_VERSION
     f.attrs["rate_hz"] = float(rate_hz)
@@ -175,10 +227,13 @@ class DemoWriter:
         rate_hz: frame rate of the demos.
         source: free text for the file's ``source`` attribute.
         append: keep the demos of an existing file (its camera and rate must match). A missing file is created.
+        overwrite: replace an existing file (when not appending); False refuses one (:func:`check_out_path`).
     """
 
-    def __init__(self, path, camera: Intrinsics, rate_hz: float, source: str, append: bool = False):
-        self.path = Path(path)
+    def __init__(
+        self, path, camera: Intrinsics, rate_hz: float, source: str, append: bool = False, overwrite: bool = True
+    ):
+        self.path = check_out_path(path, append, overwrite)
         self.camera = camera
         self.rate_hz = float(rate_hz)
         self.source = str(source)
@@ -205,7 +260,9 @@ class DemoWriter:
         if self._file is not None:
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        _remove_orphans(self.path)
+        prefix = f"{_tmp_prefix(self.path)}{os.getpid()}."
+        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=".tmp", dir=self.path.parent)
         os.close(fd)
         self._tmp = Path(tmp)
         umask = os.umask(0)
@@ -268,9 +325,13 @@ class DemoWriter:
         """Finishes the file and renames it over the target."""
         if self._file is None:
             return
-        self._file.close()
-        self._file = None
-        os.replace(self._tmp, self.path)
+        try:
+            self._file.close()
+            self._file = None
+            os.replace(self._tmp, self.path)
+        except BaseException:
+            self.abort()
+            raise
         self._tmp = None
 
     def abort(self) -> None:

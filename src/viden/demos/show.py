@@ -102,6 +102,9 @@ def _gif_frame(demo: Demo, depth: np.ndarray, i: int, max_depth: float) -> np.nd
     return img
 
 
+IMAGE_SUFFIXES = (".png", ".gif")
+
+
 def show_demo(
     path: str | Path, demo: str, out: str | Path | None = None, n_strip: int = 8, gif_frames: int = 60
 ) -> Path:
@@ -117,6 +120,8 @@ def show_demo(
     Returns:
         The path written.
     """
+    if out is not None and Path(out).suffix.lower() not in IMAGE_SUFFIXES:
+        raise ValueError(f"{out}: cannot write {Path(out).suffix or 'no suffix'!r} images, expected {IMAGE_SUFFIXES}")
     with DemoFile(path) as f:
         demo_id = resolve_demo_id(f, str(demo))
         d = f[demo_id]

@@ -312,6 +312,7 @@ def synthesize(
     rate_hz: float = 10.0,
     detector: DetectorParams | dict | None = None,
     progress: bool = True,
+    overwrite: bool = True,
 ) -> Path:
     """Synthesizes a demo file of ``n_demos`` demonstrations (the paper: 120 demos of ~30 s, kappa = 20 %).
 
@@ -326,6 +327,8 @@ def synthesize(
         rate_hz: frame rate.
         detector: the simulated detector's parameters (a ``DetectorParams`` or its fields; None = defaults).
         progress: show a progress bar.
+        overwrite: replace an existing ``path`` (the default: a synthesized file is remade from its seed);
+            False refuses one (``viden synth`` without ``--force``).
 
     Returns:
         The path written.
@@ -353,7 +356,8 @@ def synthesize(
         workers,
     )
     frames = 0
-    with DemoWriter(path, settings.camera, settings.rate_hz, source=synth_source(detector)) as writer:
+    writer = DemoWriter(path, settings.camera, settings.rate_hz, synth_source(detector), overwrite=overwrite)
+    with writer:
         bar = tqdm(total=n_demos, desc="synth", unit="demo", disable=not progress)
         if workers > 1:
             with multiprocessing.get_context().Pool(min(workers, n_demos)) as pool:

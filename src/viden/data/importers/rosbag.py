@@ -356,17 +356,23 @@ def _targets_from_detections(
                 target[i], visible[i] = est.position, True
 
 
-def import_bag(path, out, topics: TopicMap, append: bool = False, **kwargs) -> int:
+def import_bag(path, out, topics: TopicMap, append: bool = False, overwrite: bool = False, **kwargs) -> int:
     """Reads a bag (see :func:`read_bag` for the options) and writes its demos to the demo file ``out``.
+
+    Args:
+        path: the bag; out: the demo file to write; topics: which topics hold what.
+        append: add the demos to an existing ``out``.
+        overwrite: replace an existing ``out`` (else an existing file is refused before the bag is read).
 
     Returns:
         The number of frames written.
     """
-    from viden.data.demofile import DemoWriter
+    from viden.data.demofile import DemoWriter, check_out_path
 
+    check_out_path(out, append, overwrite)  # before reading a large bag
     rate_hz = kwargs.get("rate_hz", 10.0)
     cam, demos = read_bag(path, topics, **kwargs)
-    with DemoWriter(out, cam, rate_hz, source=f"rosbag:{Path(path).name}", append=append) as w:
+    with DemoWriter(out, cam, rate_hz, source=f"rosbag:{Path(path).name}", append=append, overwrite=overwrite) as w:
         for d in demos:
             w.add(d)
         return w.frames_written

@@ -181,30 +181,34 @@ def read_folder(
     return cam, demo
 
 
-def import_folder(path, out, append: bool = False, **kwargs) -> int:
+def import_folder(path, out, append: bool = False, overwrite: bool = False, **kwargs) -> int:
     """Imports a demo folder or a parent of demo folders (options of :func:`read_folder`) into ``out``.
 
-    Demos are read and written one at a time. All must share one camera and rate. Returns the frames written.
+    Demos are read and written one at a time. All must share one camera and rate. ``append`` adds them to an
+    existing ``out``, ``overwrite`` replaces it; otherwise an existing ``out`` is refused. Returns the frames
+    written.
     """
-    from viden.data.demofile import DemoWriter
+    from viden.data.demofile import DemoWriter, check_out_path
 
-    writer = None
-    try:
-        for folder in demo_folders(path):
+    check_out_path(out, append, overwrite)
+    folders = demo_folders(path)
+    cam, demo = read_folder(folders[0], **kwargs)
+    rate = _rate(demo)
+    source = f"viden-folder:{Path(path).name}"
+    with DemoWriter(out, cam, round(rate, 6), source=source, append=append, overwrite=overwrite) as writer:
+        writer.add(demo)
+        for folder in folders[1:]:
             cam, demo = read_folder(folder, **kwargs)
-            rate = 1.0 / (demo.stamp[1] - demo.stamp[0]) if len(demo) > 1 else 10.0
-            if writer is None:
-                writer = DemoWriter(out, cam, round(rate, 6), source=f"viden-folder:{Path(path).name}", append=append)
-                writer.open()
-            elif cam != writer.camera or not np.isclose(rate, writer.rate_hz):
+            rate = _rate(demo)
+            if cam != writer.camera or not np.isclose(rate, writer.rate_hz):
                 raise FolderImportError(
                     f"{folder}: camera {cam.to_dict()} at {rate} Hz differs from the first demo's "
                     f"{writer.camera.to_dict()} at {writer.rate_hz} Hz; import them into separate files"
                 )
             writer.add(demo)
-    except BaseException:
-        if writer is not None:
-            writer.abort()
-        raise
-    writer.close()
     return writer.frames_written
+
+
+def _rate(demo: Demo) -> float:
+    """A demo's frame rate from its stamps (10 Hz for a single frame)."""
+    return 1.0 / (demo.stamp[1] - demo.stamp[0]) if len(demo) > 1 else 10.0
