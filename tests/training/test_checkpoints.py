@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import lightning as L
+import pytest
 import torch
 from omegaconf import open_dict
 
@@ -80,3 +81,82 @@ def test_finetune_starts_from_ema_weights_and_normalizer(tiny_demo_file, tmp_pat
     _, objects = train(compose_train(tmp_path / "b", tiny_overrides(tiny_demo_file, "viden", *more)))
     for (k, a), b in zip(objects["policy"].state_dict().items(), pretrained.state_dict().values()):
         torch.testing.assert_close(a, b, msg=k)  # lr = 0: still the pretrained EMA weights and normaliser
+
+
+def test_a_failed_resume_leaves_the_good_checkpoint_byte_identical(
+    tiny_demo_file, tmp_path, compose_train, tiny_overrides
+):
+    from viden.training.callbacks import checkpoint_step
+
+    more = ["trainer.max_steps=5", "logger=none"]
+    train(compose_train(tmp_path, tiny_overrides(tiny_demo_file, "viden", *more)))
+    last = tmp_path / "run" / "checkpoints" / "last.ckpt"
+    before = last.read_bytes()
+    assert checkpoint_step(last) == 5
+    missing = tmp_path / "moved_away.h5"  # the resume's data fails while it is prepared
+    resume = compose_train(tmp_path, tiny_overrides(missing, "viden", "logger=none", f"ckpt_path={last}"))
+    with pytest.raises(FileNotFoundError, match=r"moved_away\.h5"):
+        train(resume)
+    assert last.read_bytes() == before  # not replaced by a step-0 checkpoint
+
+
+def test_a_new_run_in_a_folder_with_a_later_checkpoint_is_refused(
+    tiny_demo_file, tmp_path, compose_train, tiny_overrides
+):
+    from viden.models.io import CheckpointError
+
+    train(compose_train(tmp_path, tiny_overrides(tiny_demo_file, "viden", "trainer.max_steps=2", "logger=none")))
+    last = tmp_path / "run" / "checkpoints" / "last.ckpt"
+    before = last.read_bytes()
+    with pytest.raises(CheckpointError) as e:  # the same hydra.run.dir, no ckpt_path: it would start at step 0
+        train(compose_train(tmp_path, tiny_overrides(tiny_demo_file, "viden", "logger=none")))
+    assert str(e.value).startswith(f"{last}: holds step 2 and this run starts at step 0") and "ckpt_path=" in str(
+        e.value
+    )
+    assert last.read_bytes() == before
+
+
+def test_the_interrupt_checkpoint_is_never_behind_the_one_on_disk_nor_written_before_training(tmp_path):
+    from types import SimpleNamespace
+
+    from viden.training.callbacks import CheckpointOnInterrupt
+    from viden.training.module import NonFiniteLossError
+
+    cb = CheckpointOnInterrupt(str(tmp_path))
+    torch.save({"global_step": 5}, cb.path)
+    saved = []
+    trainer = SimpleNamespace(state=SimpleNamespace(fn="fit"), global_step=0, save_checkpoint=saved.append)
+    cb.on_exception(trainer, None, FileNotFoundError("data"))  # before on_train_start: a failed resume / setup
+    cb.on_train_start(trainer, None)
+    trainer.global_step = 3
+    cb.on_exception(trainer, None, KeyboardInterrupt())  # behind the file on disk
+    trainer.global_step = 8
+    cb.on_exception(trainer, None, NonFiniteLossError("nan"))  # diverged
+    assert saved == []
+    cb.on_exception(trainer, None, KeyboardInterrupt())
+    assert saved == [cb.path]
+
+
+class PoisonLabels(L.Callback):
+    """Makes the labels of the batch at ``step`` NaN, as a demo file with NaN poses would."""
+
+    def __init__(self, step: int):
+        self.step = step
+
+    def on_train_batch_start(self, trainer, pl_module, batch, batch_idx):
+        if trainer.global_step == self.step:
+            batch["waypoints"].fill_(float("nan"))
+
+
+def test_a_non_finite_loss_stops_training_with_a_clear_error(tiny_demo_file, tmp_path, compose_train, tiny_overrides):
+    from viden.training.module import NonFiniteLossError
+
+    cfg = compose_train(tmp_path, tiny_overrides(tiny_demo_file, "viden", "logger=none"))
+    with open_dict(cfg):
+        cfg.callbacks.poison = {"_target_": f"{__name__}.PoisonLabels", "step": 2}
+    with pytest.raises(NonFiniteLossError, match=r"train/loss is nan at step 2 \(epoch 0, batch 2\)"):
+        train(cfg)
+    ckpts = tmp_path / "run" / "checkpoints"
+    assert sorted(p.name for p in ckpts.iterdir()) == ["last.ckpt"]  # no "best" of a NaN model
+    last = torch.load(ckpts / "last.ckpt", weights_only=True)
+    assert last["global_step"] == 2 and all(torch.isfinite(v).all() for v in last["state_dict"].values())

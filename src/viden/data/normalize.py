@@ -59,6 +59,11 @@ class Normalizer(nn.Module):
         d = d.reshape(-1, 2)
         if d.shape[0] == 0:
             raise ValueError("Normalizer.fit: no valid (unmasked) waypoint steps to fit on")
+        bad = int((~torch.isfinite(d)).any(-1).sum())
+        if bad:
+            raise ValueError(
+                f"Normalizer.fit: {bad} of {d.shape[0]} waypoint steps are NaN/inf, expected finite labels"
+            )
         speed = float(d.norm(dim=-1).max().clamp_min(margin))
         return cls(d.min(0).values - margin, d.max(0).values + margin, speed)
 

@@ -1,7 +1,8 @@
 """``PolicyModule``: the one LightningModule for every policy. It only adds steps, logging, optimisers and EMA.
 
 - Training: ``policy.compute_loss(batch)["loss"]``; the EMA copy (ema-pytorch) is updated after every
-  optimizer step. Gradient clipping is the Trainer's (``gradient_clip_val``).
+  optimizer step. Gradient clipping is the Trainer's (``gradient_clip_val``). A non-finite loss stops
+  training with a :class:`NonFiniteLossError` before the optimizer step (the weights stay finite).
 - Validation, with the EMA weights: the loss, and trajectories sampled with fixed per-batch noise,
   denormalised to metres and scored (ADE, FDE, final heading error) twice: with each sample's own goal
   (``val/ade`` ...) and with every goal masked (``val/ade_masked`` ...). A few trajectories are plotted
@@ -31,6 +32,10 @@ log = logging.getLogger(__name__)
 
 WEIGHTS_PREFIX = "policy."
 EMA_PREFIX = "ema.ema_model."
+
+
+class NonFiniteLossError(FloatingPointError):
+    """Training stopped because the loss became NaN or infinite (before an optimizer step spreads it)."""
 
 
 class PolicyModule(L.LightningModule):
@@ -92,6 +97,12 @@ class PolicyModule(L.LightningModule):
 
     def training_step(self, batch: dict[str, Tensor], batch_idx: int) -> Tensor:
         loss = self.policy.compute_loss(batch)["loss"]
+        if not torch.isfinite(loss).all():
+            raise NonFiniteLossError(
+                f"train/loss is {loss.detach().float().cpu().tolist()} at step {self.global_step} (epoch "
+                f"{self.current_epoch}, batch {batch_idx}): training stopped before the weights become non-finite; "
+                "check the demo files (`viden info <file>`) and the learning rate (module.optimizer.lr)"
+            )
         self.log("train/loss", loss, prog_bar=True, batch_size=batch[keys.WAYPOINTS].shape[0])
         return loss
 

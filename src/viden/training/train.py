@@ -6,7 +6,8 @@ The config groups used: ``data`` (a LightningDataModule), ``model`` (the policy)
 ``ckpt_path`` (resume a run from its checkpoint, e.g. ``<run>/checkpoints/last.ckpt``: same config,
 continues the step count, optimizer and schedule) and the optional ``finetune.init_ckpt`` (start a
 new run from another run's EMA weights *and its normaliser*, so that the actions keep their scale;
-used by ``experiment=finetune_indoor``).
+used by ``experiment=finetune_indoor``). A run never writes a checkpoint behind one already in its
+checkpoint folder (``viden.training.callbacks.refuse_rollback``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from lightning.pytorch.callbacks import LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
 from viden.models.io import load_policy
+from viden.training.callbacks import refuse_rollback
 
 log = logging.getLogger(__name__)
 
@@ -68,6 +70,7 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     if not loggers:  # LearningRateMonitor refuses to run without a logger
         callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
     trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    refuse_rollback(callbacks, cfg.get("ckpt_path"))
 
     trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
 
