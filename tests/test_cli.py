@@ -111,3 +111,45 @@ def test_show_refuses_an_image_type_it_cannot_write(tiny_demo_file, capsys):
     assert (
         err == f"viden show: error: {out}: cannot write '.bmp' images, expected ('.png', '.gif')" and not out.exists()
     )
+
+
+def _spoil(path, edit) -> None:
+    """Edits a demo file in place with h5py, past the writer's checks (as another tool might write it)."""
+    with h5py.File(path, "r+") as f:
+        edit(f)
+
+
+@pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (lambda f: f["demo_001/pose"].__setitem__(7, [np.nan, 0.0, 0.0]),
+         "demo 'demo_001', field 'pose': frame 7 is [nan, 0.0, 0.0] (1 such frames), expected finite odometry"),
+        (lambda f: (f["demo_000/target_visible"].__setitem__(3, True), f["demo_000/target"].__setitem__(3, np.nan)),
+         "demo 'demo_000', field 'target': frame 3 is marked visible but target is [nan, nan], expected finite"),
+        (lambda f: f.attrs.__setitem__("rate_hz", np.inf), "rate_hz = inf, expected a positive finite number"),
+        (lambda f: [f.__delitem__(k) for k in list(f)], "holds no demos, expected at least one demo group"),
+    ],
+)  # fmt: skip
+def test_info_and_training_refuse_bad_values_naming_file_demo_field_value(tiny_demo_file, capsys, edit, needle):
+    from viden.data.datamodule import DemoDataModule
+    from viden.data.demofile import DemoFileError
+
+    _spoil(tiny_demo_file, edit)
+    before = tiny_demo_file.read_bytes()
+    assert main(["info", str(tiny_demo_file)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"viden info: error: {tiny_demo_file}: ") and needle in err and err.count("\n") == 0
+    dm = DemoDataModule(tiny_demo_file, image_size=(32, 32), context=2, horizon=8, min_future=4)
+    with pytest.raises(DemoFileError, match="expected"):
+        dm.setup("fit")  # a training run stops here, before any step
+    assert tiny_demo_file.read_bytes() == before
+
+
+def test_a_writer_that_wrote_no_demos_makes_no_file(tmp_path):
+    from viden.camera import Intrinsics
+    from viden.data.demofile import DemoFileError, write_demos
+
+    out = tmp_path / "empty.h5"
+    with pytest.raises(DemoFileError, match="no demos were written, expected at least one"):
+        write_demos(out, [], Intrinsics.zed_mini(8, 8), 10.0, "test")
+    assert list(tmp_path.iterdir()) == []

@@ -32,7 +32,8 @@ noise), one core: raw 18.1 KiB/frame; lzf+shuffle 10.7 KiB, ~21k random frame re
 HDF5 reader has it; lzf is h5py-only) at a read speed far above what training needs
 (``benchmarks/bench_data_io.py``).
 
-Reading validates the whole layout on open (attributes, dtypes, shapes, lengths, tasks, stamps) and raises
+Reading validates the whole layout on open (attributes, dtypes, shapes, lengths, tasks, stamps, and the
+values the writer checks: finite poses, finite targets where visible, a finite rate) and raises
 :class:`DemoFileError` naming the file, the demo, the field, the value found and what was expected.
 :class:`DemoFile` opens the HDF5 file lazily and pickles as its path, so each DataLoader worker reopens it.
 """
@@ -134,15 +135,23 @@ def _check_demo(demo: Demo, camera: Intrinsics, path: Path) -> None:
     if demo.bbox is not None and np.asarray(demo.bbox).shape != (T, 4):
         raise DemoFileError(f"{_where(path, did, 'bbox')}: shape {np.asarray(demo.bbox).shape}, expected ({T}, 4)")
     _check_stamps(np.asarray(demo.stamp, dtype=np.float64), path, did)
-    vis = np.asarray(demo.target_visible, dtype=bool)
-    bad = np.flatnonzero(vis & ~np.isfinite(np.asarray(demo.target, dtype=np.float64)).all(axis=1))
+    _check_values(np.asarray(demo.pose), np.asarray(demo.target), np.asarray(demo.target_visible), path, did)
+
+
+def _check_values(pose: np.ndarray, target: np.ndarray, visible: np.ndarray, path: Path, did: str) -> None:
+    """Finite odometry in every frame, and a finite target in every frame marked visible (on write and read)."""
+    bad = np.flatnonzero(~np.isfinite(np.asarray(pose, dtype=np.float64)).all(axis=1))
+    if bad.size:
+        raise DemoFileError(
+            f"{_where(path, did, 'pose')}: frame {bad[0]} is {np.asarray(pose)[bad[0]].tolist()} "
+            f"({bad.size} such frames), expected finite odometry"
+        )
+    bad = np.flatnonzero(np.asarray(visible, dtype=bool) & ~np.isfinite(np.asarray(target, dtype=np.float64)).all(1))
     if bad.size:
         raise DemoFileError(
             f"{_where(path, did, 'target')}: frame {bad[0]} is marked visible but target is "
-            f"{np.asarray(demo.target)[bad[0]].tolist()}, expected finite values"
+            f"{np.asarray(target)[bad[0]].tolist()}, expected finite values"
         )
-    if not np.isfinite(np.asarray(demo.pose, dtype=np.float64)).all():
-        raise DemoFileError(f"{_where(path, did, 'pose')}: contains NaN/inf, expected finite odometry")
 
 
 def _check_stamps(stamp: np.ndarray, path: Path, did: str) -> None:
@@ -322,9 +331,12 @@ class DemoWriter:
         log.debug("wrote demo %s (%d frames) to %s", demo.demo_id, T, self._tmp)
 
     def close(self) -> None:
-        """Finishes the file and renames it over the target."""
+        """Finishes the file and renames it over the target (refused when it would hold no demos)."""
         if self._file is None:
             return
+        if len(self._file) == 0:
+            self.abort()
+            raise DemoFileError(f"{self.path}: no demos were written, expected at least one; the file was not made")
         try:
             self._file.close()
             self._file = None
@@ -387,6 +399,8 @@ class DemoFile:
         try:
             self._read_root(f)
             self.demo_ids = sorted(f.keys())
+            if validate and not self.demo_ids:
+                raise DemoFileError(f"{self.path}: holds no demos, expected at least one demo group")
             for did in self.demo_ids:
                 self._lengths[did] = self._check_group(f, did) if validate else int(f[did]["stamp"].shape[0])
         except (OSError, KeyError, RuntimeError) as e:  # h5py reports a damaged file as one of these
@@ -442,8 +456,8 @@ class DemoFile:
         if not isinstance(version, (int, np.integer)) or int(version) != FORMAT_VERSION:
             raise DemoFileError(f"{self.path}: format_version = {version!r}, expected {FORMAT_VERSION}")
         rate = a["rate_hz"]
-        if not isinstance(rate, (float, int, np.floating, np.integer)) or not float(rate) > 0:
-            raise DemoFileError(f"{self.path}: rate_hz = {rate!r}, expected a positive number")
+        if not isinstance(rate, (float, int, np.floating, np.integer)) or not 0 < float(rate) < math.inf:
+            raise DemoFileError(f"{self.path}: rate_hz = {_as_py(rate)!r}, expected a positive finite number")
         self.rate_hz = float(rate)
         try:
             self.camera = Intrinsics.from_dict(json.loads(_as_str(a["camera"])))
@@ -476,6 +490,7 @@ class DemoFile:
                 shape = (T, 4) if name == "bbox" else (T, *ds.shape[1:3], 3)
                 self._check_ds(ds, did, name, dtype, shape)
         _check_stamps(g["stamp"][()], self.path, did)
+        _check_values(g["pose"][()], g["target"][()], g["target_visible"][()], self.path, did)
         return T
 
     def _check_ds(self, ds, did: str, name: str, dtype: np.dtype, shape: tuple) -> None:
