@@ -5,7 +5,9 @@ resize ignoring invalid pixels, ``depth / max_depth`` clipped to [0, 1]), locate
 the depth when no target is given (``viden.demos.target.target_from_box``), encodes the new frame once
 and buffers its features, picks the context frames at the trained spacing, updates the memory of the
 last detection, sets the intermediate goal (:mod:`viden.deploy.context`), runs the 5-step DDIM planner
-and denormalises with the robot's beta. Everything that is unsafe ends in ``stop=True`` with a reason.
+and denormalises with the robot's beta; the trajectory is then held to the robot's limits (step length,
+yaw rate, no sideways steps for a non-holonomic robot). Everything that is unsafe ends in ``stop=True``
+with a reason.
 
 Backends: eager PyTorch (``from_policy`` / ``from_checkpoint``) or an exported artifact
 (``from_artifact``: ONNX Runtime, needing neither torch nor the training code, or TorchScript).
@@ -288,20 +290,33 @@ class PolicyRunner:
             rgb_size: (W, H) of the image ``box`` refers to, when not the depth image.
 
         Returns:
-            A :class:`RunnerOutput`; ``stop=True`` with a reason for stale / non-monotonic stamps,
-            non-finite inputs or outputs and steps slower than ``timeout_ms``.
+            A :class:`RunnerOutput`: ``stop=True`` with a reason for stale, future or non-monotonic stamps
+            (one far behind the previous frame also resets the context and memory), malformed or non-finite
+            inputs (any type: the step never raises on them), non-finite outputs and steps slower than
+            ``timeout_ms``; else a trajectory within the robot's limits (``safety.clip_steps``: step length
+            beta, yaw rate ``max_ang``, no sideways steps for a non-holonomic robot).
         """
         start = time.perf_counter()
         s = self.settings
-        stamp = float(stamp)
         if now is None and self.clock is not None:
             now = float(self.clock())
-        depth = np.asarray(depth, dtype=np.float32)
-        arrays = [None if a is None else np.asarray(a, dtype=np.float64).reshape(-1) for a in (target, box, odom)]
-        target, box, odom = arrays
-        reason = check_stamp(stamp, self.buffer.last_stamp, now, s.max_frame_age) or check_inputs(depth, *arrays)
+        last = self.buffer.last_stamp
+        reason = check_stamp(stamp, last, now, s.max_frame_age)
+        if reason and last is not None and _behind(last, stamp) > s.max_frame_age:
+            # Far behind the previous frame: the clock jumped back, or that frame's stamp was bogus (far
+            # future). Its context and memory are of no use; forgetting them lets the next frames through.
+            self.buffer.reset()
+            self.memory.reset()
+            reason += "; the clock jumped back: context and memory reset"
+        reason = reason or check_inputs(depth, target, box, odom, rgb_size)
         if reason:
             return self._stop(reason, start)
+        stamp = float(stamp)
+        depth = np.asarray(depth, dtype=np.float32)
+        target, box, odom = (
+            None if a is None else np.asarray(a, dtype=np.float64).reshape(-1) for a in (target, box, odom)
+        )
+        rgb_size = None if rgb_size is None else (int(rgb_size[0]), int(rgb_size[1]))
         if target is None and box is not None:
             target = self.locate(box, depth, rgb_size)
         x = self.preprocess(depth)  # (1, H, W)
@@ -317,14 +332,19 @@ class PolicyRunner:
         goal, goal_mask = deploy_goal(None if target is None else tgt, mem, s.goal_lambda)
         if noise is None:
             noise = self.rng.standard_normal((s.horizon, 4)).astype(np.float32)
-        noise = np.asarray(noise, np.float32)
+        try:
+            noise = np.asarray(noise, np.float32)
+        except (TypeError, ValueError):
+            return self._stop(
+                f"noise must be a finite ({s.horizon}, 4) array, got {type(noise).__name__}", start, target
+            )
         if noise.shape != (s.horizon, 4) or not np.isfinite(noise).all():
             return self._stop(f"noise must be finite with shape ({s.horizon}, 4), got {noise.shape}", start, target)
         action, waypoints = self.backend.plan(self._inputs(frame, ctx, mem, goal, goal_mask, noise))
         reason = check_outputs(action, waypoints)
         if reason:
             return self._stop(reason, start, target)
-        full = clip_steps(waypoints, s.beta)
+        full = clip_steps(waypoints, s.beta, s.max_ang * s.frame_dt, s.holonomic)
         latency = (time.perf_counter() - start) * 1e3
         if latency > s.timeout_ms:
             return self._stop(f"timeout: step took {latency:.1f} ms (limit {s.timeout_ms:.1f} ms)", start, target)
@@ -342,3 +362,11 @@ class PolicyRunner:
             goal_mask=goal_mask,
             target=None if target is None else tgt,
         )
+
+
+def _behind(last: float, stamp) -> float:
+    """Seconds ``stamp`` lies before ``last`` (0 when it is not a number)."""
+    try:
+        return last - float(stamp)
+    except (TypeError, ValueError):
+        return 0.0
