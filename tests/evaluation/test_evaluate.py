@@ -161,3 +161,20 @@ def test_the_regression_baselines_are_evaluated_closed_loop(baseline_ckpts, scen
     assert all(r["success"] + r["collision"] + r["timeout"] == 1 and r["stops"] == 0 for r in rows)
     assert all(r["frames"] > 0 for r in rows)
     assert "| bc_convmlp |" in (out / "results.md").read_text()
+
+
+def test_a_scene_the_robot_starts_stuck_in_is_refused_before_any_trial(tmp_path, helpers):
+    from viden.sim.scene import SceneError
+
+    folder = tmp_path / "courses"
+    folder.mkdir()
+    (folder / "tight.yaml").write_text(  # loads (a TurtleBot fits), but a Go2 (radius 0.35 m) starts in the tree
+        "name: tight\nrobot_start: [0, 0, 0]\ntarget: {start: [4, 0]}\n"
+        "obstacles:\n  - {type: cylinder, x: 0, y: 0.5, radius: 0.3}\n"
+    )
+    with pytest.raises(SceneError) as e:
+        _eval(helpers, tmp_path, "checkpoint=straight", "suite=scenes", f"suite.path={folder}")
+    assert str(e.value).startswith("scene tight (suite ") and "a robot of radius 0.35 m inside obstacles[0]" in str(
+        e.value
+    )
+    assert not (tmp_path / "eval" / "results.json").exists()

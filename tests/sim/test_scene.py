@@ -58,3 +58,45 @@ def test_bad_field_names_file_field_value(tmp_path, edit, needle):
         load_scene(p)
     assert needle in str(e.value)
     assert "bad.yaml" in str(e.value)
+
+
+BOX_AROUND_THE_HUMAN = [
+    {"type": "wall", "start": a, "end": b}
+    for a, b in (([2, 0], [4, 0]), ([4, 0], [4, 2]), ([4, 2], [2, 2]), ([2, 2], [2, 0]))
+]
+
+
+@pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (lambda d: d.update(robot_start=[0.1, 0.2, 0.0]),
+         "robot_start [0.1, 0.2] puts a robot of radius 0.1 m inside obstacles[0], expected a start clear"),
+        (lambda d: d["target"].update(start=[1.0, 2.0]),
+         "target.start [1.0, 2.0] puts the human's centre inside obstacles[1]"),
+        (lambda d: d.update(robot_start=[5.95, 0.0, 0.0]),
+         "robot_start [5.95, 0.0] puts a robot of radius 0.1 m inside the fence"),
+        (lambda d: d.update(robot_start=[7.0, 0.0, 0.0]),
+         "robot_start [7.0, 0.0] is outside bounds [-6.0, -6.0, 6.0, 6.0], expected inside the arena"),
+        (lambda d: d["target"].update(path=[[3.0, -1.0], [9.0, 9.0]]), "target.path[1] [9.0, 9.0] is outside bounds"),
+        (lambda d: d["obstacles"].extend(BOX_AROUND_THE_HUMAN),
+         "no path from robot_start [-5.0, 0.25] to the human at [3.0, 1.0] for a robot of radius 0.1 m"),
+        (lambda d: d.update(time_limit=1e12),
+         "time_limit must be at most 600 s (an episode must end), got 1000000000000.0"),
+    ],
+)  # fmt: skip
+def test_a_scene_that_cannot_be_played_is_refused_at_load(tmp_path, edit, needle):
+    d = _scene().to_dict()
+    edit(d)
+    p = tmp_path / "unplayable.yaml"
+    p.write_text(yaml.safe_dump(d))
+    with pytest.raises(SceneError) as e:
+        load_scene(p)
+    assert str(e.value).startswith("scene unplayable.yaml: ") and needle in str(e.value)
+
+
+def test_a_yaml_syntax_error_names_the_file_and_line(tmp_path):
+    p = tmp_path / "typo.yaml"
+    p.write_text("name: typo\nrobot_start: [0, 0, 0\ntarget: {start: [4, 0]}\n")
+    with pytest.raises(SceneError) as e:
+        load_scene(p)
+    assert str(e.value).startswith("scene typo.yaml: not valid YAML") and f'in "{p}", line 2' in str(e.value)

@@ -32,6 +32,7 @@ from viden.evaluation.reference import is_reference
 from viden.evaluation.report import markdown, merge_results, summarize, write_results
 from viden.evaluation.suites import Suite, load_suite, make_trials
 from viden.sim.detector import DetectorParams
+from viden.sim.playable import check_starts
 
 log = logging.getLogger(__name__)
 
@@ -192,6 +193,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     else:
         for c, meta in zip(checkpoints, metas):
             check_runnable(c, meta)
+        for lv in suite.levels:  # before any trial: a start inside an obstacle would count as the policy's failure
+            for scene in lv.scenes:
+                check_starts(scene, f"{scene.name} (suite {suite.name}, level {lv.name})", robot.radius)
         workers = int(cfg.workers) if cfg.workers else default_workers()
         artifacts = export_artifacts(checkpoints, robot, out, str(cfg.backend))
         summary, trials, wall = evaluate_closed_loop(

@@ -7,7 +7,7 @@ A scene file looks like this (every field but ``name``, ``robot_start`` and ``ta
     environment: outdoor
     bounds: [-6, -6, 6, 6]          # xmin, ymin, xmax, ymax of the arena (planner raster, plots)
     fence: true                     # the bounds are a 1 m fence: an obstacle, seen in depth (false = open)
-    time_limit: 40.0                # seconds
+    time_limit: 40.0                # seconds (at most 600)
     goal_radius: 1.0                # success: robot centre within this distance of the human's centre
     lighting: normal                # normal | low
     robot_start: [-5.0, 0.0, 0.0]   # x, y, yaw
@@ -28,7 +28,9 @@ A scene file looks like this (every field but ``name``, ``robot_start`` and ``ta
         - {obstacle: {type: box, x: 0, y: 2, length: 0.6, width: 0.6, height: 0.8},
            t: 4.0, velocity: [0.0, -0.5], duration: 2.0}
 
-Loading validates every field and raises :class:`SceneError` naming the file, field and value.
+Loading validates every field (``time_limit`` at most :data:`MAX_TIME_LIMIT`) and that the scene can be played
+(``viden.sim.playable``: starts inside the arena and clear of obstacles, the human reachable), and raises
+:class:`SceneError` naming the file, field and value.
 """
 
 from __future__ import annotations
@@ -41,6 +43,7 @@ from typing import Any
 import yaml
 
 LIGHTING = ("normal", "low")
+MAX_TIME_LIMIT = 600.0  # seconds: 6000 camera frames; Table I's scenes last 30-40 s
 
 
 class SceneError(ValueError):
@@ -205,13 +208,24 @@ def _obstacle_dict(o: Obstacle) -> dict[str, Any]:
 
 
 def load_scene(path: str | Path) -> Scene:
-    """Reads and validates a scene YAML file; raises :class:`SceneError` naming file, field and value."""
+    """Reads and validates a scene YAML file, and checks it can be played (``viden.sim.playable``).
+
+    Raises:
+        SceneError: naming the file, the field and the value (a syntax error: the file, line and column).
+    """
+    from viden.sim.playable import check_playable  # (it builds worlds of scenes)
+
     path = Path(path)
     try:
-        data = yaml.safe_load(path.read_text())
+        with open(path) as f:  # an open file: PyYAML's marks then name it
+            data = yaml.safe_load(f)
+    except (OSError, UnicodeDecodeError) as e:
+        raise SceneError(f"scene {path}: cannot read it ({e})") from e
     except yaml.YAMLError as e:
         raise SceneError(f"scene {path.name}: not valid YAML: {e}") from e
-    return _SceneReader(path.name).scene(data)
+    scene = _SceneReader(path.name).scene(data)
+    check_playable(scene, path.name)
+    return scene
 
 
 def save_scene(scene: Scene, path: str | Path) -> Path:
@@ -260,6 +274,14 @@ class _SceneReader:
         if low == ">=0" and not v >= 0:
             raise self.fail(name, "must be >= 0", v)
         return float(v)
+
+    def time_limit(self, d: dict) -> float:
+        t = self.num(d, "time_limit", "", 40.0, ">0")
+        if t > MAX_TIME_LIMIT:
+            raise self.fail(
+                "time_limit", f"must be at most {MAX_TIME_LIMIT:g} s (an episode must end)", d["time_limit"]
+            )
+        return t
 
     def vec(self, v: Any, name: str, n: int) -> tuple[float, ...]:
         ok = isinstance(v, (list, tuple)) and len(v) == n
@@ -395,7 +417,7 @@ class _SceneReader:
             environment=strings["environment"],
             bounds=bounds,
             fence=fence,
-            time_limit=self.num(d, "time_limit", "", 40.0, ">0"),
+            time_limit=self.time_limit(d),
             goal_radius=self.num(d, "goal_radius", "", 1.0, ">0"),
             lighting=strings["lighting"],
             pushes=pushes,
