@@ -36,3 +36,28 @@ def test_trainer_configs(compose_train, tmp_path):
     cpu = compose_train(tmp_path, ["trainer=cpu", "data=h5", "data.path=x.h5"]).trainer
     trainer = instantiate(cpu, logger=False, enable_checkpointing=False)
     assert trainer.gradient_clip_val == 1.0 and trainer.max_epochs == 30
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        (
+            "trainer.max_epochs=abc",
+            "trainer.max_epochs = 'abc' (str), expected int or None (lightning.pytorch.Trainer)",
+        ),
+        ("data.batch_size=1.5", "data.batch_size = 1.5 (float), expected int (viden.data.datamodule.DemoDataModule)"),
+        (
+            "model.config.dropout=none",
+            "model.config.dropout = 'none' (str), expected float (viden.models.viden.VidenConfig)",
+        ),
+    ],
+)
+def test_a_mistyped_override_names_its_key_before_anything_runs(
+    override, message, tiny_demo_file, tmp_path, compose_train, tiny_overrides
+):
+    from viden.training.train import train
+
+    cfg = compose_train(tmp_path, tiny_overrides(tiny_demo_file, "viden", override))
+    with pytest.raises(ValueError) as e:
+        train(cfg)
+    assert str(e.value) == message and not (tmp_path / "run" / "checkpoints").exists()

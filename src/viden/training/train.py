@@ -22,6 +22,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from viden.models.io import load_policy
 from viden.training.callbacks import refuse_rollback
+from viden.training.config_types import check_types
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +50,8 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
         L.seed_everything(cfg.seed, workers=True)
     config = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
     config.pop("hydra", None)
+    for group in ("data", "model", "module", "trainer"):  # a bad override names its key before anything runs
+        check_types(config.get(group), group)
     model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
 
     log.info("data: %s", cfg.data.get("_target_"))
