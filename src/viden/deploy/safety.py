@@ -102,9 +102,7 @@ def check_outputs(*arrays: np.ndarray) -> str | None:
     return None
 
 
-def clip_steps(
-    waypoints: np.ndarray, beta: float, max_turn: float | None = None, holonomic: bool = True
-) -> np.ndarray:
+def clip_steps(waypoints: np.ndarray, beta: float, max_turn: float | None = None, holonomic: bool = True) -> np.ndarray:
     """A trajectory within a robot's limits, rebuilt step by step from the origin.
 
     - Every step is at most ``beta`` metres long; a holonomic robot's keeps its direction.
