@@ -21,14 +21,19 @@ use this to avoid a float copy), with the same clipping at ``max_depth``. On rea
 
 Writing is streaming and atomic: :class:`DemoWriter` writes into a temporary file beside the target
 (a copy of the existing file when appending) and renames it over the target only when the ``with`` block
-ends without an exception; otherwise the temporary file is removed and the original is untouched.
+ends without an exception; otherwise the temporary file is removed and the original is untouched. A
+temporary file left by a writer that was killed (``.<name>.<host>-<pid>.<random>.tmp``, its process gone)
+is removed by the next writer of the same target. A target that is a folder is refused, and so is an
+existing file unless the writer appends to it or was told to replace it (``overwrite``; the importers and
+``viden synth`` default to refusing: ``--force``).
 Compression: gzip level 1 with the shuffle filter. Measured on real Kinect depth resized to 96x96 (+-3 mm
 noise), one core: raw 18.1 KiB/frame; lzf+shuffle 10.7 KiB, ~21k random frame reads/s; gzip-1+shuffle
 9.6 KiB, ~13k reads/s, ~4k frame writes/s; gzip-4 barely smaller and slower. gzip wins on portability (any
 HDF5 reader has it; lzf is h5py-only) at a read speed far above what training needs
 (``benchmarks/bench_data_io.py``).
 
-Reading validates the whole layout on open (attributes, dtypes, shapes, lengths, tasks, stamps) and raises
+Reading validates the whole layout on open (attributes, dtypes, shapes, lengths, tasks, stamps, and the
+values the writer checks: finite poses, finite targets where visible, a finite rate) and raises
 :class:`DemoFileError` naming the file, the demo, the field, the value found and what was expected.
 :class:`DemoFile` opens the HDF5 file lazily and pickles as its path, so each DataLoader worker reopens it.
 """
@@ -36,12 +41,14 @@ Reading validates the whole layout on open (attributes, dtypes, shapes, lengths,
 from __future__ import annotations
 
 import contextlib
+import glob
 import json
 import logging
 import math
 import os
 import re
 import shutil
+import socket
 import tempfile
 from collections.abc import Iterable, Iterator
 from pathlib import Path
@@ -128,15 +135,23 @@ def _check_demo(demo: Demo, camera: Intrinsics, path: Path) -> None:
     if demo.bbox is not None and np.asarray(demo.bbox).shape != (T, 4):
         raise DemoFileError(f"{_where(path, did, 'bbox')}: shape {np.asarray(demo.bbox).shape}, expected ({T}, 4)")
     _check_stamps(np.asarray(demo.stamp, dtype=np.float64), path, did)
-    vis = np.asarray(demo.target_visible, dtype=bool)
-    bad = np.flatnonzero(vis & ~np.isfinite(np.asarray(demo.target, dtype=np.float64)).all(axis=1))
+    _check_values(np.asarray(demo.pose), np.asarray(demo.target), np.asarray(demo.target_visible), path, did)
+
+
+def _check_values(pose: np.ndarray, target: np.ndarray, visible: np.ndarray, path: Path, did: str) -> None:
+    """Finite odometry in every frame, and a finite target in every frame marked visible (on write and read)."""
+    bad = np.flatnonzero(~np.isfinite(np.asarray(pose, dtype=np.float64)).all(axis=1))
+    if bad.size:
+        raise DemoFileError(
+            f"{_where(path, did, 'pose')}: frame {bad[0]} is {np.asarray(pose)[bad[0]].tolist()} "
+            f"({bad.size} such frames), expected finite odometry"
+        )
+    bad = np.flatnonzero(np.asarray(visible, dtype=bool) & ~np.isfinite(np.asarray(target, dtype=np.float64)).all(1))
     if bad.size:
         raise DemoFileError(
             f"{_where(path, did, 'target')}: frame {bad[0]} is marked visible but target is "
-            f"{np.asarray(demo.target)[bad[0]].tolist()}, expected finite values"
+            f"{np.asarray(target)[bad[0]].tolist()}, expected finite values"
         )
-    if not np.isfinite(np.asarray(demo.pose, dtype=np.float64)).all():
-        raise DemoFileError(f"{_where(path, did, 'pose')}: contains NaN/inf, expected finite odometry")
 
 
 def _check_stamps(stamp: np.ndarray, path: Path, did: str) -> None:
@@ -151,6 +166,52 @@ def _check_stamps(stamp: np.ndarray, path: Path, did: str) -> None:
             )
     if not np.isfinite(stamp).all():
         raise DemoFileError(f"{_where(path, did, 'stamp')}: contains NaN/inf, expected finite seconds")
+
+
+def check_out_path(
+    path, append: bool = False, overwrite: bool = False, how: str = "append=True adds demos, overwrite=True replaces it"
+) -> Path:
+    """Raises :class:`DemoFileError` unless ``path`` may be written as a demo file; returns it as a Path.
+
+    A folder is never a demo file; an existing file is only written when appended to (it must then be a valid
+    demo file) or when ``overwrite``.
+
+    Args:
+        path: the demo file to write.
+        append: the writer will add to an existing file.
+        overwrite: the writer may replace an existing file.
+        how: what the caller can do about an existing file (named in the error).
+    """
+    path = Path(path)
+    if path.is_dir():
+        raise DemoFileError(f"{path}: is a folder, expected the path of a demo file (.h5) to write")
+    if path.exists() and not (append or overwrite):
+        raise DemoFileError(f"{path}: exists already and would be replaced; refused ({how})")
+    if path.exists() and append:
+        DemoFile(path).close()  # validates it
+    return path
+
+
+def _tmp_prefix(path: Path) -> str:
+    """``.<name>.<host>-`` : the temporary files of ``path``'s writers on this host (the pid follows)."""
+    host = re.sub(r"[^A-Za-z0-9]", "-", socket.gethostname()) or "host"
+    return f".{path.name}.{host}-"
+
+
+def _remove_orphans(path: Path) -> None:
+    """Removes the temporary files of ``path`` left by writers on this host whose process has gone (killed)."""
+    prefix = _tmp_prefix(path)
+    for tmp in path.parent.glob(f"{glob.escape(prefix)}*.tmp"):
+        pid = tmp.name[len(prefix) :].split(".", 1)[0]
+        if not pid.isdigit() or int(pid) == os.getpid():
+            continue
+        try:
+            os.kill(int(pid), 0)
+        except ProcessLookupError:
+            log.info("removing %s, left by a writer (pid %s) that is gone", tmp, pid)
+            tmp.unlink(missing_ok=True)
+        except PermissionError:  # the process exists (someone else's)
+            continue
 
 
 def _write_root_attrs(f: h5py.File, camera: Intrinsics, rate_hz: float, source: str) -> None:
@@ -175,10 +236,13 @@ class DemoWriter:
         rate_hz: frame rate of the demos.
         source: free text for the file's ``source`` attribute.
         append: keep the demos of an existing file (its camera and rate must match). A missing file is created.
+        overwrite: replace an existing file (when not appending); False refuses one (:func:`check_out_path`).
     """
 
-    def __init__(self, path, camera: Intrinsics, rate_hz: float, source: str, append: bool = False):
-        self.path = Path(path)
+    def __init__(
+        self, path, camera: Intrinsics, rate_hz: float, source: str, append: bool = False, overwrite: bool = True
+    ):
+        self.path = check_out_path(path, append, overwrite)
         self.camera = camera
         self.rate_hz = float(rate_hz)
         self.source = str(source)
@@ -205,7 +269,9 @@ class DemoWriter:
         if self._file is not None:
             return
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        _remove_orphans(self.path)
+        prefix = f"{_tmp_prefix(self.path)}{os.getpid()}."
+        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=".tmp", dir=self.path.parent)
         os.close(fd)
         self._tmp = Path(tmp)
         umask = os.umask(0)
@@ -265,12 +331,19 @@ class DemoWriter:
         log.debug("wrote demo %s (%d frames) to %s", demo.demo_id, T, self._tmp)
 
     def close(self) -> None:
-        """Finishes the file and renames it over the target."""
+        """Finishes the file and renames it over the target (refused when it would hold no demos)."""
         if self._file is None:
             return
-        self._file.close()
-        self._file = None
-        os.replace(self._tmp, self.path)
+        if len(self._file) == 0:
+            self.abort()
+            raise DemoFileError(f"{self.path}: no demos were written, expected at least one; the file was not made")
+        try:
+            self._file.close()
+            self._file = None
+            os.replace(self._tmp, self.path)
+        except BaseException:
+            self.abort()
+            raise
         self._tmp = None
 
     def abort(self) -> None:
@@ -326,6 +399,8 @@ class DemoFile:
         try:
             self._read_root(f)
             self.demo_ids = sorted(f.keys())
+            if validate and not self.demo_ids:
+                raise DemoFileError(f"{self.path}: holds no demos, expected at least one demo group")
             for did in self.demo_ids:
                 self._lengths[did] = self._check_group(f, did) if validate else int(f[did]["stamp"].shape[0])
         except (OSError, KeyError, RuntimeError) as e:  # h5py reports a damaged file as one of these
@@ -381,8 +456,8 @@ class DemoFile:
         if not isinstance(version, (int, np.integer)) or int(version) != FORMAT_VERSION:
             raise DemoFileError(f"{self.path}: format_version = {version!r}, expected {FORMAT_VERSION}")
         rate = a["rate_hz"]
-        if not isinstance(rate, (float, int, np.floating, np.integer)) or not float(rate) > 0:
-            raise DemoFileError(f"{self.path}: rate_hz = {rate!r}, expected a positive number")
+        if not isinstance(rate, (float, int, np.floating, np.integer)) or not 0 < float(rate) < math.inf:
+            raise DemoFileError(f"{self.path}: rate_hz = {_as_py(rate)!r}, expected a positive finite number")
         self.rate_hz = float(rate)
         try:
             self.camera = Intrinsics.from_dict(json.loads(_as_str(a["camera"])))
@@ -415,6 +490,7 @@ class DemoFile:
                 shape = (T, 4) if name == "bbox" else (T, *ds.shape[1:3], 3)
                 self._check_ds(ds, did, name, dtype, shape)
         _check_stamps(g["stamp"][()], self.path, did)
+        _check_values(g["pose"][()], g["target"][()], g["target_visible"][()], self.path, did)
         return T
 
     def _check_ds(self, ds, did: str, name: str, dtype: np.dtype, shape: tuple) -> None:

@@ -321,6 +321,7 @@ def synthesize(
     scene_start_prob: float = 0.0,
     operator: str = "reactive",
     progress: bool = True,
+    overwrite: bool = True,
 ) -> Path:
     """Synthesizes a demo file of ``n_demos`` demonstrations (the paper: 120 demos of ~30 s, kappa = 20 %).
 
@@ -338,6 +339,8 @@ def synthesize(
             (``SynthSettings.scene_start_prob``).
         operator: "reactive" (the realisable operator) or "planner" (the privileged planner walks).
         progress: show a progress bar.
+        overwrite: replace an existing ``path`` (the default: a synthesized file is remade from its seed);
+            False refuses one (``viden synth`` without ``--force``).
 
     Returns:
         The path written.
@@ -367,9 +370,9 @@ def synthesize(
         workers,
     )
     frames = 0
-    with DemoWriter(
-        path, settings.camera, settings.rate_hz, source=synth_source(detector, scene_start_prob, operator)
-    ) as writer:
+    source = synth_source(detector, scene_start_prob, operator)
+    writer = DemoWriter(path, settings.camera, settings.rate_hz, source, overwrite=overwrite)
+    with writer:
         bar = tqdm(total=n_demos, desc="synth", unit="demo", disable=not progress)
         if workers > 1:
             with multiprocessing.get_context().Pool(min(workers, n_demos)) as pool:
