@@ -1,4 +1,4 @@
-"""The ``viden`` console script for data work: ``info``, ``import-bag``, ``import-folder`` (+ room for more).
+"""The ``viden`` console script for data work: ``info``, ``import-bag``, ``import-folder``, ``synth``, ``show``.
 
 Each subcommand is a small ``add_<name>(subparsers)`` function that declares its arguments and sets
 ``func`` to the function that runs it; :data:`COMMANDS` lists them in one place. A user error (a bad file,
@@ -60,6 +60,13 @@ def summarize(path) -> dict:
 
 
 def cmd_info(args) -> int:
+    if args.schema:
+        from viden.data.layout import schema, schema_markdown
+
+        print(json.dumps(schema(), indent=2) if args.json else schema_markdown().rstrip("\n"))
+        return 0
+    if args.file is None:
+        raise UserError("give a demo file to summarise, or --schema for the layout every demo file must have")
     s = summarize(args.file)
     if args.json:
         print(json.dumps(s, indent=2))
@@ -77,9 +84,12 @@ def cmd_info(args) -> int:
 
 
 def add_info(sub) -> None:
-    p = sub.add_parser("info", help="summarise a demo file")
-    p.add_argument("file", type=Path, help="demo file (HDF5)")
-    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p = sub.add_parser("info", help="summarise a demo file, or print the layout every demo file must have")
+    p.add_argument("file", type=Path, nargs="?", help="demo file (HDF5)")
+    p.add_argument("--json", action="store_true", help="print the summary (or the layout) as JSON")
+    p.add_argument(
+        "--schema", action="store_true", help="print the demo-file layout the reader checks (docs/design.md#demo-file)"
+    )
     p.set_defaults(func=cmd_info)
 
 

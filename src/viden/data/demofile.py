@@ -1,20 +1,12 @@
-"""The demo file: one HDF5 file per dataset, holding many demonstrations (layout in DESIGN.md).
+"""The demo file: one HDF5 file per dataset, holding many demonstrations.
 
-```
-/ attrs: format_version (int 1), rate_hz (float), camera (JSON of Intrinsics.to_dict()), source (str)
-/<demo_id>/ attrs: task ("target" | "explore"), environment, source, + the demo's extra scalar attrs
-    depth          (T, H, W) uint16 millimetres, 0 = invalid; chunks (1, H, W), compressed
-    pose           (T, 3) float64 (x, y, yaw) w.r.t. the demo's start pose
-    target         (T, 2) float32 body-frame target, NaN where unseen
-    target_visible (T,) bool
-    stamp          (T,) float64 seconds, strictly increasing
-    rgb            optional (T, h, w, 3) uint8 (any resolution; chunks (1, h, w, 3))
-    bbox           optional (T, 4) float32 (u_min, v_min, u_max, v_max) depth-image pixels, NaN where none
-```
+The layout (the root's and each demo group's attributes, the datasets with their dtypes and shapes) is the
+table of :mod:`viden.data.layout`: this module's reader checks it, ``viden info --schema`` prints it and
+``docs/design.md#demo-file`` shows it. A demo's group may carry further scalar attributes (``Demo.attrs``).
 
 Depth conversion on write (metres float32 -> uint16 mm): NaN, +-inf and values <= 0 become 0 (invalid);
-finite values beyond ``camera.max_depth`` are **clipped** to ``max_depth`` (DESIGN.md: "depth is clipped at
-max_depth"), so that "far" stays distinguishable from "no measurement" for the networks; the rest is
+finite values beyond ``camera.max_depth`` are **clipped** to ``max_depth`` (``docs/design.md#frames-and-units``),
+so that "far" stays distinguishable from "no measurement" for the networks; the rest is
 ``round(metres * 1000)``, capped at 65535. A ``uint16`` depth array is taken as millimetres as-is (importers
 use this to avoid a float copy), with the same clipping at ``max_depth``. On read, depth is
 ``mm / 1000`` as float32 metres, so a millimetre depth survives a round trip bit-exactly.
@@ -51,26 +43,24 @@ import numpy as np
 
 from viden.camera import Intrinsics
 from viden.data.demo import TASKS, Demo
+from viden.data.layout import DATASETS, DEMO_ATTRIBUTES, DOC, FORMAT_VERSION, ROOT_ATTRIBUTES, DatasetSpec
 
 log = logging.getLogger(__name__)
 
-FORMAT_VERSION = 1
 COMPRESSION = {"compression": "gzip", "compression_opts": 1, "shuffle": True}
 DEMO_ID_RE = re.compile(r"^[A-Za-z0-9_-]+$")
-_RESERVED_ATTRS = ("task", "environment", "source")
-# field -> (dtype, trailing shape or None for "checked separately")
-_FIELDS = {
-    "depth": np.dtype(np.uint16),
-    "pose": np.dtype(np.float64),
-    "target": np.dtype(np.float32),
-    "target_visible": np.dtype(np.bool_),
-    "stamp": np.dtype(np.float64),
-}
-_OPTIONAL = {"rgb": np.dtype(np.uint8), "bbox": np.dtype(np.float32)}
+_RESERVED_ATTRS = tuple(a.name for a in DEMO_ATTRIBUTES)
+_REQUIRED = tuple(d for d in DATASETS if d.required)
+_OPTIONAL = tuple(d for d in DATASETS if not d.required)
 
 
 class DemoFileError(ValueError):
     """A demo file (or a demo being written) is malformed; the message names file, demo, field and value."""
+
+
+def _layout_error(message: str) -> DemoFileError:
+    """An error about the file's structure, pointing to the page that describes it."""
+    return DemoFileError(f"{message}; see {DOC}")
 
 
 def depth_to_mm(depth: np.ndarray, max_depth: float) -> np.ndarray:
@@ -110,17 +100,11 @@ def _check_demo(demo: Demo, camera: Intrinsics, path: Path) -> None:
     T = len(demo.stamp) if demo.stamp is not None else 0
     if T < 1:
         raise DemoFileError(f"{_where(path, did, 'stamp')}: demo has no frames, expected T >= 1")
-    shapes = {
-        "depth": (T, camera.height, camera.width),
-        "pose": (T, 3),
-        "target": (T, 2),
-        "target_visible": (T,),
-        "stamp": (T,),
-    }
-    for name, shape in shapes.items():
-        a = np.asarray(getattr(demo, name))
+    for spec in _REQUIRED:
+        a = np.asarray(getattr(demo, spec.name))
+        shape = spec.expected_shape(T, camera.height, camera.width, a.shape)
         if a.shape != shape:
-            raise DemoFileError(f"{_where(path, did, name)}: shape {a.shape}, expected {shape} (T from stamp)")
+            raise DemoFileError(f"{_where(path, did, spec.name)}: shape {a.shape}, expected {shape} (T from stamp)")
     if demo.rgb is not None:
         rgb = np.asarray(demo.rgb)
         if rgb.ndim != 4 or rgb.shape[0] != T or rgb.shape[3] != 3 or rgb.dtype != np.uint8:
@@ -248,18 +232,18 @@ class DemoWriter:
             if k in _RESERVED_ATTRS:
                 raise DemoFileError(f"{_where(self.path, demo.demo_id, 'attrs')}: extra attr {k!r} is reserved")
             g.attrs[k] = v
-        g.create_dataset(
-            "depth", data=depth_to_mm(np.asarray(demo.depth), self.camera.max_depth), chunks=(1, H, W), **COMPRESSION
-        )
-        g.create_dataset("pose", data=np.asarray(demo.pose, dtype=np.float64))
-        g.create_dataset("target", data=np.asarray(demo.target, dtype=np.float32))
-        g.create_dataset("target_visible", data=np.asarray(demo.target_visible, dtype=bool))
-        g.create_dataset("stamp", data=np.asarray(demo.stamp, dtype=np.float64))
-        if demo.rgb is not None:
-            rgb = np.asarray(demo.rgb)
-            g.create_dataset("rgb", data=rgb, chunks=(1, *rgb.shape[1:]), **COMPRESSION)
-        if demo.bbox is not None:
-            g.create_dataset("bbox", data=np.asarray(demo.bbox, dtype=np.float32))
+        for spec in DATASETS:
+            value = getattr(demo, spec.name)
+            if value is None:  # an optional dataset the demo leaves out (_check_demo refused a missing required one)
+                continue
+            if spec.name == "depth":
+                data = depth_to_mm(np.asarray(value), self.camera.max_depth)
+                g.create_dataset("depth", data=data, chunks=(1, H, W), **COMPRESSION)
+            elif spec.name == "rgb":
+                data = np.asarray(value, dtype=spec.dtype)
+                g.create_dataset("rgb", data=data, chunks=(1, *data.shape[1:]), **COMPRESSION)
+            else:
+                g.create_dataset(spec.name, data=np.asarray(value, dtype=spec.dtype))
         self.frames_written += T
         self.demos_written += 1
         log.debug("wrote demo %s (%d frames) to %s", demo.demo_id, T, self._tmp)
@@ -374,12 +358,12 @@ class DemoFile:
     # -- validation -------------------------------------------------------------------------------------
     def _read_root(self, f: h5py.File) -> None:
         a = f.attrs
-        for name in ("format_version", "rate_hz", "camera", "source"):
-            if name not in a:
-                raise DemoFileError(f"{self.path}: root attribute {name!r} missing; expected the layout of DESIGN.md")
+        for attr in ROOT_ATTRIBUTES:
+            if attr.name not in a:
+                raise DemoFileError(f"{self.path}: root attribute {attr.name!r} missing; expected the layout of {DOC}")
         version = a["format_version"]
         if not isinstance(version, (int, np.integer)) or int(version) != FORMAT_VERSION:
-            raise DemoFileError(f"{self.path}: format_version = {version!r}, expected {FORMAT_VERSION}")
+            raise _layout_error(f"{self.path}: format_version = {version!r}, expected {FORMAT_VERSION}")
         rate = a["rate_hz"]
         if not isinstance(rate, (float, int, np.floating, np.integer)) or not float(rate) > 0:
             raise DemoFileError(f"{self.path}: rate_hz = {rate!r}, expected a positive number")
@@ -393,37 +377,36 @@ class DemoFile:
     def _check_group(self, f: h5py.File, did: str) -> int:
         g = f[did]
         if not isinstance(g, h5py.Group):
-            raise DemoFileError(f"{_where(self.path, did)}: is a {type(g).__name__}, expected a demo group")
+            raise _layout_error(f"{_where(self.path, did)}: is a {type(g).__name__}, expected a demo group")
         for name in _RESERVED_ATTRS:
             if name not in g.attrs:
-                raise DemoFileError(f"{_where(self.path, did, name)}: attribute missing")
+                raise _layout_error(f"{_where(self.path, did, name)}: attribute missing")
         task = _as_str(g.attrs["task"])
         if task not in TASKS:
             raise DemoFileError(f"{_where(self.path, did, 'task')}: got {task!r}, expected one of {TASKS}")
         if "stamp" not in g:
-            raise DemoFileError(f"{_where(self.path, did, 'stamp')}: dataset missing")
-        T = int(g["stamp"].shape[0]) if g["stamp"].ndim == 1 else -1
-        H, W = self.camera.height, self.camera.width
-        expected = {"depth": (T, H, W), "pose": (T, 3), "target": (T, 2), "target_visible": (T,), "stamp": (T,)}
-        for name, dtype in _FIELDS.items():
-            if name not in g:
-                raise DemoFileError(f"{_where(self.path, did, name)}: dataset missing")
-            self._check_ds(g[name], did, name, dtype, expected[name])
-        for name, dtype in _OPTIONAL.items():
-            if name in g:
-                ds = g[name]
-                shape = (T, 4) if name == "bbox" else (T, *ds.shape[1:3], 3)
-                self._check_ds(ds, did, name, dtype, shape)
+            raise _layout_error(f"{_where(self.path, did, 'stamp')}: dataset missing")
+        T = int(g["stamp"].shape[0]) if isinstance(g["stamp"], h5py.Dataset) and g["stamp"].ndim == 1 else -1
+        for spec in _REQUIRED:
+            if spec.name not in g:
+                raise _layout_error(f"{_where(self.path, did, spec.name)}: dataset missing")
+            self._check_ds(g[spec.name], did, spec, T)
+        for spec in _OPTIONAL:
+            if spec.name in g:
+                self._check_ds(g[spec.name], did, spec, T)
         _check_stamps(g["stamp"][()], self.path, did)
         return T
 
-    def _check_ds(self, ds, did: str, name: str, dtype: np.dtype, shape: tuple) -> None:
+    def _check_ds(self, ds, did: str, spec: DatasetSpec, frames: int) -> None:
+        """Checks one dataset against its row of the layout table (dtype, then shape)."""
+        name = spec.name
         if not isinstance(ds, h5py.Dataset):
-            raise DemoFileError(f"{_where(self.path, did, name)}: is a group, expected a dataset")
-        if ds.dtype != dtype:
-            raise DemoFileError(f"{_where(self.path, did, name)}: dtype {ds.dtype}, expected {dtype}")
+            raise _layout_error(f"{_where(self.path, did, name)}: is a group, expected a dataset")
+        if ds.dtype != spec.dtype:
+            raise _layout_error(f"{_where(self.path, did, name)}: dtype {ds.dtype}, expected {spec.dtype}")
+        shape = spec.expected_shape(frames, self.camera.height, self.camera.width, ds.shape)
         if ds.shape != shape:
-            raise DemoFileError(
+            raise _layout_error(
                 f"{_where(self.path, did, name)}: shape {ds.shape}, expected {shape} "
                 f"(T = len(stamp), depth H x W = camera {self.camera.height} x {self.camera.width})"
             )
