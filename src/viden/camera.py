@@ -48,7 +48,8 @@ class Intrinsics:
     ) -> Intrinsics:
         """Intrinsics with the given fields of view; pixels are not square when the aspect ratios differ.
 
-        The default 90 x 60 degrees is the ZED Mini frame resized to the policy resolution (DESIGN.md).
+        The default 90 x 60 degrees is the ZED Mini frame resized to the policy resolution
+        (``docs/design.md#camera-model``).
         """
         fx = width / (2.0 * math.tan(math.radians(hfov_deg) / 2.0))
         fy = height / (2.0 * math.tan(math.radians(vfov_deg) / 2.0))

@@ -1,7 +1,7 @@
 """One demonstration in memory: the record that the demo file stores and every importer produces.
 
-See the demo-file layout in DESIGN.md. Units: metres, radians, seconds; depth in metres in memory
-(uint16 millimetres on disk, 0 = invalid).
+The demo file's layout is in ``docs/design.md#demo-file`` (and ``viden info --schema``). Units: metres,
+radians, seconds; depth in metres in memory (uint16 millimetres on disk, 0 = invalid).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Importer of the ViDEN authors' dataset folders (both layouts, see ``../shared/realdata/README.md``).
+"""Importer of the ViDEN authors' dataset folders, in either of their two layouts (below).
 
 Early layout (one folder per demo)::
 
