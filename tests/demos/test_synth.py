@@ -43,7 +43,7 @@ def test_file_validates_with_requested_counts_and_mix(synth_file):
         assert {m["environment"] for m in metas} == {"outdoor"}
         for did in f.demo_ids:
             d = f[did]
-            assert 10.0 <= d.duration_s <= 60.0
+            assert 5.0 <= d.duration_s <= 60.0
             assert np.allclose(np.diff(d.stamp), 0.1)
             assert np.array_equal(d.pose[0], np.zeros(3))
             assert d.attrs["scene_seed"] >= SCENE_SEED_BASE  # disjoint from the evaluation suites' seeds

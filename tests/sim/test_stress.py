@@ -44,8 +44,11 @@ def test_each_level_has_what_it_names(stress):
         mid = (start + human) / 2
         assert World(s).clearance(mid, include_target=False) < 2.0  # the pocket lies on the way
     for s in stress["narrow"]:
-        hedge = [o for o in s.obstacles if isinstance(o, Box) and max(o.length, o.width) > 1.5]
-        assert len(hedge) == 2 and all(0.8 <= o.height <= 0.9 for o in hedge)
+        hedge = [o for o in s.obstacles if isinstance(o, Box) and 0.8 < o.height <= 0.9]  # (benches: <= 0.8 m)
+        assert len(hedge) == 2  # the two halves of the row, 0.9-1.1 m apart
+        along = [o.y if abs(math.cos(o.yaw)) > 0.5 else o.x for o in hedge]  # the row's axis (scenes are rotated)
+        ends = sorted([(c - o.width / 2, c + o.width / 2) for c, o in zip(along, hedge)])
+        assert 0.9 <= ends[1][0] - ends[0][1] <= 1.1 + 1e-3
     for s in stress["low"]:
         assert s.obstacles and all(o.height <= 0.25 for o in s.obstacles)
         # nothing low hides the standing human at the start

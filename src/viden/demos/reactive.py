@@ -22,7 +22,7 @@ along. No map of the scene. Per frame:
 5. **Plan**: ``horizon`` waypoints (x, y, yaw) in the body frame, one per frame, at that speed along the
    route, the yaw turning towards the way ahead at up to ``max_yaw_rate``.
 
-It is the demonstrator's operator (``viden.demos.demonstrator``, realisable: it reacts only to what its own
+It is the demonstrator's operator (``viden.demos.operator``, realisable: it reacts only to what its own
 camera sees and saw) and the classical row of the evaluation (``viden.evaluation.reference``).
 """
 
