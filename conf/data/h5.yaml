@@ -21,6 +21,8 @@ pin_memory: null            # null = only with CUDA
 cache: false                # load all depth into memory before the workers fork (small datasets)
 fit_normalizer: true
 normalizer_windows: 20000
+turn_weight: 0.0            # windows whose label turns away (> turn_threshold m at step 16) drawn 1 + this as often
+turn_threshold: 0.3
 augment:
   _target_: viden.data.augment.Augment
   rotate_p: 0.5

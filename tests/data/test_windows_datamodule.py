@@ -149,7 +149,7 @@ def test_a_file_from_another_synthesizer_version_is_made_again(tmp_path, monkeyp
         calls.append(Path(path))
         write_demos(path, [demo(k, "target") for k in range(n_demos)], CAMERA, 10.0, "sim (viden synth v9)")
 
-    fake = types.SimpleNamespace(synthesize=synthesize, synth_source=lambda detector=None: "sim (viden synth v9)")
+    fake = types.SimpleNamespace(synthesize=synthesize, synth_source=lambda *a: "sim (viden synth v9)")
     monkeypatch.setitem(sys.modules, "viden.demos.synth", fake)
     synth = {"n_demos": 3, "seed": 0, "explore_fraction": 0.0, "env": "outdoor", "workers": 1}
     old, imported = tmp_path / "old.h5", tmp_path / "imported.h5"
@@ -171,7 +171,7 @@ def fake_synth(monkeypatch):
         calls.append(Path(path))
         write_demos(path, [demo(k, "target") for k in range(kw["n_demos"])], CAMERA, 10.0, "sim (viden synth v9)")
 
-    fake = types.SimpleNamespace(synthesize=synthesize, synth_source=lambda detector=None: "sim (viden synth v9)")
+    fake = types.SimpleNamespace(synthesize=synthesize, synth_source=lambda *a: "sim (viden synth v9)")
     monkeypatch.setitem(sys.modules, "viden.demos.synth", fake)
     return calls
 
@@ -197,3 +197,27 @@ def test_data_h5_with_an_experiment_never_writes_the_file_it_names(experiment, t
         else:
             dm.prepare_data()
     assert fake_synth == [] and not missing.exists() and older.read_bytes() == before
+
+
+def test_turning_windows_are_drawn_more_often(tmp_path):
+    """A straight demo and one that swerves 1 m sideways: only windows whose step 8 lies > 0.3 m aside weigh more."""
+    T = 30
+    straight = demo(0, "target", T)
+    x = np.arange(T) * 0.1
+    y = np.where(np.arange(T) >= 10, 1.0, 0.0)  # a 1 m jump aside at frame 10 (a sharp swerve)
+    swerve = Demo("swerve", straight.depth, np.stack([x, y, np.zeros(T)], -1), straight.target,
+                  straight.target_visible, straight.stamp)  # fmt: skip
+    path = tmp_path / "turns.h5"
+    write_demos(path, [straight, swerve], CAMERA, 10.0, "test")
+    dm = module(path, val_fraction=0.0, explore_fraction=None, turn_weight=3.0, turn_threshold=0.3)
+    dm.setup("fit")
+    w = dm.turn_weights()
+    t = np.array([dm.train_set.sample_ref(i)[1] for i in range(len(dm.train_set))])
+    in_swerve = np.array([dm.train_set.sample_ref(i)[0][1] == "swerve" for i in range(len(dm.train_set))])
+    # horizon 8: the window at t has its 8th step at t + 8; it lies 1 m aside when t < 10 <= t + 8
+    expected = np.where(in_swerve & (t < 10) & (t + 8 >= 10), 4.0, 1.0)
+    np.testing.assert_allclose(w.numpy(), expected)
+    drawn = torch.cat([b[keys.WAYPOINTS][:, -1, 1].abs() for b in dm.train_dataloader()])
+    assert len(drawn) == len(w)  # an epoch still has one draw per window
+    with pytest.raises(ValueError, match="turn_weight"):
+        module(path, turn_weight=-1.0)

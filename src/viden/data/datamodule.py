@@ -27,7 +27,7 @@ from pathlib import Path
 import lightning as L
 import numpy as np
 import torch
-from torch.utils.data import DataLoader
+from torch.utils.data import DataLoader, WeightedRandomSampler
 
 from viden.data.augment import Augment
 from viden.data.dataset import DemoRef, WindowDataset
@@ -110,6 +110,10 @@ class DemoDataModule(L.LightningDataModule):
         fit_normalizer: fit ``normalizer`` in ``setup("fit")``; else it stays the identity-like default.
         normalizer_windows: most training windows used to fit the normaliser.
         synth: keyword arguments of ``viden.demos.synth.synthesize`` (all but ``path``) to make a missing file.
+        turn_weight: training windows whose label turns away (lateral offset beyond ``turn_threshold`` metres at
+            step 16) are drawn ``1 + turn_weight`` times as often (sampling with replacement; 0 = plain
+            shuffling). The windows that go around something are a minority of every walk.
+        turn_threshold: metres.
         synthesize: ``path`` is the synthesizer's cache (``data=sim``): make it with ``synth`` when missing or
             written by another synthesizer version. False (``data=h5``): the file is the user's, never written.
     """
@@ -138,6 +142,8 @@ class DemoDataModule(L.LightningDataModule):
         normalizer_windows: int = 20000,
         synth: Mapping | None = None,
         synthesize: bool = False,
+        turn_weight: float = 0.0,
+        turn_threshold: float = 0.3,
     ):
         super().__init__()
         self.paths = [Path(p) for p in ([path] if isinstance(path, (str, Path)) else path)]
@@ -158,6 +164,9 @@ class DemoDataModule(L.LightningDataModule):
         self.fit_normalizer = fit_normalizer
         self.normalizer_windows = normalizer_windows
         self.synth = dict(synth) if synth is not None else None
+        if turn_weight < 0 or turn_threshold < 0:
+            raise ValueError(f"turn_weight and turn_threshold must be >= 0, got {turn_weight}, {turn_threshold}")
+        self.turn_weight, self.turn_threshold = float(turn_weight), float(turn_threshold)
         if synthesize and self.synth is None:
             raise ValueError("data.synthesize is true but data.synth is null: expected the synthesizer's arguments")
         self.synthesize = bool(synthesize)
@@ -259,18 +268,33 @@ class DemoDataModule(L.LightningDataModule):
                 waypoints, mask = torch.cat([waypoints, mirrored]), torch.cat([mask, mask])
             self.normalizer = Normalizer.fit(waypoints, mask)
 
-    def _loader(self, ds: WindowDataset, shuffle: bool) -> DataLoader:
+    def _loader(self, ds: WindowDataset, shuffle: bool, sampler=None) -> DataLoader:
         return DataLoader(
             ds,
             batch_size=self.batch_size,
-            shuffle=shuffle,
+            shuffle=shuffle and sampler is None,
+            sampler=sampler,
             num_workers=self.num_workers,
             persistent_workers=self.persistent_workers,
             pin_memory=self.pin_memory,
         )
 
+    def turn_weights(self) -> torch.Tensor:
+        """(N,) sampling weight of every training window: ``1 + turn_weight`` where the label turns away."""
+        waypoints, _ = self.train_set.labels()  # in dataset order
+        step = min(16, waypoints.shape[1]) - 1
+        turning = waypoints[:, step, 1].abs() > self.turn_threshold
+        return 1.0 + self.turn_weight * turning.double()
+
     def train_dataloader(self) -> DataLoader:
-        return self._loader(self.train_set, shuffle=True)
+        sampler = None
+        if self.turn_weight > 0:
+            weights = self.turn_weights()
+            share = float((weights > 1).double().mean())
+            log.info("turning windows (%.0f %% of %d) drawn %.1fx as often", 100 * share, len(weights), 1 + self.turn_weight)
+            generator = torch.Generator().manual_seed(self.seed)
+            sampler = WeightedRandomSampler(weights, len(weights), replacement=True, generator=generator)
+        return self._loader(self.train_set, shuffle=True, sampler=sampler)
 
     def val_dataloader(self) -> DataLoader | list:
         return self._loader(self.val_set, shuffle=False) if self.val_set is not None else []
