@@ -23,9 +23,9 @@ from torch.utils.data import default_collate
 from viden.camera import Intrinsics
 from viden.data.augment import Augment
 from viden.data.dataset import WindowDataset
-from viden.data.demo import Demo
-from viden.data.demofile import write_demos
 from viden.data.windows import WindowConfig
+from viden.demofile.demo import Demo
+from viden.demofile.file import write_demos
 
 H = W = 96
 DEMOS, FRAMES, SAMPLES, REPEATS = 6, 200, 400, 5

@@ -17,8 +17,8 @@ import numpy as np
 from _synthetic import synthetic_depth
 
 from viden.camera import Intrinsics
-from viden.data.demo import Demo
-from viden.data.demofile import DemoFile, DemoWriter
+from viden.demofile.demo import Demo
+from viden.demofile.file import DemoFile, DemoWriter
 
 H = W = 96
 DEMOS, FRAMES, READS, REPEATS = 8, 250, 2000, 3

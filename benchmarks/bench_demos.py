@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from viden.data.demofile import DemoFile
+from viden.demofile.file import DemoFile
 from viden.demos.demonstrator import Demonstrator
 from viden.demos.synth import demo_scene
 from viden.sim.world import World

@@ -26,7 +26,7 @@ def make_tiny_demos(n: int = 4, frames: int = 60, size: int = 32, seed: int = 0)
     placed 1 m beyond its end; depth is a wall whose distance shrinks as the demo approaches it.
     """
     from viden.camera import Intrinsics
-    from viden.data.demo import Demo
+    from viden.demofile.demo import Demo
     from viden.geometry import to_body
 
     rng = np.random.default_rng(seed)
@@ -70,7 +70,7 @@ def make_tiny_demos(n: int = 4, frames: int = 60, size: int = 32, seed: int = 0)
 @pytest.fixture
 def tiny_demo_file(tmp_path: Path) -> Path:
     """A demo file with 4 tiny demos (60 frames of 32x32 depth at 10 Hz) written to tmp_path."""
-    from viden.data.demofile import write_demos
+    from viden.demofile.file import write_demos
 
     camera, demos = make_tiny_demos()
     path = tmp_path / "tiny.h5"

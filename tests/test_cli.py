@@ -132,7 +132,7 @@ def _spoil(path, edit) -> None:
 )  # fmt: skip
 def test_info_and_training_refuse_bad_values_naming_file_demo_field_value(tiny_demo_file, capsys, edit, needle):
     from viden.data.datamodule import DemoDataModule
-    from viden.data.demofile import DemoFileError
+    from viden.demofile.file import DemoFileError
 
     _spoil(tiny_demo_file, edit)
     before = tiny_demo_file.read_bytes()
@@ -147,7 +147,7 @@ def test_info_and_training_refuse_bad_values_naming_file_demo_field_value(tiny_d
 
 def test_a_writer_that_wrote_no_demos_makes_no_file(tmp_path):
     from viden.camera import Intrinsics
-    from viden.data.demofile import DemoFileError, write_demos
+    from viden.demofile.file import DemoFileError, write_demos
 
     out = tmp_path / "empty.h5"
     with pytest.raises(DemoFileError, match="no demos were written, expected at least one"):

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from viden.data.layout import DATASETS, DEMO_ATTRIBUTES, DOC, ROOT_ATTRIBUTES, schema_markdown
+from viden.demofile.layout import DATASETS, DEMO_ATTRIBUTES, DOC, ROOT_ATTRIBUTES, schema_markdown
 
 REPO = Path(__file__).resolve().parents[1]
 DESIGN = REPO / "docs" / "design.md"
@@ -65,7 +65,7 @@ def test_design_page_shows_the_schema_the_reader_checks():
     start, end = text.index(BEGIN), text.index(END)
     block = text[text.index("\n", start) + 1 : end]
     assert block.strip() == schema_markdown().strip(), (
-        "docs/design.md#demo-file differs from viden.data.layout: paste the output of `viden info --schema`"
+        "docs/design.md#demo-file differs from viden.demofile.layout: paste the output of `viden info --schema`"
     )
 
 

@@ -2,13 +2,14 @@
 # The ViDEN that learns to go around what its camera sees on a 2-core CPU within an hour (synthesis included):
 # python train.py experiment=cpu
 # experiment=quick's network, 300 demonstrations by the realisable operator (half of the walks to the human
-# start where the scene's robot starts), bf16 autocast (AMX / AVX-512 BF16 CPUs; docs/training.md has the
-# speed-up), more epochs.
+# start where the scene's robot starts), turning windows drawn twice as often, batch 64, 8 epochs.
 defaults:
   - quick
   - _self_
 
 data:
+  batch_size: 64
+  turn_weight: 1.0
   synth:
     n_demos: 300
     workers: 2
@@ -19,9 +20,10 @@ module:
   ema_beta: 0.998
   ema_update_after_step: 200
   scheduler:
-    warmup_steps: 300
+    warmup_steps: 200
 
 trainer:
   max_epochs: 8
-  precision: bf16-mixed
+  limit_val_batches: 0.25
+  check_val_every_n_epoch: 2
   log_every_n_steps: 50

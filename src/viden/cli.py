@@ -23,7 +23,7 @@ class UserError(Exception):
 
 def check_out(args) -> None:
     """Refuses ``--out`` before any work when it is a folder, or an existing file without --append / --force."""
-    from viden.data.demofile import check_out_path
+    from viden.demofile.file import check_out_path
 
     appends = hasattr(args, "append")
     how = "pass --append to add demos to it or --force to replace it" if appends else "pass --force to replace it"
@@ -35,7 +35,7 @@ def summarize(path) -> dict:
     """Summary figures of a demo file (reads only the small arrays and, for validity, the depth frames)."""
     import numpy as np
 
-    from viden.data.demofile import DemoFile
+    from viden.demofile.file import DemoFile
 
     with DemoFile(path) as f:
         frames = seen = valid = pixels = 0
@@ -70,7 +70,7 @@ def summarize(path) -> dict:
 
 def cmd_info(args) -> int:
     if args.schema:
-        from viden.data.layout import schema, schema_markdown
+        from viden.demofile.layout import schema, schema_markdown
 
         print(json.dumps(schema(), indent=2) if args.json else schema_markdown().rstrip("\n"))
         return 0
@@ -236,7 +236,7 @@ def add_synth(sub) -> None:
 
 # --- show ---------------------------------------------------------------------------------------------------
 def cmd_show(args) -> int:
-    from viden.data.demofile import DemoFileError
+    from viden.demofile.file import DemoFileError
     from viden.demos.show import show_demo
 
     try:
@@ -272,10 +272,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
-    from viden.data.demofile import DemoFileError
     from viden.data.importers.rosbag import BagImportError
     from viden.data.importers.rosmsg import MessageError
     from viden.data.importers.viden_folder import FolderImportError
+    from viden.demofile.file import DemoFileError
 
     return (UserError, DemoFileError, BagImportError, MessageError, FolderImportError, FileNotFoundError)
 

@@ -5,7 +5,8 @@ import pytest
 
 from viden.data.goals import goal_source_frame, intermediate_goal, sample_goal_time
 from viden.data.memory import find_memory
-from viden.data.windows import DemoTrack, WindowConfig, make_window
+from viden.data.track import DemoTrack
+from viden.data.windows import WindowConfig, make_window
 from viden.geometry import place_goal, to_body, to_world
 
 

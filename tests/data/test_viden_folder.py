@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from viden.camera import Intrinsics
-from viden.data.demofile import DemoFile
+from viden.demofile.file import DemoFile
 from viden.data.importers.viden_folder import FolderImportError, import_folder, read_folder
 
 TURTLEBOT = "viden_turtlebot_2024-02-20"

@@ -5,7 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from viden.data.windows import DemoTrack, WindowConfig, context_indices, label_waypoints, make_window, window_starts
+from viden.data.track import DemoTrack
+from viden.data.windows import WindowConfig, context_indices, label_waypoints, make_window, window_starts
 
 
 def straight(T=60, step=0.1, rate=10.0):

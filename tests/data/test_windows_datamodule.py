@@ -11,8 +11,8 @@ import torch
 from viden import keys
 from viden.camera import Intrinsics
 from viden.data.datamodule import DemoDataModule, mix_explore, split_demos
-from viden.data.demo import Demo
-from viden.data.demofile import DemoFile, write_demos
+from viden.demofile.demo import Demo
+from viden.demofile.file import DemoFile, write_demos
 
 REPO = Path(__file__).resolve().parents[2]
 CAMERA = Intrinsics.zed_mini(8, 8)

@@ -10,8 +10,8 @@ from viden import keys
 from viden.camera import Intrinsics
 from viden.data.augment import Augment
 from viden.data.dataset import WindowDataset
-from viden.data.demo import Demo
-from viden.data.demofile import DemoFile, write_demos
+from viden.demofile.demo import Demo
+from viden.demofile.file import DemoFile, write_demos
 from viden.data.depth import normalize_depth, resize_depth
 from viden.data.windows import WindowConfig
 from viden.geometry import to_body

@@ -5,7 +5,7 @@ from __future__ import annotations
 import imageio.v3 as iio
 
 from viden.cli import main
-from viden.data.demofile import DemoFile
+from viden.demofile.file import DemoFile
 from viden.demos.show import show_demo
 
 

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from viden.camera import Intrinsics
-from viden.data.demofile import DemoFile
+from viden.demofile.file import DemoFile
 from viden.demos.synth import (
     SCENE_SEED_BASE,
     SYNTH_SOURCE,

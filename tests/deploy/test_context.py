@@ -76,7 +76,7 @@ def test_memory_without_odometry_keeps_the_body_frame_target():
 def test_memory_matches_the_training_rule():
     """Frame by frame, the runner's memory equals ``viden.data.memory.find_memory`` on the same demo."""
     from viden.data.memory import find_memory
-    from viden.data.windows import DemoTrack
+    from viden.data.track import DemoTrack
     from viden.geometry import to_body
 
     rng = np.random.default_rng(3)

@@ -20,7 +20,7 @@ ROW_KEYS = {"model", "level", "scene", "run", "seed", "outcome", "collided_with"
 def run_ckpt(tmp_path_factory, helpers, tiny_ckpt) -> Path:
     """A tiny random ViDEN whose stored run config names its demo file (so the offline suite finds its
     validation demos), as a training run's checkpoint would."""
-    from viden.data.demofile import write_demos
+    from viden.demofile.file import write_demos
     from viden.evaluation.policies import checkpoint_config
     from viden.models.io import load_policy, save_policy
 
@@ -35,7 +35,7 @@ def run_ckpt(tmp_path_factory, helpers, tiny_ckpt) -> Path:
 @pytest.fixture(scope="module")
 def trained_ckpt(tmp_path_factory, helpers) -> Path:
     """``train.py experiment=tiny data=h5`` on the tiny demo file; its last checkpoint."""
-    from viden.data.demofile import write_demos
+    from viden.demofile.file import write_demos
     from viden.training.train import train
 
     tmp = tmp_path_factory.mktemp("train")

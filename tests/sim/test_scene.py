@@ -3,7 +3,8 @@
 import pytest
 import yaml
 
-from viden.sim.scene import Box, Cylinder, MovingObstacle, Push, Scene, SceneError, Target, Wall, load_scene, save_scene
+from viden.sim.playable import load_scene
+from viden.sim.scene import Box, Cylinder, MovingObstacle, Push, Scene, SceneError, Target, Wall, save_scene
 
 
 def _scene() -> Scene:

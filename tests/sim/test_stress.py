@@ -8,9 +8,11 @@ import pytest
 from viden.camera import Intrinsics
 from viden.evaluation.suites import load_suite
 from viden.sim.detector import SimDetector
-from viden.sim.scene import Box, Cylinder, Wall, load_scene
+from viden.sim.planning import solvable
+from viden.sim.playable import load_scene
+from viden.sim.scene import Box, Cylinder, Wall
 from viden.sim.stress import GENERATORS, PERSON
-from viden.sim.suites import make_suite, solvable, write_suite
+from viden.sim.suites import make_suite, write_suite
 from viden.sim.world import World
 
 

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from viden.sim.planning import plan_path, segment_free
-from viden.sim.scene import Wall, load_scene
+from viden.sim.playable import load_scene
+from viden.sim.scene import Wall
 from viden.sim.suites import make_suite, outdoor, write_suite
 from viden.sim.world import World
 

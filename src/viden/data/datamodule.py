@@ -31,7 +31,7 @@ from torch.utils.data import DataLoader, WeightedRandomSampler
 
 from viden.data.augment import Augment
 from viden.data.dataset import DemoRef, WindowDataset
-from viden.data.demofile import DemoFile
+from viden.demofile.file import DemoFile
 from viden.data.normalize import Normalizer
 from viden.data.windows import WindowConfig
 

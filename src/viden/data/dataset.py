@@ -22,9 +22,10 @@ from torch.utils.data import Dataset
 
 from viden import keys
 from viden.data.augment import Augment, mirror_sample
-from viden.data.demofile import DemoFile
+from viden.demofile.file import DemoFile
 from viden.data.depth import normalize_depth, resize_depth
-from viden.data.windows import DemoTrack, WindowConfig, default_gaps, label_waypoints, make_window, window_starts
+from viden.data.track import DemoTrack
+from viden.data.windows import WindowConfig, default_gaps, label_waypoints, make_window, window_starts
 
 log = logging.getLogger(__name__)
 

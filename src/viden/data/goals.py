@@ -19,14 +19,10 @@ probability p_m nor target dropout: the policy does that in ``compute_loss`` (mo
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 
+from viden.data.track import DemoTrack
 from viden.geometry import place_goal, to_body
-
-if TYPE_CHECKING:
-    from viden.data.windows import DemoTrack
 
 
 def sample_goal_time(t: int, length: int, horizon: int, rng: np.random.Generator) -> int:

@@ -19,14 +19,10 @@ out), and a deployment runner only has to keep its latest detection, its depth f
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
-
 import numpy as np
 
+from viden.data.track import DemoTrack
 from viden.geometry import to_body
-
-if TYPE_CHECKING:
-    from viden.data.windows import DemoTrack
 
 
 @dataclass

@@ -18,8 +18,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Rectangle
 
-from viden.data.demo import Demo
-from viden.data.demofile import DemoFile
+from viden.demofile.demo import Demo
+from viden.demofile.file import DemoFile
 from viden.geometry import to_world
 
 log = logging.getLogger(__name__)

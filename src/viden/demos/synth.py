@@ -29,8 +29,8 @@ import numpy as np
 from tqdm import tqdm
 
 from viden.camera import Intrinsics
-from viden.data.demo import Demo
-from viden.data.demofile import DemoWriter
+from viden.demofile.demo import Demo
+from viden.demofile.file import DemoWriter
 from viden.demos.demonstrator import Demonstrator, Walk, WalkerParams
 from viden.demos.operator import Operator, OperatorParams
 from viden.demos.target import target_from_box

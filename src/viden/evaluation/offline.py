@@ -31,8 +31,8 @@ from torch import nn
 from viden import keys
 from viden.data.datamodule import split_demos
 from viden.data.dataset import DemoRef, WindowDataset
-from viden.data.demofile import DemoFile
 from viden.data.windows import WindowConfig
+from viden.demofile.file import DemoFile
 from viden.geometry import wrap_angle
 
 log = logging.getLogger(__name__)

@@ -39,7 +39,7 @@ log = logging.getLogger(__name__)
 
 def demo_minutes(paths: str | list[str]) -> float:
     """Total duration of the demos of demo file(s), minutes (frames / rate)."""
-    from viden.data.demofile import DemoFile
+    from viden.demofile.file import DemoFile
 
     total = 0.0
     for p in [paths] if isinstance(paths, str) else paths:

@@ -35,7 +35,8 @@ import numpy as np
 import yaml
 from hydra.errors import InstantiationException
 
-from viden.sim.scene import Scene, load_scene
+from viden.sim.playable import load_scene
+from viden.sim.scene import Scene
 from viden.trusted import SCENE_GENERATORS, instantiate_trusted
 
 SCENE_SUFFIXES = (".yaml", ".yml", ".json")

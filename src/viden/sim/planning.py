@@ -14,6 +14,7 @@ import numpy as np
 from scipy.sparse import coo_matrix, csr_matrix
 from scipy.sparse.csgraph import dijkstra
 
+from viden.sim.scene import Scene
 from viden.sim.world import World
 
 _MOVES = ((0, 1, 1.0), (1, 0, 1.0), (1, 1, math.sqrt(2.0)), (1, -1, math.sqrt(2.0)))  # (di, dj, cost)
@@ -226,3 +227,19 @@ def resample_path(path: np.ndarray, spacing: float) -> np.ndarray:
 def path_length(path: np.ndarray) -> float:
     """Length of a polyline (N, 2) in metres."""
     return float(np.linalg.norm(np.diff(np.asarray(path), axis=0), axis=1).sum())
+
+
+def solvable(scene: Scene, radius: float = 0.35) -> bool:
+    """Whether the planner reaches the human (within 0.9 x goal radius) at the start and after all motion, for a
+    footprint of ``radius`` (0.35 m: a Go2)."""
+    world = World(scene)
+    times = [0.0, *(m.t + m.duration for m in scene.moving_obstacles)]
+    if scene.target.path:
+        walk = float(np.linalg.norm(np.diff(np.array([scene.target.start, *scene.target.path]), axis=0), axis=1).sum())
+        times.append(scene.target.start_time + walk / scene.target.speed)
+    for t in sorted(set(times)):
+        world.step(t)
+        start = np.array(scene.robot_start[:2])
+        if plan_path(world, start, world.target_xy, radius, 0.1, 0.9 * scene.goal_radius) is None:
+            return False
+    return True

@@ -1,14 +1,14 @@
 """Whether a scene can be played: what a scene file is checked for beyond its fields.
 
 A scene whose robot or human starts inside an obstacle, outside the arena, or with no way to the human
-would be scored as a policy failure at t = 0. :func:`check_playable` (run by ``viden.sim.scene.load_scene``)
+would be scored as a policy failure at t = 0. :func:`check_playable` (run by :func:`load_scene`)
 refuses such a scene with a :class:`~viden.sim.scene.SceneError` naming the file, the field and the value:
 
 - the robot's start, the human's start and every point of the human's walk lie inside ``bounds``;
 - the robot's footprint (``radius``) is clear of every obstacle and the fence at t = 0, and the human's centre
   is outside them (:func:`check_starts`, also run by the evaluation with the evaluated robot's radius);
 - the privileged planner reaches the human from the start for that footprint, at the start and after all
-  motion (``viden.sim.suites.solvable``).
+  motion (``viden.sim.planning.solvable``).
 
 Scene files do not name a robot, so loading checks the smallest footprint of ``conf/robot``
 (:data:`MIN_RADIUS`): a scene that no robot can play is refused, one that only a small robot can play loads.
@@ -17,10 +17,12 @@ Scene files do not name a robot, so loading checks the smallest footprint of ``c
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 
-from viden.sim.scene import Scene, SceneError
+from viden.sim.planning import solvable
+from viden.sim.scene import Scene, SceneError, read_scene
 from viden.sim.world import World
 
 MIN_RADIUS = 0.1  # metres: below every robot of conf/robot (the TurtleBot3's 0.105 m)
@@ -70,8 +72,6 @@ def check_starts(scene: Scene, source: str, radius: float = MIN_RADIUS) -> None:
 
 def check_playable(scene: Scene, source: str, radius: float = MIN_RADIUS) -> None:
     """:func:`check_starts`, and a path to the human for a footprint of ``radius``; raises :class:`SceneError`."""
-    from viden.sim.suites import solvable  # (the generators build on the scene layer too)
-
     check_starts(scene, source, radius)
     if not solvable(scene, radius):
         raise SceneError(
@@ -79,3 +79,14 @@ def check_playable(scene: Scene, source: str, radius: float = MIN_RADIUS) -> Non
             f"{list(scene.target.start)} for a robot of radius {radius:g} m (at the start or after the "
             "scene's motion), expected a reachable human"
         )
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Reads a scene file (``viden.sim.scene.read_scene``) and checks that it can be played (:func:`check_playable`).
+
+    Raises:
+        SceneError: naming the file, the field and the value (a syntax error: the file, line and column).
+    """
+    scene = read_scene(path)
+    check_playable(scene, Path(path).name)
+    return scene

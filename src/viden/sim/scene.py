@@ -207,14 +207,13 @@ def _obstacle_dict(o: Obstacle) -> dict[str, Any]:
     return {"type": tag, **_plain(asdict(o))}
 
 
-def load_scene(path: str | Path) -> Scene:
-    """Reads and validates a scene YAML file, and checks it can be played (``viden.sim.playable``).
+def read_scene(path: str | Path) -> Scene:
+    """Reads a scene YAML file and validates its fields (``viden.sim.playable.load_scene`` also checks that it
+    can be played).
 
     Raises:
         SceneError: naming the file, the field and the value (a syntax error: the file, line and column).
     """
-    from viden.sim.playable import check_playable  # (it builds worlds of scenes)
-
     path = Path(path)
     try:
         with open(path) as f:  # an open file: PyYAML's marks then name it
@@ -223,13 +222,11 @@ def load_scene(path: str | Path) -> Scene:
         raise SceneError(f"scene {path}: cannot read it ({e})") from e
     except yaml.YAMLError as e:
         raise SceneError(f"scene {path.name}: not valid YAML: {e}") from e
-    scene = _SceneReader(path.name).scene(data)
-    check_playable(scene, path.name)
-    return scene
+    return _SceneReader(path.name).scene(data)
 
 
 def save_scene(scene: Scene, path: str | Path) -> Path:
-    """Writes a scene as YAML (loadable by :func:`load_scene`, round-trips exactly); returns the path."""
+    """Writes a scene as YAML (readable by :func:`read_scene`, round-trips exactly); returns the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(yaml.safe_dump(scene.to_dict(), sort_keys=False, default_flow_style=None))

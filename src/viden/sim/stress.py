@@ -14,7 +14,7 @@ solvable by the privileged planner for a Go2 footprint (radius 0.35 m, checked b
 - ``bystander``: another person (a person-sized obstacle, which the detector does not report: it tracks its
   target, as a re-identifying tracker does) stands or walks near the way.
 
-Each family draws from its own seed stream (``viden.sim.suites.family_rng``), disjoint from Table I's and from
+Each family draws from its own seed stream (``viden.sim.scenegen.family_rng``), disjoint from Table I's and from
 the training scenes'.
 """
 
@@ -26,7 +26,7 @@ from collections.abc import Callable
 import numpy as np
 
 from viden.sim.scene import Box, Cylinder, MovingObstacle, Obstacle, Scene, Target, Wall
-from viden.sim.suites import family_rng, mm, retry, rot90, scatter, start_and_human
+from viden.sim.scenegen import family_rng, mm, retry, rot90, scatter, start_and_human
 from viden.sim.world import World
 
 PERSON = (0.25, 1.7)  # radius, height of a person (the simulator's human)

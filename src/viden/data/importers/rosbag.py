@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 
 from viden.camera import Intrinsics
-from viden.data.demo import Demo
+from viden.demofile.demo import Demo
 from viden.data.importers import rosmsg
 from viden.geometry import se2_relative, wrap_angle
 
@@ -367,7 +367,7 @@ def import_bag(path, out, topics: TopicMap, append: bool = False, overwrite: boo
     Returns:
         The number of frames written.
     """
-    from viden.data.demofile import DemoWriter, check_out_path
+    from viden.demofile.file import DemoWriter, check_out_path
 
     check_out_path(out, append, overwrite)  # before reading a large bag
     rate_hz = kwargs.get("rate_hz", 10.0)

@@ -109,7 +109,7 @@ def _image_array(msg, itemsize: int, channels: int, dtype: str) -> np.ndarray:
 
 def depth_mm(msg, max_depth: float) -> np.ndarray:
     """(H, W) uint16 millimetres (0 = invalid) from a sensor_msgs/Image or CompressedImage depth message."""
-    from viden.data.demofile import depth_to_mm
+    from viden.demofile.file import depth_to_mm
 
     if hasattr(msg, "encoding"):  # sensor_msgs/Image
         enc = msg.encoding

@@ -32,7 +32,7 @@ import cv2
 import numpy as np
 
 from viden.camera import Intrinsics
-from viden.data.demo import Demo
+from viden.demofile.demo import Demo
 
 log = logging.getLogger(__name__)
 
@@ -188,7 +188,7 @@ def import_folder(path, out, append: bool = False, overwrite: bool = False, **kw
     existing ``out``, ``overwrite`` replaces it; otherwise an existing ``out`` is refused. Returns the frames
     written.
     """
-    from viden.data.demofile import DemoWriter, check_out_path
+    from viden.demofile.file import DemoWriter, check_out_path
 
     check_out_path(out, append, overwrite)
     folders = demo_folders(path)

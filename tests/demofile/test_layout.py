@@ -10,9 +10,9 @@ import pytest
 
 from viden.camera import Intrinsics
 from viden.cli import main
-from viden.data.demo import Demo
-from viden.data.demofile import DemoFile, DemoFileError, write_demos
-from viden.data.layout import DATASETS, DEMO_ATTRIBUTES, DOC, ROOT_ATTRIBUTES, schema, schema_markdown
+from viden.demofile.demo import Demo
+from viden.demofile.file import DemoFile, DemoFileError, write_demos
+from viden.demofile.layout import DATASETS, DEMO_ATTRIBUTES, DOC, ROOT_ATTRIBUTES, schema, schema_markdown
 
 CAM = Intrinsics.zed_mini(16, 12)
 T = 4

@@ -1,7 +1,7 @@
 """The demo file: one HDF5 file per dataset, holding many demonstrations.
 
 The layout (the root's and each demo group's attributes, the datasets with their dtypes and shapes) is the
-table of :mod:`viden.data.layout`: this module's reader checks it, ``viden info --schema`` prints it and
+table of :mod:`viden.demofile.layout`: this module's reader checks it, ``viden info --schema`` prints it and
 ``docs/design.md#demo-file`` shows it. A demo's group may carry further scalar attributes (``Demo.attrs``).
 
 Depth conversion on write (metres float32 -> uint16 mm): NaN, +-inf and values <= 0 become 0 (invalid);
@@ -49,8 +49,8 @@ import h5py
 import numpy as np
 
 from viden.camera import Intrinsics
-from viden.data.demo import TASKS, Demo
-from viden.data.layout import DATASETS, DEMO_ATTRIBUTES, DOC, FORMAT_VERSION, ROOT_ATTRIBUTES, DatasetSpec
+from viden.demofile.demo import TASKS, Demo
+from viden.demofile.layout import DATASETS, DEMO_ATTRIBUTES, DOC, FORMAT_VERSION, ROOT_ATTRIBUTES, DatasetSpec
 
 log = logging.getLogger(__name__)
 

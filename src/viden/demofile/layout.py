@@ -1,6 +1,6 @@
 """The demo file's layout as data: the one table that the reader checks and ``viden info --schema`` prints.
 
-:mod:`viden.data.demofile` takes from here which attributes and datasets a file must (or may) have, with their
+:mod:`viden.demofile.file` takes from here which attributes and datasets a file must (or may) have, with their
 dtypes and shapes; ``docs/design.md#demo-file`` shows :func:`schema_markdown`'s output verbatim, and a test
 compares the two, so the page and the checks cannot drift apart.
 
@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from viden.data.demo import TASKS
+from viden.demofile.demo import TASKS
 
 FORMAT_VERSION = 1
 DOC = "docs/design.md#demo-file"
@@ -41,7 +41,7 @@ class DatasetSpec:
     """An HDF5 dataset of a demo's group.
 
     Attributes:
-        name: the dataset's name (the :class:`~viden.data.demo.Demo` field it holds).
+        name: the dataset's name (the :class:`~viden.demofile.demo.Demo` field it holds).
         dtype: its exact dtype; the reader refuses any other.
         shape: sizes (see the module docstring for ``"T"``, ``"H"``, ``"W"`` and free letters).
         required: False for a dataset a demo may leave out.

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from viden.camera import Intrinsics
-from viden.data.demo import Demo
-from viden.data.demofile import DemoFile, DemoFileError, DemoWriter, depth_to_mm, write_demos
+from viden.demofile.demo import Demo
+from viden.demofile.file import DemoFile, DemoFileError, DemoWriter, depth_to_mm, write_demos
 
 CAM = Intrinsics.zed_mini(16, 12, max_depth=10.0)
 
@@ -169,11 +169,11 @@ def test_a_killed_writer_leaves_a_temporary_file_that_the_next_writer_removes(tm
     import sys
 
     from tests.conftest import make_tiny_demos
-    from viden.data.demofile import DemoFile, write_demos
+    from viden.demofile.file import DemoFile, write_demos
 
     out = tmp_path / "d.h5"
     code = (
-        "import os, signal, sys; from viden.camera import Intrinsics; from viden.data.demofile import DemoWriter; "
+        "import os, signal, sys; from viden.camera import Intrinsics; from viden.demofile.file import DemoWriter; "
         "w = DemoWriter(sys.argv[1], Intrinsics.zed_mini(32, 32), 10.0, 'test'); w.open(); "
         "os.kill(os.getpid(), signal.SIGKILL)"
     )
