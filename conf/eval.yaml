@@ -23,6 +23,9 @@ workers: null         # trial processes (null = min(2, CPUs))
 # The deploy runner's backend: eager (the checkpoint in PyTorch) or onnx (exported once per checkpoint into
 # the run folder, as deploy.py ships it; several times faster on a CPU, outputs within ~1e-4 of eager).
 backend: onnx
+# DDIM start noise of each plan: fresh (a new draw every frame, as the runner on the robot) or episode (one draw
+# held for the episode: similar views give similar plans instead of hopping between the plan's modes).
+noise: fresh
 gifs: 3               # rollout GIFs per model: the first run of the first scene of the first N levels
 trajectory_plots: true  # top-down trajectories per scene (PNG)
 progress: true        # tqdm bar over trials

@@ -2,7 +2,7 @@
 # The ViDEN that learns to go around what its camera sees on a 2-core CPU within an hour (synthesis included):
 # python train.py experiment=cpu
 # experiment=quick's network, 300 demonstrations by the realisable operator (half of the walks to the human
-# start where the scene's robot starts), turning windows drawn twice as often, batch 64, 8 epochs.
+# start where the scene's robot starts), turning windows drawn twice as often, batch 64, 7 epochs.
 defaults:
   - quick
   - _self_
@@ -23,7 +23,7 @@ module:
     warmup_steps: 200
 
 trainer:
-  max_epochs: 8
+  max_epochs: 7
   limit_val_batches: 0.25
   check_val_every_n_epoch: 2
   log_every_n_steps: 50

@@ -105,3 +105,33 @@ def test_reactive_and_planner_reach_the_human_behind_the_crate(go2, scenes, name
     r = run_trial(reference_policy(name, go2), _trial(scenes.blocked(time_limit=20.0)), go2)
     assert r.outcome == "success" and r.min_clearance > go2.radius
     assert r.path_length > 5.0 - 1.0  # longer than the straight 4 m to the goal radius: it went round
+
+
+class _NoiseRecorder(StraightPolicy):
+    """Drives straight and keeps the DDIM start noise of every plan."""
+
+    def reset(self):
+        super().reset()
+        self.seen = []
+
+    def step(self, depth, stamp, noise=None, **kw):
+        self.seen.append(np.array(noise))
+        return super().step(depth, stamp)
+
+
+@pytest.mark.parametrize("mode", ["fresh", "episode"])
+def test_noise_is_drawn_per_plan_or_held_for_the_episode(go2, scenes, mode):
+    policy = _NoiseRecorder.for_robot(go2)
+    r = run_trial(policy, _trial(scenes.straight_ahead(time_limit=1.0)), go2, noise=mode)
+    seen = np.stack(policy.seen)
+    assert seen.shape == (r.frames, 32, 4) and r.frames == 10 and np.isfinite(seen).all()
+    same = [np.array_equal(seen[0], s) for s in seen[1:]]
+    assert all(same) if mode == "episode" else not any(same)
+    again = _NoiseRecorder.for_robot(go2)
+    run_trial(again, _trial(scenes.straight_ahead(time_limit=1.0)), go2, noise=mode)
+    np.testing.assert_array_equal(np.stack(again.seen), seen)  # from the trial's seed alone
+
+
+def test_unknown_noise_mode_is_refused(go2, scenes):
+    with pytest.raises(ValueError, match="noise must be one of"):
+        run_trial(StraightPolicy.for_robot(go2), _trial(scenes.straight_ahead(time_limit=1.0)), go2, noise="held")

@@ -8,7 +8,8 @@ controller tracks them at 30 Hz until the next frame re-plans). A runner stop co
 
 ``run_trials`` spreads trials over worker processes; each worker loads every policy once and reuses it.
 All randomness of a trial (depth and detector noise, odometry drift, diffusion noise) comes from its
-seed, so results do not depend on the number of workers.
+seed, so results do not depend on the number of workers. The diffusion noise is drawn anew for every plan
+(``noise="fresh"``, as the runner does on the robot) or once per episode (``noise="episode"``).
 """
 
 from __future__ import annotations
@@ -31,6 +32,8 @@ from viden.sim.env import NavEnv
 from viden.sim.robots import RobotSpec
 
 log = logging.getLogger(__name__)
+
+NOISE_MODES = ("fresh", "episode")
 
 
 @dataclass
@@ -80,6 +83,7 @@ def run_trial(
     robot: RobotSpec,
     gif_path: str | Path | None = None,
     detector: DetectorParams | None = None,
+    noise: str = "fresh",
 ) -> TrialResult:
     """Runs one episode.
 
@@ -89,10 +93,14 @@ def run_trial(
         robot: the embodiment driven by the PD controller.
         gif_path: write a rollout GIF (depth beside top-down) there, or None.
         detector: the person detector's parameters (None = the defaults of ``conf/detector/sim.yaml``).
+        noise: the DDIM start noise of each plan: "fresh" (a new draw every frame) or "episode" (one draw held
+            for the whole episode, so that similar views give similar plans instead of hopping between modes).
 
     Returns:
         The trial's :class:`TrialResult`.
     """
+    if noise not in NOISE_MODES:
+        raise ValueError(f"noise must be one of {NOISE_MODES}, got {noise!r}")
     s = policy.settings
     env = NavEnv(trial.scene, robot, intrinsics=s.camera, frame_dt=1.0 / s.rate_hz, detector=detector)
     env_seed, noise_seed = np.random.SeedSequence(trial.seed).generate_state(2)
@@ -102,6 +110,7 @@ def run_trial(
     if hasattr(policy, "attach"):  # a privileged reference policy (viden.evaluation.reference.PlannerPolicy)
         policy.attach(env)
     frames: list[np.ndarray] = []
+    held = noise_rng.standard_normal((s.horizon, 4)).astype(np.float32) if noise == "episode" else None
     n, stops, done = 0, 0, False
     while not done:
         if gif_path is not None:
@@ -111,7 +120,7 @@ def run_trial(
             info["time"],
             box=obs["box"] if obs["detected"] else None,
             odom=obs["odometry"],
-            noise=noise_rng.standard_normal((s.horizon, 4)).astype(np.float32),
+            noise=held if noise == "episode" else noise_rng.standard_normal((s.horizon, 4)).astype(np.float32),
         )
         stops += int(out.stop)
         action = np.zeros((s.execute, 3)) if out.stop else np.asarray(out.waypoints, np.float64)
@@ -164,12 +173,19 @@ def _init_worker(
     gif_dir: str | None,
     detector: DetectorParams | None,
     threads: int,
+    noise: str = "fresh",
 ) -> None:
     import torch
 
     torch.set_num_threads(threads)
     _WORKER.update(
-        checkpoints=checkpoints, artifacts=artifacts, robot=robot, gif_dir=gif_dir, detector=detector, policies={}
+        checkpoints=checkpoints,
+        artifacts=artifacts,
+        robot=robot,
+        gif_dir=gif_dir,
+        detector=detector,
+        noise=noise,
+        policies={},
     )
 
 
@@ -184,7 +200,7 @@ def _run(trial: Trial) -> TrialResult:
     gif = None
     if trial.record and _WORKER["gif_dir"]:
         gif = Path(_WORKER["gif_dir"]) / f"m{trial.model}_{trial.scene.name}_run{trial.run}.gif"
-    return run_trial(_policy(trial.model), trial, _WORKER["robot"], gif, _WORKER["detector"])
+    return run_trial(_policy(trial.model), trial, _WORKER["robot"], gif, _WORKER["detector"], _WORKER["noise"])
 
 
 def default_workers() -> int:
@@ -201,6 +217,7 @@ def run_trials(
     artifacts: list[str | Path | None] | None = None,
     start_method: str = "spawn",
     detector: DetectorParams | None = None,
+    noise: str = "fresh",
 ) -> Iterator[TrialResult]:
     """Runs trials, in ``workers`` processes when more than one, yielding results as they finish.
 
@@ -213,12 +230,13 @@ def run_trials(
         artifacts: per model, an ONNX artifact folder to run instead of the eager checkpoint (or None).
         start_method: multiprocessing start method of the workers ("spawn" is safe with torch threads).
         detector: the person detector's parameters (None = the defaults).
+        noise: the DDIM start noise of each plan, "fresh" or "episode" (see :func:`run_trial`).
 
     Yields:
         :class:`TrialResult` in completion order (sort by (model, level, scene, run) for a stable order).
     """
     arts = [None if a is None else str(a) for a in (artifacts or [None] * len(checkpoints))]
-    args = (list(checkpoints), arts, robot, None if gif_dir is None else str(gif_dir), detector, 1)
+    args = (list(checkpoints), arts, robot, None if gif_dir is None else str(gif_dir), detector, 1, noise)
     if workers <= 1 or len(trials) <= 1:
         import torch
 

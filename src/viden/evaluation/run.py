@@ -96,12 +96,14 @@ def evaluate_closed_loop(
     backend: str = "eager",
     artifacts: list[Path | None] | None = None,
     detector: DetectorParams | None = None,
+    noise: str = "fresh",
 ) -> tuple[dict[str, dict], list[TrialResult], float]:
     """Runs every trial of ``suite`` for every checkpoint; returns (summary, results, wall seconds).
 
     ``backend="onnx"`` runs the exported runner of each checkpoint that exports (``artifacts``, default
     :func:`export_artifacts` into ``out/artifacts/m<i>``) and the eager one of the others. ``detector``: the
-    simulated person detector's parameters (None = defaults).
+    simulated person detector's parameters (None = defaults). ``noise``: the DDIM start noise per plan,
+    "fresh" or "episode" (``viden.evaluation.closed_loop.run_trial``).
     """
     if artifacts is None:
         artifacts = export_artifacts(checkpoints, robot, out, backend)
@@ -119,7 +121,7 @@ def evaluate_closed_loop(
     results = []
     bar = tqdm(total=len(trials), desc=f"eval {suite.name}", unit="trial", disable=not progress)
     gif_dir = out / "gifs" if gifs else None
-    for r in run_trials(trials, checkpoints, robot, workers, gif_dir, artifacts, detector=detector):
+    for r in run_trials(trials, checkpoints, robot, workers, gif_dir, artifacts, detector=detector, noise=noise):
         results.append(r)
         bar.update()
         bar.set_postfix(ok=sum(x.outcome == "success" for x in results))
@@ -181,6 +183,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         "seed": int(cfg.seed),
         "robot": asdict(robot),
         "detector": asdict(detector),
+        "noise": str(cfg.get("noise", "fresh")),
         "checkpoints": checkpoints,
         "levels": [lv.name for lv in suite.levels],
         "scenes": {lv.name: {"scenes": [sc.name for sc in lv.scenes], "runs": lv.runs} for lv in suite.levels},
@@ -212,6 +215,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             str(cfg.backend),
             artifacts,
             detector,
+            str(cfg.get("noise", "fresh")),
         )
         for i, label in enumerate(labels):
             results["models"][label] = {
