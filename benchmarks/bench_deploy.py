@@ -16,7 +16,10 @@ Side by side in one run, each ``PolicyRunner.step`` on the same random frames wi
 - ``deploy.runner_1thread_p50_ms``: the ONNX runner with one intra-op thread (on a busy 2-core machine it can win);
 - ``deploy.eager_1thread_p50_ms`` / ``deploy.speedup_1thread_x``: the naive eager baseline and the
   ONNX runner both on one thread (torch's OpenMP threads suffer most when other processes share the cores);
-- ``deploy.speedup_x``: eager_p50 / runner_p50.
+- ``deploy.speedup_x``: eager_p50 / runner_p50;
+- ``deploy.runner_k8_p50_ms`` / ``deploy.runner_k8_ratio_x``: the ONNX runner with candidate selection, K = 8
+  plans in one planner batch plus the clearance check (``runner.candidates=8``), and its ratio to K = 1
+  (``runner_p50``) in the same interleaved rounds.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ from __future__ import annotations
 import os
 import tempfile
 import time
+from dataclasses import replace
 
 import numpy as np
 import torch
@@ -47,7 +51,7 @@ def _graph_ms(runner: PolicyRunner, steps: int = STEPS) -> tuple[float, float]:
     runner.reset()
     runner.step(x[0, 0] * s.max_depth, 0.0, target=np.array([3.0, 0.5]))  # a memory exists
     ctx = runner.buffer.select(0.0)
-    mem, noise = runner.memory.query(0.0, None), np.zeros((s.horizon, 4), np.float32)
+    mem, noise = runner.memory.query(0.0, None), np.zeros((s.candidates, s.horizon, 4), np.float32)
     inputs = runner._inputs(ctx[-1], ctx, mem, np.array([2.5, 0.4], np.float32), 0.0, noise)
     enc, plan = [], []
     for _ in range(steps):
@@ -69,6 +73,7 @@ def run() -> dict[str, float]:
     figures: dict[str, float] = {}
     with tempfile.TemporaryDirectory() as tmp:
         export_artifact(policy, settings, tmp)
+        k8 = export_artifact(policy, replace(settings, candidates=8), os.path.join(tmp, "k8"), formats=("onnx",))
         onnx = PolicyRunner.from_artifact(tmp, "onnx", THREADS, settings={"timeout_ms": 1e6})
         runners = {
             "eager": PolicyRunner.from_policy(policy, settings, cache_features=False),
@@ -77,6 +82,7 @@ def run() -> dict[str, float]:
             "torchscript": PolicyRunner.from_artifact(tmp, "torchscript", THREADS, settings={"timeout_ms": 1e6}),
             "runner_nospin": PolicyRunner.from_artifact(tmp, "onnx", THREADS, False, settings={"timeout_ms": 1e6}),
             "runner_1thread": PolicyRunner.from_artifact(tmp, "onnx", 1, settings={"timeout_ms": 1e6}),
+            "runner_k8": PolicyRunner.from_artifact(k8, "onnx", THREADS, settings={"timeout_ms": 1e6}),
         }
         samples: dict[str, list[float]] = {name: [] for name in runners}
         for _ in range(ROUNDS):  # interleaved, so that a machine that slows down mid-run slows every runner
@@ -105,6 +111,7 @@ def run() -> dict[str, float]:
     figures["deploy.speedup_x"] = figures["deploy.eager_p50_ms"] / figures["deploy.runner_p50_ms"]
     f = figures
     f["deploy.speedup_1thread_x"] = f["deploy.eager_1thread_p50_ms"] / f["deploy.runner_1thread_p50_ms"]
+    f["deploy.runner_k8_ratio_x"] = f["deploy.runner_k8_p50_ms"] / f["deploy.runner_p50_ms"]
     return figures
 
 

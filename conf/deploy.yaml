@@ -4,6 +4,7 @@ defaults:
   - _self_
   - paths: default
   - robot: go2
+  - runner: default        # conf/runner: the paper's runner (default), selection, monitor
   - hydra: default
 
 task_name: deploy
@@ -16,4 +17,3 @@ formats: [onnx, torchscript]
 threads: 2                    # CPU threads of the bench
 spin: true                    # ONNX Runtime threads busy-wait during a run (false on shared cores)
 cpus: null                    # e.g. [0, 1]: pin the bench's ONNX runner, one CPU per thread
-runner: {}                    # overrides of RunnerSettings fields, e.g. {goal_lambda: 2.0, timeout_ms: 100}

@@ -6,6 +6,7 @@ defaults:
   - paths: default
   - robot: go2
   - detector: sim
+  - runner: default       # conf/runner: the deploy runner's options for every row (paper | selection | monitor)
   - hydra: default
 
 task_name: eval
@@ -23,6 +24,9 @@ workers: null         # trial processes (null = min(2, CPUs))
 # The deploy runner's backend: eager (the checkpoint in PyTorch) or onnx (exported once per checkpoint into
 # the run folder, as deploy.py ships it; several times faster on a CPU, outputs within ~1e-4 of eager).
 backend: onnx
+# One row per checkpoint and runner option set, side by side: e.g.
+# 'rows=[{},{candidates:8},{candidates:8,monitor:{enabled:true}}]' (each merged over `runner`); [] = one row.
+rows: []
 # DDIM start noise of each plan: fresh (a new draw every frame, as the runner on the robot) or episode (one draw
 # held for the episode: similar views give similar plans instead of hopping between the plan's modes).
 noise: fresh

@@ -3,6 +3,7 @@ defaults:
   - _self_
   - paths: default
   - robot: go2
+  - runner: default        # conf/runner: the paper's runner (default), selection, monitor
   - hydra: default
 
 task_name: replay
@@ -25,4 +26,3 @@ camera_height: null       # metres, for drawing; default the robot's
 tolerance_s: 0.05         # detection <-> depth frame matching
 max_frames: null
 video: true
-runner: {}                # overrides of RunnerSettings fields, e.g. {goal_lambda: 2.0}

@@ -123,3 +123,15 @@ def test_loop_stops_without_fresh_plans(loop):
     loop.on_depth(wall_depth(4.0), 0.0, now=0.0)
     assert not loop.stopped
     assert not loop.command(1.0).any() and loop.stopped  # 1 s without a new frame > plan_timeout
+
+
+def test_the_runner_parameter_reads_runner_settings():
+    from viden.deploy.ros2 import runner_parameter
+    from viden.deploy.settings import RunnerSettings
+
+    over = runner_parameter("{monitor: {enabled: true, slowdown_ratio: 0.3}}", "go2")
+    assert over == {"monitor": {"enabled": True, "slowdown_ratio": 0.3}, "robot": "go2"}
+    assert RunnerSettings(**over).monitor.slowdown_ratio == 0.3
+    assert runner_parameter("", "turtlebot3") == {"robot": "turtlebot3"}
+    with pytest.raises(ValueError, match="ROS 2 parameter runner: expected a mapping"):
+        runner_parameter("[1, 2]", "go2")

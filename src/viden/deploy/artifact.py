@@ -78,6 +78,12 @@ def load_artifact(
     if graphs is None:
         raise ValueError(f"{folder / RUNNER_YAML}: no {backend!r} graphs; has {sorted(manifest['graphs'])}")
     settings = RunnerSettings.from_dict({**manifest["settings"], **(settings or {})})
+    exported = manifest.get("inputs", {}).get("planner", {}).get("noise", [1])[0]
+    if settings.candidates != exported:
+        raise ValueError(
+            f"{folder / RUNNER_YAML}: the planner is exported for {exported} candidate(s), the settings ask for "
+            f"{settings.candidates}: export again with runner.candidates={settings.candidates}"
+        )
     if backend == "onnx":
         from viden.deploy.backends import OnnxBackend
 

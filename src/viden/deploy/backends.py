@@ -5,9 +5,10 @@ A backend of a policy with ViDEN's split API runs the two halves of the policy (
 - ``encode(depth (N, 1, H, W), target (N, 2), target_seen (N,)) -> (tokens (N, D), features (N, D))``:
   frame tokens and depth-CNN features (the memory token's input), run once per new frame (N = 1) by the
   caching runner;
-- ``plan(inputs) -> (action (h, 4), waypoints (h, 3))``: transformer condition, the fixed-step DDIM loop
-  from the given noise, and the normaliser with the robot's beta. ``inputs`` holds
-  :data:`PLANNER_INPUTS` with batch 1.
+- ``plan(inputs) -> (action (K, h, 4), waypoints (K, h, 3))``: transformer condition, the fixed-step DDIM
+  loop from the given noise, and the normaliser with the robot's beta. ``inputs`` holds
+  :data:`PLANNER_INPUTS` with batch K: the runner's candidates (1 = the paper), the same observation with K
+  noise samples. An exported planner graph has the batch it was exported for (``RunnerSettings.candidates``).
 
 A backend of any other policy (the plain policy API ``predict(obs)``: the regression baselines) has no
 ``encode``; its ``plan`` takes :data:`OBSERVATION_INPUTS` (the observation of :mod:`viden.keys` assembled
@@ -30,20 +31,20 @@ ENCODER_INPUTS = ("depth", "target", "target_seen")
 ENCODER_OUTPUTS = ("frame_tokens", "depth_features")
 """(1, 1, D) float32 each."""
 PLANNER_INPUTS = (
-    "frame_tokens",  # (1, C+1, D) oldest first
-    "goal",  # (1, 2) metres, body frame
-    "goal_mask",  # (1,) 1 = hidden
-    "memory_features",  # (1, D) depth-CNN features of the last detection's frame
-    "memory_target",  # (1, 2) its target in the current body frame
-    "memory_age",  # (1,) seconds
-    "memory_valid",  # (1,) 1 = a memory exists
-    "noise",  # (1, h, 4) initial DDIM sample
-    "beta",  # (1,) the robot's metres per waypoint step
+    "frame_tokens",  # (K, C+1, D) oldest first
+    "goal",  # (K, 2) metres, body frame
+    "goal_mask",  # (K,) 1 = hidden
+    "memory_features",  # (K, D) depth-CNN features of the last detection's frame
+    "memory_target",  # (K, 2) its target in the current body frame
+    "memory_age",  # (K,) seconds
+    "memory_valid",  # (K,) 1 = a memory exists
+    "noise",  # (K, h, 4) initial DDIM samples, one per candidate
+    "beta",  # (K,) the robot's metres per waypoint step
 )
 OBSERVATION_INPUTS = (*keys.OBSERVATION_KEYS, "noise", "beta")
-"""Batch 1, shapes of :mod:`viden.keys` (DEPTH (1, C+1, 1, H, W) ... MEMORY_VALID (1,)), noise (1, h, 4), beta (1,)."""
+"""Batch K, shapes of :mod:`viden.keys` (DEPTH (K, C+1, 1, H, W) ... MEMORY_VALID (K,)), noise (K, h, 4), beta (K,)."""
 PLANNER_OUTPUTS = ("action", "waypoints")
-"""(1, h, 4) normalised actions and (1, h, 3) (x, y, yaw) metres in the body frame."""
+"""(K, h, 4) normalised actions and (K, h, 3) (x, y, yaw) metres in the body frame."""
 
 
 class Backend(Protocol):
@@ -140,6 +141,7 @@ class OnnxBackend:
         names = [i.name for i in self.planner.get_inputs()]
         if tuple(names) != PLANNER_INPUTS:
             raise ValueError(f"{planner}: planner inputs are {names}, expected {list(PLANNER_INPUTS)}")
+        self.batch = int(self.planner.get_inputs()[PLANNER_INPUTS.index("noise")].shape[0])  # candidates exported
 
     def _pin_caller(self) -> None:
         if self.cpus and threading.get_ident() not in self._pinned:
@@ -160,5 +162,10 @@ class OnnxBackend:
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         self._pin_caller()
         feeds = {k: np.ascontiguousarray(inputs[k], np.float32) for k in PLANNER_INPUTS}
+        if feeds["noise"].shape[0] != self.batch:
+            raise ValueError(
+                f"the exported planner takes {self.batch} candidate(s), got {feeds['noise'].shape[0]}: "
+                f"export again with runner.candidates={feeds['noise'].shape[0]}"
+            )
         action, waypoints = self.planner.run(list(PLANNER_OUTPUTS), feeds)
-        return action[0], waypoints[0]
+        return action, waypoints

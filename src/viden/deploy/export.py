@@ -1,7 +1,8 @@
 """Export a policy into a self-contained artifact folder, and ``deploy.py``'s entry point.
 
-The encoder graph is exported for one frame (1, 1, 1, H, W); the planner graph for batch 1 with the
-DDIM loop unrolled over its fixed timesteps. ONNX uses torch's dynamo exporter (onnxscript); the
+The encoder graph is exported for one frame (1, 1, 1, H, W); the planner graph for a batch of
+``RunnerSettings.candidates`` noise samples (1, the paper's, unless candidate selection is on) with the DDIM
+loop unrolled over its fixed timesteps. ONNX uses torch's dynamo exporter (onnxscript); the
 TorchScript-based ONNX exporter mis-converts the transformer's key-padding mask, so it is not used.
 TorchScript graphs come from ``torch.jit.trace`` of the same modules. The transformer's fused "fast path"
 kernel cannot be exported and is switched off while exporting.
@@ -83,9 +84,10 @@ def _no_fastpath():
 
 
 def example_inputs(policy: nn.Module, settings: RunnerSettings) -> tuple[tuple, tuple]:
-    """Example (encoder, planner) inputs with the artifact's shapes (batch 1)."""
+    """Example (encoder, planner) inputs with the artifact's shapes (encoder batch 1, planner batch K)."""
     h, w = settings.image_size
     d = policy.config.token_dim
+    k = settings.candidates
     g = torch.Generator().manual_seed(0)
     enc = (torch.rand(1, 1, 1, h, w, generator=g), torch.randn(1, 1, 2, generator=g), torch.ones(1, 1))
     plan = (
@@ -96,9 +98,11 @@ def example_inputs(policy: nn.Module, settings: RunnerSettings) -> tuple[tuple, 
         torch.randn(1, 2, generator=g),
         torch.ones(1),
         torch.ones(1),
-        torch.randn(1, settings.horizon, 4, generator=g),
+        torch.randn(k, settings.horizon, 4, generator=g),
         torch.tensor([settings.beta]),
     )
+    if k > 1:  # the same observation for every candidate, as the runner feeds it
+        plan = tuple(t if i == 7 else t.expand(k, *t.shape[1:]).contiguous() for i, t in enumerate(plan))
     return enc, plan
 
 
@@ -166,7 +170,10 @@ def export_artifact(
         "inputs": {"encoder": _shapes(ENCODER_INPUTS, enc_in), "planner": _shapes(PLANNER_INPUTS, plan_in)},
         "outputs": {
             "encoder": {k: [1, 1, int(policy.config.token_dim)] for k in ENCODER_OUTPUTS},
-            "planner": {"action": [1, settings.horizon, 4], "waypoints": [1, settings.horizon, 3]},
+            "planner": {
+                "action": [settings.candidates, settings.horizon, 4],
+                "waypoints": [settings.candidates, settings.horizon, 3],
+            },
         },
         "checksums": {f: sha256(out / f) for f in files},
     }
@@ -217,12 +224,12 @@ def deploy(cfg) -> Path:
     from hydra.utils import instantiate
 
     from viden.deploy.runner import PolicyRunner
-    from viden.deploy.settings import settings_from_config
+    from viden.deploy.settings import runner_overrides, settings_from_config
     from viden.models.io import load_policy
 
     robot = instantiate(cfg.robot)
     policy, config = load_policy(cfg.checkpoint, ema=bool(cfg.get("ema", True)))
-    overrides = dict(cfg.get("runner") or {})
+    overrides = runner_overrides(cfg.get("runner"))
     settings = settings_from_config(config, policy.config, robot, **overrides)
     out = Path(cfg.get("out") or cfg.paths.output_dir)
     formats = tuple(cfg.get("formats", ("onnx", "torchscript")))

@@ -25,6 +25,7 @@ from viden.data.importers import rosmsg
 from viden.data.importers.rosbag import TopicMap
 from viden.deploy.export import latency_stats
 from viden.deploy.runner import PolicyRunner, RunnerOutput
+from viden.deploy.settings import runner_overrides
 
 log = logging.getLogger(__name__)
 
@@ -49,7 +50,8 @@ def project_waypoints(waypoints: np.ndarray, camera: Intrinsics, camera_height: 
 def draw_frame(
     depth_m: np.ndarray, out: RunnerOutput, camera: Intrinsics, camera_height: float, max_depth: float, scale: int = 4
 ) -> np.ndarray:
-    """The colourised depth frame with the executed (solid) and full (thin) trajectories and the status line.
+    """The colourised depth frame with the executed (solid) and full (thin) trajectories and the status line;
+    with candidate selection also every other candidate's executed part (rejected red, kept green).
 
     Args:
         depth_m: (H, W) metres of the frame.
@@ -64,12 +66,21 @@ def draw_frame(
     """
     img = colorize_depth(depth_m, max_depth)
     img = np.ascontiguousarray(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST))
+
+    def polyline(wps: np.ndarray, colour: tuple[int, int, int], width: int) -> None:
+        uv = project_waypoints(np.concatenate([np.zeros((1, 3)), wps]), camera, camera_height) * scale
+        pts = [tuple(int(c) for c in p) for p in uv if np.isfinite(p).all() and np.abs(p).max() < 1e5]
+        for a, b in itertools.pairwise(pts):
+            cv2.line(img, a, b, colour, width, cv2.LINE_AA)
+
+    if out.candidates is not None:  # candidate selection: rejected red, kept green, the chosen one below in white
+        n = len(out.waypoints)
+        for i, cand in enumerate(out.candidates):
+            if i != out.chosen:
+                polyline(cand[:n], (230, 40, 40) if out.rejected[i] else (60, 220, 60), 1)
     if not out.stop:
         for wps, width in ((out.full, 1), (out.waypoints, 2)):
-            uv = project_waypoints(wps, camera, camera_height) * scale
-            pts = [tuple(int(c) for c in p) for p in uv if np.isfinite(p).all() and np.abs(p).max() < 1e5]
-            for a, b in itertools.pairwise(pts):
-                cv2.line(img, a, b, (255, 255, 255), width, cv2.LINE_AA)
+            polyline(wps, (255, 255, 255), width)
         if out.target is not None:
             uv = project_waypoints(np.array([[*out.target, 0.0]]), camera, camera_height)[0] * scale
             if np.isfinite(uv).all() and np.abs(uv).max() < 1e5:
@@ -133,7 +144,8 @@ def replay_bag(
         label: detection class to follow (None = any).
         rgb_size: (W, H) of the image the detection boxes refer to, when not the depth image.
         max_frames: stop after this many depth frames.
-        video: write the video (False: statistics and trajectories only).
+        video: write the video (False: statistics and trajectories only); with candidate selection also
+            ``candidates.png``, the frame with the most rejected candidates.
 
     Returns:
         The statistics written to ``replay.json``.
@@ -154,6 +166,7 @@ def replay_bag(
         runner.reset()
         odom, detection = None, None
         frames, lat, reasons, stamps, trajs, stops = [], [], Counter(), [], [], []
+        best = None  # (rejected candidates, frame index) of the frame written to candidates.png
         for conn, t_ns, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
             stamp = rosmsg.stamp_s(msg, t_ns)
@@ -179,6 +192,8 @@ def replay_bag(
                     cam = s.camera.scaled(depth.shape[1], depth.shape[0])
                     scale = max(1, round(384 / max(depth.shape)))
                     frames.append(draw_frame(depth, res, cam, camera_height, s.max_depth, scale))
+                    if res.rejected is not None and (best is None or res.rejected.sum() > best[0]):
+                        best = (int(res.rejected.sum()), len(frames) - 1)  # the frame selection mattered most
                 if max_frames is not None and len(stamps) >= max_frames:
                     break
     finally:
@@ -195,6 +210,9 @@ def replay_bag(
     }
     if video:
         stats["video"] = _write_video(frames, out, s.rate_hz).name
+    if best is not None:
+        cv2.imwrite(str(out / "candidates.png"), frames[best[1]][..., ::-1])
+        stats["candidates_png"] = {"file": "candidates.png", "frame": best[1], "rejected": best[0]}
     np.savez_compressed(
         out / "trajectories.npz", stamp=np.array(stamps), trajectory=np.stack(trajs), stop=np.array(stops)
     )
@@ -208,7 +226,7 @@ def replay(cfg) -> dict:
     from hydra.utils import instantiate
 
     robot = instantiate(cfg.robot)
-    overrides = dict(cfg.get("runner") or {})
+    overrides = runner_overrides(cfg.get("runner"), keep_defaults=cfg.get("artifact") is None)
     if cfg.get("artifact"):
         spin, cpus = bool(cfg.get("spin", True)), cfg.get("cpus") or None
         runner = PolicyRunner.from_artifact(cfg.artifact, cfg.backend, int(cfg.threads), spin, overrides, cpus)

@@ -109,8 +109,23 @@ def rclpy_types(name: str) -> type:
     return getattr(importlib.import_module(f"{pkg}.{sub}"), cls)
 
 
+def runner_parameter(text: str, robot: str) -> dict:
+    """The runner overrides of the node's ``runner`` parameter: a YAML mapping of ``RunnerSettings`` fields as
+    in ``conf/runner`` (e.g. ``"{monitor: {enabled: true}}"``; candidates and selection are the artifact's,
+    since its planner graph is exported for its number of candidates), plus the robot's name."""
+    import yaml
+
+    try:
+        value = yaml.safe_load(text or "{}")
+    except yaml.YAMLError as e:
+        raise ValueError(f"ROS 2 parameter runner: not YAML ({e}): {text!r}") from e
+    if not isinstance(value, dict):
+        raise ValueError(f"ROS 2 parameter runner: expected a mapping of runner settings, got {text!r}")
+    return {**value, "robot": robot}
+
+
 def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a ROS 2 installation
-    """Runs the node (parameters: artifact, backend, robot, topics, label, rgb_width, rgb_height)."""
+    """Runs the node (parameters: artifact, backend, robot, topics, label, rgb_width, rgb_height, runner)."""
     import rclpy
     from rclpy.node import Node
 
@@ -124,7 +139,7 @@ def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a R
         for k, v in dict(
             artifact="", backend="onnx", robot="go2", depth="/camera/depth/image_rect_raw", detections="",
             target="", odom="/odom", path="viden/path", cmd_vel="/cmd_vel", label="person", frame_id="base_link",
-            rgb_width=0, rgb_height=0, threads=2, spin=True, cpus="",
+            rgb_width=0, rgb_height=0, threads=2, spin=True, cpus="", runner="",
         ).items()
     }  # fmt: skip
     robot = get_robot(p["robot"])
@@ -133,7 +148,7 @@ def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a R
         p["backend"],
         int(p["threads"]),
         bool(p["spin"]),
-        {"robot": robot.name},
+        runner_parameter(p["runner"], robot.name),  # e.g. "{monitor: {enabled: true}}"
         [c for c in str(p["cpus"]).split(",") if c.strip()] or None,  # "0,1" pins; "" does not
     )
     loop = DeployLoop(runner, robot)

@@ -9,6 +9,10 @@ and denormalises with the robot's beta; the trajectory is then held to the robot
 yaw rate, no sideways steps for a non-holonomic robot). Everything that is unsafe ends in ``stop=True``
 with a reason.
 
+Beyond the paper (:mod:`viden.deploy.selection`, off by default): ``settings.candidates = K > 1`` samples K
+plans in one batch and keeps the one that clears the depth's obstacle points and gets nearest the goal;
+``settings.monitor`` stops or slows the executed trajectory when depth points enter zones around the footprint.
+
 Backends: eager PyTorch (``from_policy`` / ``from_checkpoint``) or an exported artifact
 (``from_artifact``: ONNX Runtime, needing neither torch nor the training code, or TorchScript).
 A policy without ViDEN's split API (the regression baselines) runs eagerly through its plain ``predict``
@@ -32,6 +36,7 @@ from viden.demos.target import target_from_box
 from viden.deploy.backends import OBSERVATION_INPUTS, Backend
 from viden.deploy.context import ContextBuffer, DetectionMemory, Frame, MemoryInputs, deploy_goal
 from viden.deploy.safety import check_inputs, check_outputs, check_stamp, clip_steps
+from viden.deploy.selection import ScanHistory, monitor, obstacle_points, select
 from viden.deploy.settings import RunnerSettings
 
 log = logging.getLogger(__name__)
@@ -50,6 +55,11 @@ class RunnerOutput:
         action: (h, 4) normalised network output (None on stop before planning).
         goal: (2,) intermediate goal given to the network; goal_mask: 1.0 = hidden.
         target: (2,) the target used this step (None = not seen).
+        candidates: (K, h, 3) every candidate's trajectory (within the limits) when K > 1, else None.
+        chosen: the index of the executed candidate (0 with K = 1; None on a stop).
+        rejected: (K,) bool, candidates refused by the clearance check (None with K = 1).
+        speed: the collision monitor's speed factor (1.0 = not slowed, 0.0 = stopped by it).
+        points: (N, 2) the body-frame obstacle points that selection and the monitor used (None when unused).
     """
 
     waypoints: np.ndarray
@@ -61,6 +71,11 @@ class RunnerOutput:
     goal: np.ndarray = field(default_factory=lambda: np.zeros(2, np.float32))
     goal_mask: float = 1.0
     target: np.ndarray | None = None
+    candidates: np.ndarray | None = None
+    chosen: int | None = None
+    rejected: np.ndarray | None = None
+    speed: float = 1.0
+    points: np.ndarray | None = None
 
 
 class PolicyRunner:
@@ -95,6 +110,7 @@ class PolicyRunner:
         self.seed, self.clock = seed, clock
         self.buffer = ContextBuffer(settings.context_offsets(), tolerance=0.5 * settings.frame_dt)
         self.memory = DetectionMemory(settings.memory_max_age)
+        self.scans = ScanHistory(settings.selection.history)
         self.reset()
         if warmup:
             self.warmup()
@@ -161,9 +177,11 @@ class PolicyRunner:
         return cls(be, s, **kwargs)
 
     def reset(self) -> None:
-        """Forgets the context, the memory and the noise generator's state (a new episode)."""
+        """Forgets the context, the memory, the kept scans, the chosen side and the noise generator's state."""
         self.buffer.reset()
         self.memory.reset()
+        self.scans.reset()
+        self._side = 0
         self.rng = np.random.default_rng(self.seed)
         self._stopping = None  # the reason of the stop in progress (logged once, not every frame)
 
@@ -173,7 +191,7 @@ class PolicyRunner:
         frame = Frame(0.0, np.zeros((1, *s.image_size), np.float32), np.zeros(2, np.float32), False)
         self._encode(frame)
         no_memory = MemoryInputs(None, np.zeros(2, np.float32), 0.0, 0.0)
-        noise = np.zeros((s.horizon, 4), np.float32)
+        noise = np.zeros((s.candidates, s.horizon, 4), np.float32)
         for _ in range(runs):
             self.backend.plan(
                 self._inputs(frame, [frame] * (s.context + 1), no_memory, np.zeros(2, np.float32), 1.0, noise)
@@ -189,11 +207,11 @@ class PolicyRunner:
     def _inputs(
         self, frame: Frame, ctx: list[Frame], mem: MemoryInputs, goal: np.ndarray, goal_mask: float, noise: np.ndarray
     ) -> dict[str, np.ndarray]:
-        """The planner's inputs (batch 1) from one step's parts.
+        """The planner's inputs (batch K = ``settings.candidates``) from one step's parts.
 
         Args:
             frame: the current frame; ctx: the C + 1 context frames, oldest first (the current one last).
-            mem: the memory inputs; goal (2,), goal_mask: the intermediate goal; noise: (h, 4).
+            mem: the memory inputs; goal (2,), goal_mask: the intermediate goal; noise: (K, h, 4).
 
         Returns:
             :data:`~viden.deploy.backends.PLANNER_INPUTS` (cached or re-encoded frame tokens, the memory frame's
@@ -207,18 +225,18 @@ class PolicyRunner:
             "memory_target": mem.target[None],
             "memory_age": np.array([mem.age], np.float32),
             "memory_valid": np.array([mem.valid], np.float32),
-            "noise": noise[None],
             "beta": np.array([self.settings.beta], np.float32),
         }
         if self.observes:
             mem_depth = mem.frame.depth if mem.frame is not None else np.zeros_like(frame.depth)  # (1, H, W)
-            return {
+            inputs = {
                 keys.DEPTH: np.stack([f.depth for f in ctx])[None],  # (1, C+1, 1, H, W)
                 keys.TARGET: np.stack([f.target for f in ctx])[None],  # (1, C+1, 2)
                 keys.TARGET_SEEN: np.array([[float(f.seen) for f in ctx]], np.float32),  # (1, C+1)
                 keys.MEMORY_DEPTH: mem_depth[None],  # (1, 1, H, W)
                 **common,
             }
+            return self._batch(inputs, noise)
         if self.cache_features:
             tokens = np.stack([f.tokens for f in ctx])  # (C+1, D)
             mem_features = (mem.frame or frame).features  # (D,)
@@ -232,7 +250,15 @@ class PolicyRunner:
             tokens, mem_features = tok[: len(ctx)], feat[-1]
         if mem.frame is None:
             mem_features = np.zeros_like(mem_features)
-        return {"frame_tokens": tokens[None], "memory_features": mem_features[None], **common}
+        return self._batch({"frame_tokens": tokens[None], "memory_features": mem_features[None], **common}, noise)
+
+    @staticmethod
+    def _batch(inputs: dict[str, np.ndarray], noise: np.ndarray) -> dict[str, np.ndarray]:
+        """Batch-1 inputs repeated for the K noise samples of ``noise`` (K, h, 4) (no copy with K = 1)."""
+        k = noise.shape[0]
+        out = {name: v if k == 1 else np.repeat(v, k, axis=0) for name, v in inputs.items()}
+        out["noise"] = noise
+        return out
 
     # ---- one frame ----
 
@@ -330,21 +356,53 @@ class PolicyRunner:
         ctx = self.buffer.select(stamp)
         mem = self.memory.query(stamp, odom)
         goal, goal_mask = deploy_goal(None if target is None else tgt, mem, s.goal_lambda)
+        k = s.candidates
+        shape = (s.horizon, 4) if k == 1 else (k, s.horizon, 4)
         if noise is None:
-            noise = self.rng.standard_normal((s.horizon, 4)).astype(np.float32)
+            noise = self.rng.standard_normal(shape).astype(np.float32)
         try:
             noise = np.asarray(noise, np.float32)
         except (TypeError, ValueError):
-            return self._stop(
-                f"noise must be a finite ({s.horizon}, 4) array, got {type(noise).__name__}", start, target
-            )
-        if noise.shape != (s.horizon, 4) or not np.isfinite(noise).all():
-            return self._stop(f"noise must be finite with shape ({s.horizon}, 4), got {noise.shape}", start, target)
-        action, waypoints = self.backend.plan(self._inputs(frame, ctx, mem, goal, goal_mask, noise))
-        reason = check_outputs(action, waypoints)
+            return self._stop(f"noise must be a finite {shape} array, got {type(noise).__name__}", start, target)
+        if noise.shape != shape or not np.isfinite(noise).all():
+            return self._stop(f"noise must be finite with shape {shape}, got {noise.shape}", start, target)
+        actions, plans = self.backend.plan(
+            self._inputs(frame, ctx, mem, goal, goal_mask, noise.reshape(k, *shape[-2:]))
+        )
+        reason = check_outputs(actions, plans)
         if reason:
             return self._stop(reason, start, target)
-        full = clip_steps(waypoints, s.beta, s.max_ang * s.frame_dt, s.holonomic)
+        fulls = np.stack([clip_steps(p, s.beta, s.max_ang * s.frame_dt, s.holonomic) for p in plans])
+        chosen, rejected, points, speed = 0, None, None, 1.0
+        if k > 1 or s.monitor.enabled:
+            near = tgt if seen else (mem.target if mem.valid else None)
+            points = self.scans.add(
+                obstacle_points(x[0] * s.max_depth, s.camera, s.camera_height, s.camera_pitch, s.selection, near),
+                odom,
+            )
+        if k > 1:
+            choice = select(
+                fulls[:, : s.execute, :2], points, goal if goal_mask < 0.5 else None, s.radius, s.selection, self._side
+            )
+            rejected = choice.rejected
+            if choice.index is None:
+                out = self._stop(
+                    f"selection: all {k} candidates pass within {s.radius + s.selection.margin:.2f} m of an obstacle "
+                    f"(best clearance {float(choice.clearance.max()):.2f} m)",
+                    start,
+                    target,
+                )
+                out.candidates, out.rejected, out.points = fulls, rejected, points
+                return out
+            chosen, self._side = choice.index, choice.side
+        full = fulls[chosen]
+        if s.monitor.enabled:
+            full, why, speed = monitor(full, points, s.radius, s.monitor)
+            if why:
+                out = self._stop(why, start, target)
+                out.candidates, out.rejected, out.speed, out.points = (fulls if k > 1 else None), rejected, 0.0, points
+                return out
+        action = actions[chosen]
         latency = (time.perf_counter() - start) * 1e3
         if latency > s.timeout_ms:
             return self._stop(f"timeout: step took {latency:.1f} ms (limit {s.timeout_ms:.1f} ms)", start, target)
@@ -361,6 +419,11 @@ class PolicyRunner:
             goal=goal,
             goal_mask=goal_mask,
             target=None if target is None else tgt,
+            candidates=fulls if k > 1 else None,
+            chosen=chosen,
+            rejected=rejected,
+            speed=speed,
+            points=points,
         )
 
 

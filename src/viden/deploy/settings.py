@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from viden.camera import Intrinsics
+from viden.deploy.selection import MonitorParams, SelectionParams, params_from_dict, to_plain
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,11 @@ class RunnerSettings:
         robot: robot name.
         max_lin, max_ang: the robot's speed limits (m/s, rad/s).
         holonomic: the robot can move sideways.
+        radius: the robot's footprint radius (m); camera_height, camera_pitch: its depth camera's height above
+            the floor (m) and downward tilt (rad). Used by candidate selection and the collision monitor.
+        candidates: K plans sampled per frame as one batch (1 = the paper: one sample, no selection).
+        selection: how one of K > 1 candidates is chosen (``viden.deploy.selection.SelectionParams``).
+        monitor: the collision monitor (``viden.deploy.selection.MonitorParams``; off by default).
     """
 
     context: int = 4
@@ -58,11 +64,19 @@ class RunnerSettings:
     max_lin: float = 1.0
     max_ang: float = 1.5
     holonomic: bool = True
+    radius: float = 0.35
+    camera_height: float = 0.28
+    camera_pitch: float = 0.0
+    candidates: int = 1
+    selection: SelectionParams = field(default_factory=SelectionParams)
+    monitor: MonitorParams = field(default_factory=MonitorParams)
 
     def __post_init__(self):
         object.__setattr__(self, "image_size", tuple(int(v) for v in self.image_size))
         if isinstance(self.camera, dict):
             object.__setattr__(self, "camera", Intrinsics.from_dict(self.camera))
+        object.__setattr__(self, "selection", params_from_dict(SelectionParams, self.selection, "runner.selection"))
+        object.__setattr__(self, "monitor", params_from_dict(MonitorParams, self.monitor, "runner.monitor"))
         checks = {
             "context": self.context >= 0,
             "spacing": self.spacing >= 1,
@@ -76,6 +90,10 @@ class RunnerSettings:
             "timeout_ms": self.timeout_ms > 0,
             "max_lin": self.max_lin > 0,
             "max_ang": self.max_ang > 0,
+            "radius": math.isfinite(self.radius) and self.radius > 0,
+            "camera_height": math.isfinite(self.camera_height) and self.camera_height > 0,
+            "camera_pitch": math.isfinite(self.camera_pitch),
+            "candidates": isinstance(self.candidates, int) and 1 <= self.candidates <= 256,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -98,6 +116,7 @@ class RunnerSettings:
     def to_dict(self) -> dict[str, Any]:
         d = asdict(self)
         d["camera"] = self.camera.to_dict()
+        d["selection"], d["monitor"] = to_plain(self.selection), to_plain(self.monitor)
         d["image_size"] = list(self.image_size)
         return d
 
@@ -130,7 +149,7 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
             present (the demo files' rate is not part of the config; 10 Hz, the project's rate, otherwise).
         model_config: the policy's config (``VidenConfig``, or a baseline's): context, horizon, image size,
             DDIM steps (``infer_steps``; a config without it, a regression baseline's, keeps the default).
-        robot: a ``viden.sim.robots.RobotSpec`` (name, max_lin, max_ang, holonomic).
+        robot: a ``viden.sim.robots.RobotSpec`` (name, speed limits, holonomic, radius, camera height and pitch).
         **overrides: any :class:`RunnerSettings` field, e.g. ``goal_lambda=2.0``.
     """
     data = _get(config, "data", {})
@@ -158,6 +177,42 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
         max_lin=float(robot.max_lin),
         max_ang=float(robot.max_ang),
         holonomic=bool(robot.holonomic),
+        radius=float(robot.radius),
+        camera_height=float(robot.camera_height),
+        camera_pitch=float(robot.camera_pitch),
     )
     base.update(overrides)
     return RunnerSettings(**base)
+
+
+def runner_overrides(options: Any, keep_defaults: bool = True) -> dict[str, Any]:
+    """``RunnerSettings`` overrides from a ``runner`` config (``conf/runner``; a DictConfig or a dict).
+
+    Args:
+        options: the config's ``runner`` node (None = none).
+        keep_defaults: False drops the options equal to the defaults of :class:`RunnerSettings`, so that an
+            exported artifact keeps what it was exported with (its candidates, selection, monitor) unless the
+            config changes it.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, dict):
+        from omegaconf import OmegaConf
+
+        options = OmegaConf.to_container(options, resolve=True)
+    out = dict(options)
+    if not keep_defaults:
+        defaults = RunnerSettings()
+        plain = {"selection": to_plain(defaults.selection), "monitor": to_plain(defaults.monitor)}
+        out = {k: v for k, v in out.items() if v != plain.get(k, getattr(defaults, k, _MISSING))}
+    return out
+
+
+def runner_label(options: dict[str, Any]) -> str:
+    """A row suffix naming the runner options beyond the paper: "", " + selection (K=8)", " + monitor" ..."""
+    parts = []
+    if int(options.get("candidates", 1) or 1) > 1:
+        parts.append(f"selection (K={int(options['candidates'])})")
+    if (options.get("monitor") or {}).get("enabled"):
+        parts.append("monitor")
+    return "".join(f" + {p}" for p in parts)

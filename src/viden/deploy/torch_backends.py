@@ -57,13 +57,13 @@ class TorchBackend:
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         args = [torch.from_numpy(np.ascontiguousarray(inputs[k], np.float32)) for k in PLANNER_INPUTS]
         action, waypoints = self.planner(*args)
-        return action[0].numpy(), waypoints[0].numpy()
+        return action.numpy(), waypoints.numpy()
 
 
 class ObservationBackend:
     """The eager backend of a policy with only the plain policy API (no per-frame encoder to cache).
 
-    ``plan`` gets :data:`OBSERVATION_INPUTS` (batch 1), calls ``policy.predict(obs, num_steps, noise)`` and
+    ``plan`` gets :data:`OBSERVATION_INPUTS` (batch K), calls ``policy.predict(obs, num_steps, noise)`` and
     ``policy.normalizer.unnormalize(action, beta)``.
 
     Args:
@@ -85,6 +85,6 @@ class ObservationBackend:
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         t = {k: torch.from_numpy(np.ascontiguousarray(inputs[k], np.float32)) for k in OBSERVATION_INPUTS}
         obs = {k: t[k] for k in keys.OBSERVATION_KEYS}
-        action = self.policy.predict(obs, num_steps=self.num_steps, noise=t["noise"])  # (1, h, 4)
-        waypoints = self.policy.normalizer.unnormalize(action, t["beta"][:, None, None])  # (1, h, 3)
-        return action[0].numpy(), waypoints[0].numpy()
+        action = self.policy.predict(obs, num_steps=self.num_steps, noise=t["noise"])  # (K, h, 4)
+        waypoints = self.policy.normalizer.unnormalize(action, t["beta"][:, None, None])  # (K, h, 3)
+        return action.numpy(), waypoints.numpy()

@@ -110,7 +110,9 @@ def run_trial(
     if hasattr(policy, "attach"):  # a privileged reference policy (viden.evaluation.reference.PlannerPolicy)
         policy.attach(env)
     frames: list[np.ndarray] = []
-    held = noise_rng.standard_normal((s.horizon, 4)).astype(np.float32) if noise == "episode" else None
+    k = int(getattr(s, "candidates", 1))
+    shape = (s.horizon, 4) if k == 1 else (k, s.horizon, 4)  # one start noise per candidate plan
+    held = noise_rng.standard_normal(shape).astype(np.float32) if noise == "episode" else None
     n, stops, done = 0, 0, False
     while not done:
         if gif_path is not None:
@@ -120,7 +122,7 @@ def run_trial(
             info["time"],
             box=obs["box"] if obs["detected"] else None,
             odom=obs["odometry"],
-            noise=held if noise == "episode" else noise_rng.standard_normal((s.horizon, 4)).astype(np.float32),
+            noise=held if noise == "episode" else noise_rng.standard_normal(shape).astype(np.float32),
         )
         stops += int(out.stop)
         action = np.zeros((s.execute, 3)) if out.stop else np.asarray(out.waypoints, np.float64)
@@ -174,6 +176,7 @@ def _init_worker(
     detector: DetectorParams | None,
     threads: int,
     noise: str = "fresh",
+    options: list | None = None,
 ) -> None:
     import torch
 
@@ -185,6 +188,7 @@ def _init_worker(
         gif_dir=gif_dir,
         detector=detector,
         noise=noise,
+        options=options or [None] * len(checkpoints),
         policies={},
     )
 
@@ -192,7 +196,9 @@ def _init_worker(
 def _policy(model: int):
     policies = _WORKER["policies"]
     if model not in policies:  # loaded once per worker, on first use
-        policies[model] = load_runner(_WORKER["checkpoints"][model], _WORKER["robot"], _WORKER["artifacts"][model])
+        policies[model] = load_runner(
+            _WORKER["checkpoints"][model], _WORKER["robot"], _WORKER["artifacts"][model], _WORKER["options"][model]
+        )
     return policies[model]
 
 
@@ -218,6 +224,7 @@ def run_trials(
     start_method: str = "spawn",
     detector: DetectorParams | None = None,
     noise: str = "fresh",
+    options: list[dict[str, Any] | None] | None = None,
 ) -> Iterator[TrialResult]:
     """Runs trials, in ``workers`` processes when more than one, yielding results as they finish.
 
@@ -231,12 +238,22 @@ def run_trials(
         start_method: multiprocessing start method of the workers ("spawn" is safe with torch threads).
         detector: the person detector's parameters (None = the defaults).
         noise: the DDIM start noise of each plan, "fresh" or "episode" (see :func:`run_trial`).
+        options: per model, the runner's ``RunnerSettings`` overrides (candidates, selection, monitor) or None.
 
     Yields:
         :class:`TrialResult` in completion order (sort by (model, level, scene, run) for a stable order).
     """
     arts = [None if a is None else str(a) for a in (artifacts or [None] * len(checkpoints))]
-    args = (list(checkpoints), arts, robot, None if gif_dir is None else str(gif_dir), detector, 1, noise)
+    args = (
+        list(checkpoints),
+        arts,
+        robot,
+        None if gif_dir is None else str(gif_dir),
+        detector,
+        1,
+        noise,
+        list(options) if options else None,
+    )
     if workers <= 1 or len(trials) <= 1:
         import torch
 

@@ -20,7 +20,7 @@ SIM_SETTINGS = {"timeout_ms": 1e9}
 BACKENDS = ("eager", "onnx")
 
 
-def load_runner(checkpoint: str, robot, artifact: str | Path | None = None):
+def load_runner(checkpoint: str, robot, artifact: str | Path | None = None, options: dict[str, Any] | None = None):
     """The deploy runner of ``checkpoint`` for ``robot`` (a ``RobotSpec``), or a reference policy.
 
     Args:
@@ -29,6 +29,8 @@ def load_runner(checkpoint: str, robot, artifact: str | Path | None = None):
         artifact: an artifact folder exported by :func:`export_for_eval` to run with ONNX Runtime (one
             thread), or None for the eager PyTorch runner of the checkpoint (ViDEN's caching backend, or the
             observation backend of a policy with only ``predict``: the regression baselines).
+        options: ``RunnerSettings`` overrides of the eager runner (``conf/runner``: candidates, selection,
+            monitor); an artifact was exported with them (:func:`export_for_eval`). Reference policies ignore them.
 
     Returns:
         An object with ``settings``, ``reset()`` and ``step(depth, stamp, target=, odom=, noise=)``.
@@ -39,11 +41,12 @@ def load_runner(checkpoint: str, robot, artifact: str | Path | None = None):
 
     if artifact is not None:
         return PolicyRunner.from_artifact(artifact, "onnx", threads=1)
-    return PolicyRunner.from_checkpoint(checkpoint, robot=robot, settings=SIM_SETTINGS)
+    return PolicyRunner.from_checkpoint(checkpoint, robot=robot, settings={**(options or {}), **SIM_SETTINGS})
 
 
-def export_for_eval(checkpoint: str, robot, folder: str | Path) -> Path | None:
-    """Exports ``checkpoint`` for ``robot`` as an ONNX artifact (what ``deploy.py`` ships) into ``folder``.
+def export_for_eval(checkpoint: str, robot, folder: str | Path, options: dict[str, Any] | None = None) -> Path | None:
+    """Exports ``checkpoint`` for ``robot`` as an ONNX artifact (what ``deploy.py`` ships) into ``folder``, with the
+    runner ``options`` (``RunnerSettings`` overrides: candidates, selection, monitor).
 
     The exported runner matches the eager one to about 1e-4 (the deploy tests) and runs several times
     faster on a CPU. Returns None for a reference policy, and for a policy that cannot be exported (no split
@@ -63,7 +66,7 @@ def export_for_eval(checkpoint: str, robot, folder: str | Path) -> Path | None:
             type(policy).__name__,
         )
         return None
-    settings = settings_from_config(config, policy.config, robot, **SIM_SETTINGS)
+    settings = settings_from_config(config, policy.config, robot, **{**(options or {}), **SIM_SETTINGS})
     log.info("exporting %s to %s (ONNX) for the closed loop", checkpoint, folder)
     return export_artifact(policy, settings, folder, formats=("onnx",))
 

@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig, ListConfig, OmegaConf
 from tqdm import tqdm
 
+from viden.deploy.settings import runner_label, runner_overrides
 from viden.evaluation.closed_loop import TrialResult, default_workers, run_trials
 from viden.evaluation.plots import finetune_curve, scene_trajectories, success_bars
 from viden.evaluation.policies import (
@@ -97,16 +98,18 @@ def evaluate_closed_loop(
     artifacts: list[Path | None] | None = None,
     detector: DetectorParams | None = None,
     noise: str = "fresh",
+    options: list[dict[str, Any]] | None = None,
 ) -> tuple[dict[str, dict], list[TrialResult], float]:
     """Runs every trial of ``suite`` for every checkpoint; returns (summary, results, wall seconds).
 
     ``backend="onnx"`` runs the exported runner of each checkpoint that exports (``artifacts``, default
     :func:`export_artifacts` into ``out/artifacts/m<i>``) and the eager one of the others. ``detector``: the
     simulated person detector's parameters (None = defaults). ``noise``: the DDIM start noise per plan,
-    "fresh" or "episode" (``viden.evaluation.closed_loop.run_trial``).
+    "fresh" or "episode" (``viden.evaluation.closed_loop.run_trial``). ``options``: per model, the runner's
+    ``RunnerSettings`` overrides (candidates, selection, monitor).
     """
     if artifacts is None:
-        artifacts = export_artifacts(checkpoints, robot, out, backend)
+        artifacts = export_artifacts(checkpoints, robot, out, backend, options)
     trials = make_trials(suite, len(checkpoints), seed, gifs)
     log.info(
         "%s: %d trials (%d models x %s) on %s with %d workers",
@@ -121,7 +124,9 @@ def evaluate_closed_loop(
     results = []
     bar = tqdm(total=len(trials), desc=f"eval {suite.name}", unit="trial", disable=not progress)
     gif_dir = out / "gifs" if gifs else None
-    for r in run_trials(trials, checkpoints, robot, workers, gif_dir, artifacts, detector=detector, noise=noise):
+    for r in run_trials(
+        trials, checkpoints, robot, workers, gif_dir, artifacts, detector=detector, noise=noise, options=options
+    ):
         results.append(r)
         bar.update()
         bar.set_postfix(ok=sum(x.outcome == "success" for x in results))
@@ -144,7 +149,9 @@ def evaluate_closed_loop(
     return summary, results, wall
 
 
-def export_artifacts(checkpoints: list[str], robot, out: Path, backend: str) -> list[Path | None]:
+def export_artifacts(
+    checkpoints: list[str], robot, out: Path, backend: str, options: list[dict[str, Any]] | None = None
+) -> list[Path | None]:
     """Per checkpoint, the ONNX artifact the closed loop runs (``out/artifacts/m<i>``), or None = eager.
 
     With ``backend="eager"`` all are None; with ``"onnx"`` a checkpoint that cannot be exported (a regression
@@ -155,7 +162,10 @@ def export_artifacts(checkpoints: list[str], robot, out: Path, backend: str) -> 
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "eager":
         return [None] * len(checkpoints)
-    return [export_for_eval(c, robot, out / "artifacts" / f"m{i}") for i, c in enumerate(checkpoints)]
+    options = options or [{}] * len(checkpoints)
+    return [
+        export_for_eval(c, robot, out / "artifacts" / f"m{i}", o) for i, (c, o) in enumerate(zip(checkpoints, options))
+    ]
 
 
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
@@ -168,12 +178,15 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     checkpoints = [str(c) for c in (cfg.checkpoints or [])] or ([str(cfg.checkpoint)] if cfg.checkpoint else [])
     if not checkpoints:
         raise ValueError("eval: give checkpoint=<path|straight|reactive|planner> or checkpoints=[a,b,...]")
+    checkpoints, options = runner_rows(checkpoints, cfg.get("runner"), cfg.get("rows"))
     robot = instantiate(cfg.robot)
     detector = DetectorParams.from_dict(OmegaConf.to_container(cfg.detector) if cfg.get("detector") else None)
     spec = OmegaConf.to_container(cfg.suite, resolve=True) if isinstance(cfg.suite, DictConfig) else str(cfg.suite)
     suite = load_suite(spec, cfg.runs, cfg.max_scenes)
     metas = [checkpoint_config(c) for c in checkpoints]
-    names = [model_name(c, m) for c, m in zip(checkpoints, metas)]
+    names = [
+        model_name(c, m) + ("" if is_reference(c) else runner_label(o)) for c, m, o in zip(checkpoints, metas, options)
+    ]
     minutes = fine_tuning_minutes(None if cfg.minutes is None else list(cfg.minutes), metas, suite.curve)
     shown = [n if m is None else f"{n} ({m:g} min)" for n, m in zip(names, minutes)]
     labels = row_labels(checkpoints, shown)
@@ -200,7 +213,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             for scene in lv.scenes:
                 check_starts(scene, f"{scene.name} (suite {suite.name}, level {lv.name})", robot.radius)
         workers = int(cfg.workers) if cfg.workers else default_workers()
-        artifacts = export_artifacts(checkpoints, robot, out, str(cfg.backend))
+        artifacts = export_artifacts(checkpoints, robot, out, str(cfg.backend), options)
         summary, trials, wall = evaluate_closed_loop(
             suite,
             checkpoints,
@@ -216,6 +229,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             artifacts,
             detector,
             str(cfg.get("noise", "fresh")),
+            options,
         )
         for i, label in enumerate(labels):
             results["models"][label] = {
@@ -223,6 +237,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 "checkpoint": checkpoints[i],
                 "minutes": minutes[i],
                 "backend": _backend(checkpoints[i], artifacts[i]),
+                "runner": None if is_reference(checkpoints[i]) else options[i],
                 "levels": summary[label],
             }
         results["trials"] = [r.row() for r in trials]
@@ -237,6 +252,33 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     _sweep_summary(out)
     print(markdown(results))  # the table, for people at the terminal
     return results
+
+
+def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def runner_rows(checkpoints: list[str], runner, rows) -> tuple[list[str], list[dict[str, Any]]]:
+    """Every checkpoint once per runner option set: (checkpoints, options), aligned.
+
+    Args:
+        checkpoints: the checkpoints (or reference names) to score.
+        runner: the ``runner`` config (``conf/runner``), applied to every row.
+        rows: a list of option dicts merged over ``runner``, one row each per checkpoint (a reference policy,
+            which has no runner, gets one row); empty = one row.
+    """
+    base = runner_overrides(runner)
+    rows = OmegaConf.to_container(rows, resolve=True) if isinstance(rows, (DictConfig, ListConfig)) else rows
+    rows = list(rows or [{}])
+    for i, r in enumerate(rows):
+        if not isinstance(r, dict):
+            raise ValueError(f"eval: rows[{i}] must be a mapping of runner options, got {r!r}")
+    sets = [_merge(base, r) for r in rows]
+    pairs = [(c, o) for c in checkpoints for o in (sets[:1] if is_reference(c) else sets)]  # references: one row
+    return [c for c, _ in pairs], [o for _, o in pairs]
 
 
 def _backend(checkpoint: str, artifact: Path | None) -> str:

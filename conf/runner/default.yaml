@@ -1,0 +1,17 @@
+# The deploy runner's options beyond the paper (viden.deploy.selection); these defaults are the paper's runner:
+# one DDIM sample per frame, no selection, no monitor. runner=selection / runner=monitor are the presets;
+# any RunnerSettings field may be added too, e.g. +runner.goal_lambda=2.0.
+candidates: 1               # K plans sampled per frame as one batch; > 1 turns candidate selection on
+selection:                  # how one of K candidates is chosen (SelectionParams)
+  margin: 0.1               # m beyond the robot's radius that the executed path keeps to every depth point
+  min_height: 0.05          # m above the floor: lower depth points are floor
+  max_height: 1.5           # m: higher ones are overhangs the robot passes under
+  history: 0                # past frames' scans kept (moved by odometry) besides the current one
+  target_clearance: 0.6     # m: depth points this close to the target are the person, not an obstacle
+  hysteresis: 0.3           # m of goal distance a candidate on the other side of the previous choice pays
+monitor:                    # collision monitor on the executed trajectory (MonitorParams; nav2 semantics)
+  enabled: false
+  stop: {ahead: 0.15, behind: 0.0, side: 0.0}      # m beyond the footprint; or {polygon: [[x, y], ...]}
+  slowdown: {ahead: 0.6, behind: 0.0, side: 0.1}
+  min_points: 3             # depth points inside a zone that trigger it
+  slowdown_ratio: 0.5       # speed factor inside the slow-down zone

@@ -1,0 +1,366 @@
+"""Beyond the paper: pick one of K sampled plans by clearance, and a collision monitor on the commands.
+
+A diffusion policy gives a distribution of plans. With ``candidates = K > 1`` the runner draws K noise
+samples, runs them through the planner as one batch and :func:`select` keeps one; the paper runs a single
+sample (K = 1, the default, which skips all of this). No learning is involved:
+
+- **Obstacle points.** The current depth frame becomes a robot-frame scan (``viden.scan.depth_scan``: per
+  image column the nearest point between ``min_height`` and ``max_height`` above the floor), optionally with
+  the scans of the last ``history`` frames moved into the current body frame by odometry
+  (:class:`ScanHistory`). Points within ``target_clearance`` of the target (the person's own body) are
+  dropped, or the approach itself would be refused.
+- **Rejection.** A candidate whose executed path (the polyline from the robot through its executed
+  waypoints) passes within ``radius + margin`` of a point is rejected.
+- **Preference.** Among the rest the one whose last executed waypoint is nearest the intermediate goal wins;
+  with the goal masked (no target, no memory), the one nearest the mean end point of all candidates (the
+  policy's "typical" plan). A candidate on the other side of the previous choice (the sign of its mean
+  lateral offset from the line to the goal) pays ``hysteresis`` metres, so consecutive plans keep to one
+  side instead of hopping between the modes of the distribution.
+- **All rejected:** the runner stops, with the reason.
+
+The **collision monitor** (nav2 ``collision_monitor`` semantics) is applied last, to whatever trajectory is
+about to be executed, on the same points: a polygon ``stop`` zone around the footprint and a larger
+``slowdown`` zone, each triggered by at least ``min_points`` points inside it; the stop zone stops the robot,
+the slow-down zone re-times the trajectory to ``slowdown_ratio`` of its speed (the same path, each waypoint
+``ratio`` as far along it). Zones are rectangles in the body frame given by how far they reach beyond the
+footprint ahead, behind and to each side, or explicit polygons.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+from viden.geometry import to_body, to_world
+from viden.scan import depth_scan
+
+
+def _check(name: str, values: dict[str, bool], obj) -> None:
+    bad = [k for k, ok in values.items() if not ok]
+    if bad:
+        raise ValueError(f"{name}: invalid {', '.join(f'{k}={getattr(obj, k)!r}' for k in bad)}")
+
+
+@dataclass(frozen=True)
+class SelectionParams:
+    """How a plan is chosen among K candidates (metres, frames).
+
+    Attributes:
+        margin: clearance beyond the robot's radius that a candidate's executed path must keep to every point.
+        min_height, max_height: the band above the floor whose depth points are obstacles.
+        history: past frames whose scans are kept, moved by odometry, besides the current one (0 = current only).
+        target_clearance: points this close to the target are its body, not obstacles.
+        hysteresis: metres of goal distance a candidate on the other side of the previous choice pays.
+    """
+
+    margin: float = 0.1
+    min_height: float = 0.05
+    max_height: float = 1.5
+    history: int = 0
+    target_clearance: float = 0.6
+    hysteresis: float = 0.3
+
+    def __post_init__(self):
+        _check(
+            "runner.selection",
+            {
+                "margin": math.isfinite(self.margin) and self.margin >= 0,
+                "min_height": math.isfinite(self.min_height),
+                "max_height": math.isfinite(self.max_height) and self.max_height > self.min_height,
+                "history": isinstance(self.history, int) and 0 <= self.history <= 100,
+                "target_clearance": math.isfinite(self.target_clearance) and self.target_clearance >= 0,
+                "hysteresis": math.isfinite(self.hysteresis) and self.hysteresis >= 0,
+            },
+            self,
+        )
+
+
+@dataclass(frozen=True)
+class Zone:
+    """A monitor zone: the footprint's bounding square grown ahead, behind and to each side, or a polygon.
+
+    Attributes:
+        ahead, behind, side: metres the rectangle reaches beyond the footprint radius (x forward, y left).
+        polygon: explicit (N >= 3) vertices (x, y) in the body frame; replaces the rectangle when given.
+    """
+
+    ahead: float
+    behind: float
+    side: float
+    polygon: tuple[tuple[float, float], ...] | None = None
+
+    def __post_init__(self):
+        if self.polygon is not None:
+            poly = tuple((float(x), float(y)) for x, y in self.polygon)
+            if len(poly) < 3 or not np.isfinite(poly).all():
+                raise ValueError(f"monitor zone: polygon needs >= 3 finite (x, y) vertices, got {self.polygon!r}")
+            object.__setattr__(self, "polygon", poly)
+        _check(
+            "monitor zone",
+            {k: math.isfinite(getattr(self, k)) and getattr(self, k) >= 0 for k in ("ahead", "behind", "side")},
+            self,
+        )
+
+    def vertices(self, radius: float) -> np.ndarray:
+        """(N, 2) polygon vertices for a footprint of ``radius``, counter-clockwise for the rectangle."""
+        if self.polygon is not None:
+            return np.asarray(self.polygon, np.float64)
+        a, b, s = radius + self.ahead, radius + self.behind, radius + self.side
+        return np.array([[a, -s], [a, s], [-b, s], [-b, -s]], np.float64)
+
+    def count(self, points: np.ndarray, radius: float) -> int:
+        """How many of the (N, 2) body-frame points lie inside the zone."""
+        return int(points_in_polygon(points, self.vertices(radius)).sum())
+
+
+@dataclass(frozen=True)
+class MonitorParams:
+    """The collision monitor (nav2 ``collision_monitor``): stop and slow-down zones on the depth points.
+
+    Attributes:
+        enabled: apply the monitor (off by default: the paper has none).
+        stop: the stop zone (default: 0.15 m beyond the footprint ahead, the footprint itself behind and aside).
+        slowdown: the slow-down zone (default: 0.6 m ahead, 0.1 m to each side beyond the footprint).
+        min_points: points inside a zone that trigger it (fewer are noise).
+        slowdown_ratio: the speed factor inside the slow-down zone, in (0, 1].
+    """
+
+    enabled: bool = False
+    stop: Zone = field(default_factory=lambda: Zone(ahead=0.15, behind=0.0, side=0.0))
+    slowdown: Zone = field(default_factory=lambda: Zone(ahead=0.6, behind=0.0, side=0.1))
+    min_points: int = 3
+    slowdown_ratio: float = 0.5
+
+    def __post_init__(self):
+        for name in ("stop", "slowdown"):
+            zone = getattr(self, name)
+            if isinstance(zone, dict):
+                object.__setattr__(self, name, Zone(**zone))
+        _check(
+            "runner.monitor",
+            {
+                "enabled": isinstance(self.enabled, bool),
+                "min_points": isinstance(self.min_points, int) and self.min_points >= 1,
+                "slowdown_ratio": math.isfinite(self.slowdown_ratio) and 0 < self.slowdown_ratio <= 1,
+            },
+            self,
+        )
+
+
+def params_from_dict(cls, d: dict[str, Any] | Any, where: str):
+    """``cls(**d)`` for a dict (unknown keys named), ``d`` itself for an instance, defaults for None."""
+    if d is None:
+        return cls()
+    if isinstance(d, cls):
+        return d
+    if not isinstance(d, dict):
+        raise ValueError(f"{where}: expected a mapping of {cls.__name__} fields, got {d!r}")
+    known = {f.name for f in fields(cls)}
+    unknown = sorted(set(d) - known)
+    if unknown:
+        raise ValueError(f"{where}: unknown field(s) {unknown}; known: {sorted(known)}")
+    return cls(**d)
+
+
+def to_plain(params) -> dict[str, Any]:
+    """A dataclass of this module as plain YAML / JSON values (tuples as lists)."""
+
+    def plain(v):
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        if isinstance(v, (list, tuple)):
+            return [plain(x) for x in v]
+        return v
+
+    return plain(asdict(params))
+
+
+# ---- geometry ------------------------------------------------------------------------------------------------------
+
+
+def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
+    """(N,) bool: which (N, 2) points lie inside the (M, 2) polygon (even-odd rule; the boundary may go either way)."""
+    p = np.asarray(points, np.float64).reshape(-1, 2)
+    v = np.asarray(polygon, np.float64)
+    x, y = p[:, :1], p[:, 1:]
+    x0, y0 = v[:, 0], v[:, 1]
+    x1, y1 = np.roll(x0, -1), np.roll(y0, -1)
+    crosses = (y0 > y) != (y1 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        at = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+    return ((crosses & (x < at)).sum(axis=1) % 2) == 1
+
+
+def path_clearance(paths: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(K,) the smallest distance from each path (the polyline origin -> its (n, 2) waypoints) to any point.
+
+    Args:
+        paths: (K, n, 2) body-frame positions.
+        points: (N, 2) obstacle points.
+
+    Returns:
+        (K,) metres; inf without points.
+    """
+    paths = np.asarray(paths, np.float64)
+    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    if not len(pts):
+        return np.full(paths.shape[0], np.inf)
+    start = np.concatenate([np.zeros((paths.shape[0], 1, 2)), paths[:, :-1]], axis=1)  # (K, n, 2)
+    seg = paths - start
+    rel = pts[None, None] - start[:, :, None]  # (K, n, N, 2)
+    length2 = np.maximum((seg**2).sum(-1), 1e-12)[..., None]  # (K, n, 1)
+    t = np.clip((rel * seg[:, :, None]).sum(-1) / length2, 0.0, 1.0)
+    nearest = start[:, :, None] + t[..., None] * seg[:, :, None]
+    return np.sqrt(((pts[None, None] - nearest) ** 2).sum(-1)).min(axis=(1, 2))
+
+
+def retime(waypoints: np.ndarray, ratio: float) -> np.ndarray:
+    """The same path at ``ratio`` of the speed: waypoint k moves to where the plan was at step ``(k + 1) ratio``.
+
+    Args:
+        waypoints: (n, 3) (x, y, yaw) from the origin, one per frame.
+        ratio: speed factor in (0, 1].
+
+    Returns:
+        (n, 3) float32 (the yaw interpolated on the unwrapped angle).
+    """
+    wp = np.asarray(waypoints, np.float64)
+    full = np.concatenate([np.zeros((1, 3)), wp])
+    full[:, 2] = np.unwrap(full[:, 2])
+    t = ratio * np.arange(1, len(wp) + 1)
+    idx = np.arange(len(full))
+    out = np.stack([np.interp(t, idx, full[:, j]) for j in range(3)], axis=-1)
+    out[:, 2] = (out[:, 2] + np.pi) % (2 * np.pi) - np.pi
+    return out.astype(np.float32)
+
+
+# ---- the obstacle points ------------------------------------------------------------------------------------------
+
+
+class ScanHistory:
+    """The last ``history + 1`` depth scans, kept in the odometry frame and returned in the current body frame.
+
+    Args:
+        history: past scans kept besides the current one.
+    """
+
+    def __init__(self, history: int = 0):
+        self.history = int(history)
+        self.reset()
+
+    def reset(self) -> None:
+        self._scans: list[np.ndarray] = []  # odometry-frame points, oldest first
+
+    def add(self, body_points: np.ndarray, odom: np.ndarray | None) -> np.ndarray:
+        """Adds the current scan (body frame) and returns every kept point in the current body frame.
+
+        Without odometry nothing is kept (a past scan cannot be moved), only the current scan is returned.
+        """
+        pts = np.asarray(body_points, np.float64).reshape(-1, 2)
+        if odom is None or self.history == 0:
+            self._scans = []
+            return pts
+        pose = np.asarray(odom, np.float64)
+        self._scans = [*self._scans, to_world(pose, pts)][-(self.history + 1) :]
+        return to_body(pose, np.concatenate(self._scans))
+
+
+def obstacle_points(
+    depth_m: np.ndarray,
+    camera,
+    camera_height: float,
+    camera_pitch: float,
+    params: SelectionParams,
+    target: np.ndarray | None = None,
+) -> np.ndarray:
+    """(N, 2) body-frame obstacle points of one depth frame (metres at the camera's resolution), the target's body
+    (points within ``params.target_clearance`` of ``target``) removed."""
+    pts = depth_scan(depth_m, camera, camera_height, camera_pitch, params.min_height, params.max_height)
+    if target is not None and len(pts):
+        pts = pts[np.hypot(*(pts - np.asarray(target, np.float64)[:2]).T) > params.target_clearance]
+    return pts
+
+
+# ---- choosing -----------------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Choice:
+    """The outcome of :func:`select`.
+
+    Attributes:
+        index: the chosen candidate, or None when every one was rejected.
+        rejected: (K,) bool, a candidate's executed path comes too close to a point.
+        clearance: (K,) metres from each executed path to the nearest point (inf without points).
+        side: the chosen candidate's side (+1 left, -1 right, 0 on the line) for the next call's hysteresis.
+    """
+
+    index: int | None
+    rejected: np.ndarray
+    clearance: np.ndarray
+    side: int
+
+
+def sides(paths: np.ndarray, goal: np.ndarray | None) -> np.ndarray:
+    """(K,) +1 / -1 / 0: the sign of each path's mean lateral offset from the line to the goal (forward without one)."""
+    paths = np.asarray(paths, np.float64)
+    g = np.array([1.0, 0.0]) if goal is None or not np.hypot(*goal[:2]) > 1e-6 else np.asarray(goal[:2], np.float64)
+    g = g / np.hypot(*g)
+    lateral = (g[0] * paths[..., 1] - g[1] * paths[..., 0]).mean(axis=-1)
+    return np.where(np.abs(lateral) < 0.05, 0, np.sign(lateral)).astype(int)
+
+
+def select(
+    paths: np.ndarray,
+    points: np.ndarray,
+    goal: np.ndarray | None,
+    radius: float,
+    params: SelectionParams,
+    previous_side: int = 0,
+) -> Choice:
+    """Chooses one of K candidate paths.
+
+    Args:
+        paths: (K, n, 2) executed body-frame positions of each candidate.
+        points: (N, 2) obstacle points.
+        goal: (2,) the intermediate goal, or None when it is masked.
+        radius: the robot's footprint radius (m).
+        params: margin and hysteresis.
+        previous_side: the side of the previous choice (0 = none).
+
+    Returns:
+        A :class:`Choice`.
+    """
+    paths = np.asarray(paths, np.float64)
+    clearance = path_clearance(paths, points)
+    rejected = clearance < radius + params.margin
+    ends = paths[:, -1]
+    aim = np.asarray(goal, np.float64)[:2] if goal is not None else ends.mean(axis=0)
+    cost = np.hypot(*(ends - aim).T)
+    side = sides(paths, goal)
+    if previous_side:
+        cost = cost + params.hysteresis * ((side != previous_side) & (side != 0))
+    if rejected.all():
+        return Choice(None, rejected, clearance, 0)
+    index = int(np.argmin(np.where(rejected, np.inf, cost)))
+    return Choice(index, rejected, clearance, int(side[index]) or previous_side)
+
+
+def monitor(
+    waypoints: np.ndarray, points: np.ndarray, radius: float, params: MonitorParams
+) -> tuple[np.ndarray, str | None, float]:
+    """Applies the collision monitor to the trajectory about to be executed (``radius``: the footprint's).
+
+    Returns:
+        (waypoints, stop reason or None, speed factor): the stop zone's reason stops the robot; the slow-down
+        zone returns the re-timed trajectory and ``slowdown_ratio``; otherwise the input and 1.0.
+    """
+    n_stop = params.stop.count(points, radius)
+    if n_stop >= params.min_points:
+        return waypoints, f"monitor: {n_stop} depth points in the stop zone (min_points {params.min_points})", 0.0
+    if params.slowdown.count(points, radius) >= params.min_points:
+        return retime(waypoints, params.slowdown_ratio), None, params.slowdown_ratio
+    return waypoints, None, 1.0

@@ -1,0 +1,251 @@
+"""Candidate selection and the collision monitor: known answers on hand-built scans and an analytic wall."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from viden.camera import Intrinsics
+from viden.deploy.runner import PolicyRunner
+from viden.deploy.selection import (
+    MonitorParams,
+    ScanHistory,
+    SelectionParams,
+    Zone,
+    monitor,
+    path_clearance,
+    points_in_polygon,
+    retime,
+    select,
+)
+from viden.deploy.settings import RunnerSettings
+
+R = 0.35  # the Go2's footprint radius
+
+
+def straight(n: int = 16, step: float = 0.1) -> np.ndarray:
+    """(n, 3) straight ahead, ``step`` metres per frame."""
+    x = step * np.arange(1, n + 1)
+    return np.stack([x, np.zeros(n), np.zeros(n)], axis=-1)
+
+
+def arc(side: float, n: int = 16, step: float = 0.1, deg: float = 50.0) -> np.ndarray:
+    """(n, 3) ``step`` metres per frame at ``deg`` to ``side`` (+1 left, -1 right) for 16 frames, then straight on."""
+    heading = np.where(np.arange(n) < 16, side * math.radians(deg), 0.0)
+    xy = np.cumsum(step * np.stack([np.cos(heading), np.sin(heading)], axis=-1), axis=0)
+    return np.concatenate([xy, np.zeros((n, 1))], axis=-1)
+
+
+def wall(distance: float = 1.0, half_width: float = 0.5) -> np.ndarray:
+    """(N, 2) scan points of a wall ``distance`` ahead, ``half_width`` to each side (every 2 cm)."""
+    y = np.arange(-half_width, half_width + 1e-9, 0.02)
+    return np.stack([np.full_like(y, distance), y], axis=-1)
+
+
+def test_clearance_of_a_path_is_its_distance_to_the_nearest_point():
+    paths = straight()[None, :, :2]
+    np.testing.assert_allclose(path_clearance(paths, np.array([[0.5, 0.3]])), [0.3])
+    np.testing.assert_allclose(path_clearance(paths, np.array([[2.0, 0.0]])), [0.4])  # beyond the end: 2.0 - 1.6
+    np.testing.assert_allclose(path_clearance(paths, np.array([[-0.2, 0.0]])), [0.2])  # the path starts at the robot
+    assert path_clearance(paths, np.zeros((0, 2)))[0] == math.inf
+
+
+def test_a_wall_straight_ahead_rejects_the_straight_candidate_and_keeps_a_clear_side():
+    paths = np.stack([straight(), arc(+1), arc(-1)])[:, :, :2]
+    pts = wall(1.0, half_width=0.3)
+    pts = np.concatenate([pts, [[0.8, -1.0]]])  # a post on the right, next to the right arc
+    choice = select(paths, pts, np.array([2.5, 0.0]), R, SelectionParams())
+    assert choice.rejected.tolist() == [True, False, True]
+    assert choice.index == 1 and choice.side == 1
+    assert choice.clearance[0] == pytest.approx(0.0, abs=1e-9)  # it runs through the wall
+
+
+def test_an_empty_scene_keeps_the_candidate_closest_to_the_goal():
+    paths = np.stack([straight(), arc(+1), arc(-1)])[:, :, :2]
+    goal = np.array([1.2, -1.0])
+    choice = select(paths, np.zeros((0, 2)), goal, R, SelectionParams())
+    assert choice.index == 2 and not choice.rejected.any()
+    # with the goal masked: the candidate nearest the candidates' mean end point (the straight one)
+    assert select(paths, np.zeros((0, 2)), None, R, SelectionParams()).index == 0
+
+
+def test_hysteresis_keeps_the_previous_side_unless_the_other_is_much_better():
+    paths = np.stack([arc(+1), arc(-1)])[:, :, :2]
+    goal = np.array([2.0, -0.1])  # the right arc ends 0.16 m nearer the goal than the left one
+    p = SelectionParams(hysteresis=0.3)
+    assert select(paths, np.zeros((0, 2)), goal, R, p, previous_side=0).index == 1
+    assert select(paths, np.zeros((0, 2)), goal, R, p, previous_side=+1).index == 0  # 0.16 < 0.3 m: stay left
+    assert select(paths, np.zeros((0, 2)), goal, R, replace(p, hysteresis=0.1), previous_side=+1).index == 1
+
+
+def test_every_candidate_blocked_gives_no_choice():
+    paths = np.stack([straight(), arc(+1), arc(-1)])[:, :, :2]
+    choice = select(paths, wall(0.6, half_width=2.0), np.array([2.5, 0.0]), R, SelectionParams())
+    assert choice.index is None and choice.rejected.all()
+
+
+def test_points_in_a_polygon():
+    square = np.array([[1.0, -1.0], [1.0, 1.0], [-1.0, 1.0], [-1.0, -1.0]])
+    inside = points_in_polygon(np.array([[0.0, 0.0], [0.9, 0.9], [1.1, 0.0], [0.0, -1.5]]), square)
+    assert inside.tolist() == [True, True, False, False]
+
+
+def test_a_point_in_the_stop_zone_stops_and_one_in_the_slowdown_zone_slows():
+    p = MonitorParams(enabled=True, min_points=1, slowdown_ratio=0.5)
+    plan = straight()
+    # the stop zone reaches 0.15 m beyond the footprint ahead: x <= 0.5 m
+    _, why, speed = monitor(plan, np.array([[0.45, 0.1]]), R, p)
+    assert why.startswith("monitor: 1 depth points in the stop zone") and speed == 0.0
+    slowed, why, speed = monitor(plan, np.array([[0.8, 0.0]]), R, p)  # slow-down zone: x <= 0.95 m
+    assert why is None and speed == 0.5
+    np.testing.assert_allclose(slowed[:, 0], 0.05 * np.arange(1, 17), atol=1e-6)  # half the speed, same path
+    same, why, speed = monitor(plan, np.array([[1.2, 0.0], [0.3, 0.9]]), R, p)  # outside both zones
+    assert why is None and speed == 1.0 and np.array_equal(same, plan)
+    few = MonitorParams(enabled=True, min_points=3)
+    assert monitor(plan, np.array([[0.45, 0.0], [0.4, 0.0]]), R, few)[1] is None  # 2 points: noise
+
+
+def test_a_polygon_zone_replaces_the_rectangle():
+    z = Zone(ahead=0, behind=0, side=0, polygon=((0, -0.1), (2, -0.1), (2, 0.1), (0, 0.1)))
+    assert z.count(np.array([[1.5, 0.0], [0.2, 0.3]]), R) == 1
+    with pytest.raises(ValueError, match="polygon needs >= 3"):
+        Zone(0, 0, 0, polygon=((0, 0), (1, 1)))
+
+
+def test_retime_follows_the_same_path_slower():
+    wp = arc(+1)
+    slow = retime(wp, 0.5)
+    np.testing.assert_allclose(slow[1], wp[0], atol=1e-6)  # step 2 at half speed = step 1 of the plan
+    np.testing.assert_allclose(slow[-1], wp[7], atol=1e-6)
+    np.testing.assert_allclose(retime(wp, 1.0), wp, atol=1e-6)
+
+
+def test_scan_history_moves_past_points_by_odometry():
+    h = ScanHistory(history=1)
+    h.add(np.array([[2.0, 0.0]]), np.array([0.0, 0.0, 0.0]))
+    pts = h.add(np.zeros((0, 2)), np.array([1.0, 0.0, math.pi / 2]))  # 1 m on, turned left
+    np.testing.assert_allclose(pts, [[0.0, -1.0]], atol=1e-9)  # the old point is now 1 m to the right
+    assert len(h.add(np.zeros((0, 2)), None)) == 0  # without odometry only the current scan
+
+
+def test_bad_parameters_name_their_field():
+    with pytest.raises(ValueError, match=r"margin=-0\.1"):
+        SelectionParams(margin=-0.1)
+    with pytest.raises(ValueError, match="slowdown_ratio=0"):
+        MonitorParams(slowdown_ratio=0)
+    with pytest.raises(ValueError, match=r"unknown field\(s\) \['radius'\]"):
+        RunnerSettings(selection={"radius": 1.0})
+    with pytest.raises(ValueError, match="candidates=0"):
+        RunnerSettings(candidates=0)
+
+
+# ---- through the runner, on rendered depth ------------------------------------------------------------------------
+
+
+class FixedPlans:
+    """A backend whose K plans are fixed (straight, left, right, ...), whatever the inputs; counts batches."""
+
+    name = "fixed"
+
+    def __init__(self, plans: np.ndarray):
+        from viden.deploy.backends import PLANNER_INPUTS
+
+        self.planner_inputs = PLANNER_INPUTS
+        self.plans = np.asarray(plans, np.float32)
+        self.batches: list[int] = []
+
+    def encode(self, depth, target, target_seen):
+        return np.zeros((len(depth), 4), np.float32), np.zeros((len(depth), 4), np.float32)
+
+    def plan(self, inputs):
+        k = inputs["noise"].shape[0]
+        self.batches.append(k)
+        plans = np.resize(self.plans, (k, *self.plans.shape[1:]))
+        return np.zeros((k, plans.shape[1], 4), np.float32), plans
+
+
+def wall_image(distance: float, half_width: float, camera: Intrinsics) -> np.ndarray:
+    """z-depth of a 1 m tall wall ``distance`` ahead spanning ``half_width`` to each side; 0 (invalid) elsewhere."""
+    u = np.arange(camera.width) + 0.5
+    lateral = np.abs((u - camera.cx) / camera.fx * distance)
+    img = np.zeros((camera.height, camera.width), np.float32)
+    img[:, lateral <= half_width] = distance
+    return img
+
+
+def runner(k: int, monitor_on: bool = False, plans=None) -> PolicyRunner:
+    camera = Intrinsics.zed_mini(32, 32)
+    s = RunnerSettings(
+        context=0, image_size=(32, 32), camera=camera, candidates=k, monitor={"enabled": monitor_on}, timeout_ms=1e6
+    )
+    plans = np.stack([straight(32), arc(+1, 32), arc(-1, 32)]) if plans is None else plans
+    return PolicyRunner(FixedPlans(plans), s)
+
+
+def test_runner_with_a_wall_ahead_executes_a_side_candidate():
+    r = runner(3)
+    depth = wall_image(1.0, 0.3, r.settings.camera)
+    out = r.step(depth, 0.0, target=np.array([3.0, 0.0]))
+    assert not out.stop and out.chosen in (1, 2) and out.rejected.tolist()[0] is True
+    assert out.candidates.shape == (3, 32, 3) and r.backend.batches[-1] == 3  # one batch of 3
+    assert abs(out.waypoints[-1, 1]) > 0.5  # it goes around
+    np.testing.assert_allclose(out.points[:, 0], 1.0, atol=1e-5)  # the scan is the wall
+    side = out.chosen
+    for i in range(1, 4):  # later frames keep to the side chosen first
+        assert r.step(depth, 0.1 * i, target=np.array([3.0, 0.0])).chosen == side
+
+
+def test_runner_stops_when_every_candidate_is_blocked():
+    r = runner(3)
+    out = r.step(wall_image(0.6, 3.0, r.settings.camera), 0.0, target=np.array([3.0, 0.0]))
+    assert out.stop and out.reason.startswith("selection: all 3 candidates pass within 0.45 m")
+    assert out.chosen is None and out.rejected.all()
+
+
+def test_the_targets_own_body_is_not_an_obstacle():
+    r = runner(3)
+    out = r.step(wall_image(1.5, 0.3, r.settings.camera), 0.0, target=np.array([1.7, 0.0]))  # the person
+    assert not out.stop and out.chosen == 0  # straight at the person, nothing rejected
+    assert not out.rejected.any()
+
+
+def test_runner_monitor_stops_at_a_close_wall_and_slows_near_one():
+    r = runner(1, monitor_on=True, plans=straight(32)[None])
+    out = r.step(wall_image(0.45, 0.5, r.settings.camera), 0.0)
+    assert out.stop and out.reason.startswith("monitor:") and out.speed == 0.0
+    r = runner(1, monitor_on=True, plans=straight(32)[None])
+    out = r.step(wall_image(0.8, 0.5, r.settings.camera), 0.0)
+    assert not out.stop and out.speed == 0.5
+    np.testing.assert_allclose(out.waypoints[:, 0], 0.05 * np.arange(1, 17), atol=1e-6)
+
+
+def test_k1_without_monitor_is_the_plain_runner():
+    r = runner(1, plans=arc(+1, 32)[None])
+    out = r.step(wall_image(1.0, 0.5, r.settings.camera), 0.0)
+    assert out.chosen == 0 and out.candidates is None and out.rejected is None and out.points is None
+    assert r.backend.batches == [1, 1, 1]  # two warm-up plans and this one, batch 1
+    np.testing.assert_allclose(out.full, arc(+1, 32), atol=1e-6)  # within the Go2's limits: unchanged
+
+
+def test_exported_candidates_agree_with_eager(tiny_ckpt, go2, tmp_path):
+    from viden.deploy.export import export_artifact
+    from viden.deploy.settings import settings_from_config
+    from viden.models.io import load_policy
+
+    policy, config = load_policy(tiny_ckpt)
+    settings = settings_from_config(config, policy.config, go2, candidates=4, timeout_ms=1e6)
+    folder = export_artifact(policy, settings, tmp_path / "k4", formats=("onnx",), optimize=False)
+    onnx = PolicyRunner.from_artifact(folder, "onnx", threads=1, seed=5)
+    eager = PolicyRunner.from_policy(policy, settings, seed=5)
+    rng = np.random.default_rng(0)
+    for i in range(3):
+        depth = rng.uniform(0.5, 9.0, (32, 32)).astype(np.float32)
+        a, b = (x.step(depth, 0.1 * i, target=np.array([3.0, 0.5])) for x in (onnx, eager))
+        assert a.candidates.shape == (4, 32, 3)
+        np.testing.assert_allclose(a.candidates, b.candidates, atol=1e-4)
+        assert not np.allclose(a.candidates[0], a.candidates[1])  # four different samples
+    with pytest.raises(ValueError, match=r"export again with runner\.candidates=1"):
+        PolicyRunner.from_artifact(folder, "onnx", threads=1, settings={"candidates": 1})
