@@ -77,6 +77,21 @@ def test_replay_writes_video_statistics_and_trajectories(artifact, bag, tmp_path
     np.testing.assert_allclose(np.diff(npz["stamp"]), 0.1, atol=1e-6)
 
 
+def test_replay_with_candidates_draws_them_into_candidates_png(tiny_ckpt, go2, bag, tmp_path):
+    import imageio.v3 as iio
+
+    # a margin no plan can keep to the approaching wall: every candidate is rejected, every frame a stop
+    settings = {"timeout_ms": 1e6, "candidates": 3, "selection": {"margin": 9.0}}
+    runner = PolicyRunner.from_checkpoint(tiny_ckpt, robot=go2, settings=settings)
+    stats = replay_bag(runner, bag, TOPICS, tmp_path, camera_height=0.3)
+    assert stats["reasons"] == {"selection": N_FRAMES}
+    assert stats["candidates_png"] == {"file": "candidates.png", "frame": 0, "rejected": 3}
+    img = iio.imread(tmp_path / "candidates.png")
+    assert img.shape == iio.imread(tmp_path / stats["video"])[0].shape
+    red = (img[..., 0] > 200) & (img[..., 1] < 80) & (img[..., 2] < 80)
+    assert red.any()  # the rejected candidates are drawn in red
+
+
 def test_replay_refuses_a_missing_depth_topic(artifact, bag, tmp_path):
     runner = PolicyRunner.from_artifact(artifact, "onnx")
     with pytest.raises(ValueError, match="depth topic '/nope' not in the bag"):

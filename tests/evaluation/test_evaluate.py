@@ -183,14 +183,13 @@ def test_a_scene_the_robot_starts_stuck_in_is_refused_before_any_trial(tmp_path,
 def test_runner_rows_score_one_checkpoint_with_each_option_set(tiny_ckpt, scene_folder, tmp_path, helpers):
     rows = "rows=[{},{candidates:3},{candidates:3,monitor:{enabled:true}}]"
     results, out = _eval(helpers, tmp_path, f"checkpoints=[{tiny_ckpt},straight]", "suite=scenes",
-                         f"suite.path={scene_folder}", "runs=1", "gifs=0", "trajectory_plots=false", rows,
-                         "backend=onnx")  # fmt: skip
+                         f"suite.path={scene_folder}", "runs=1", "gifs=0", "trajectory_plots=false", rows)  # fmt: skip
     labels = list(results["models"])
     assert labels == ["viden", "viden + selection (K=3)", "viden + selection (K=3) + monitor", "straight"]
     runners = [results["models"][lb]["runner"] for lb in labels[:3]]
     assert [r["candidates"] for r in runners] == [1, 3, 3]
     assert [r["monitor"]["enabled"] for r in runners] == [False, False, True]
     assert runners[0]["selection"]["margin"] == 0.1 and results["models"]["straight"]["runner"] is None
-    assert [results["models"][lb]["backend"] for lb in labels[:3]] == ["onnx"] * 3
+    assert [results["models"][lb]["backend"] for lb in labels] == ["eager"] * 3 + ["reference"]
     assert len(results["trials"]) == 4 * 2
     assert "| viden + selection (K=3) + monitor |" in (out / "results.md").read_text()
