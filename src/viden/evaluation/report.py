@@ -3,11 +3,12 @@
 ``results.json``::
 
     {"suite": str, "kind": "closed_loop" | "offline", "seed": int, "robot": {RobotSpec fields},
-     "detector": {DetectorParams fields} (the simulated person detector),
+     "detector": {DetectorParams fields} (the simulated person detector), "noise": "fresh" | "episode",
      "levels": [level, ...], "scenes": {level: {"scenes": [scene name, ...], "runs": int}},
      "published": {model name: {"label": str, level: percent}},
      "models": {row label: {"name": str, "checkpoint": str, "minutes": float | null,
                             "backend": "onnx" | "eager" | "reference" (closed loop: what ran it),
+                            "runner": {RunnerSettings overrides: candidates, selection, monitor} | null,
                             "levels": {level: {"successes", "trials", "rate", "collisions",
                                                "fence_hits" (collisions with the arena's fence), "timeouts",
                                                "mean_time_to_goal", "mean_path_length", "mean_min_clearance"}},
