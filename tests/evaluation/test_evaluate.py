@@ -9,8 +9,8 @@ import pytest
 
 from viden.evaluation.run import evaluate
 
-LEVEL_KEYS = {"successes", "trials", "rate", "collisions", "fence_hits", "timeouts", "mean_time_to_goal",
-              "mean_path_length", "mean_min_clearance"}  # fmt: skip
+LEVEL_KEYS = {"successes", "trials", "rate", "rate_low", "rate_high", "collisions", "fence_hits", "timeouts",
+              "mean_time_to_goal", "mean_path_length", "mean_min_clearance"}  # fmt: skip
 ROW_KEYS = {"model", "level", "scene", "run", "seed", "outcome", "collided_with", "success", "collision", "timeout",
             "time", "time_to_goal", "path_length", "min_clearance", "final_distance", "frames", "stops",
             "gif"}  # fmt: skip
@@ -69,13 +69,14 @@ def test_tiny_checkpoint_and_straight_on_a_two_scene_suite(run_ckpt, scene_folde
             assert set(s) == LEVEL_KEYS and s["trials"] == 2
             assert s["successes"] + s["collisions"] + s["timeouts"] == s["trials"]
             assert s["rate"] == s["successes"] / s["trials"]
+            assert 0.0 <= s["rate_low"] <= s["rate"] <= s["rate_high"] <= 1.0
     rows = on_disk["trials"]
     assert len(rows) == 8 and all(set(r) == ROW_KEYS for r in rows)
     assert all(r["success"] + r["collision"] + r["timeout"] == 1 for r in rows)
     straight = on_disk["models"]["straight"]["levels"]
     assert (straight["easy"]["successes"], straight["moderate"]["collisions"]) == (2, 2)  # the scorer discriminates
     md = (out / "results.md").read_text()
-    assert "| straight | 100% (2/2) | 0% (0/2) |" in md
+    assert "| straight | 100% (2/2) [34-100] | 0% (0/2) [0-66] |" in md
     assert (out / "success.png").stat().st_size > 0 and not (out / "finetune.png").exists()
     assert sorted(p.name for p in (out / "trajectories").iterdir()) == ["easy_ahead.png", "moderate_blocked.png"]
     assert sorted(p.name for p in (out / "gifs").iterdir()) == ["m0_ahead_run0.gif", "m1_ahead_run0.gif"]

@@ -60,9 +60,12 @@ def test_notebook_shows_sweep_tables_against_the_paper(tmp_path, monkeypatch):
         for c in nb.cells if c.cell_type == "code" for o in c.outputs
     )  # fmt: skip
     assert "3 results file(s): table1 (closed_loop, 2), generalization (closed_loop, 1)" in text
-    assert "| viden | 84% (21/25) [-16 vs paper] | 96% (24/25) [+0 vs paper] | 80% (20/25) [-4 vs paper] |" in text
-    assert "| viden (job 1) | 100% (25/25) [+0 vs paper] |" in text
+    assert (
+        "| viden | 84% (21/25) [65-94] [-16 vs paper] | 96% (24/25) [80-99] [+0 vs paper] "
+        "| 80% (20/25) [61-91] [-4 vs paper] |" in text
+    )
+    assert "| viden (job 1) | 100% (25/25) [87-100] [+0 vs paper] |" in text
     assert "| *paper: BC-ConvMLP* | *60%* | *48%* | *12%* |" in text
-    assert "| zero | 44% (11/25) [-11 vs paper] |" in text
+    assert "| zero | 44% (11/25) [27-63] [-11 vs paper] |" in text
     figures = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if "image/png" in o.get("data", {})]
     assert len(figures) == 2  # success bars (both suites in one figure) and the fine-tuning curve

@@ -1,13 +1,15 @@
-"""Reports: paper-style cells, summaries whose counts add up, sweep merging."""
+"""Reports: Wilson intervals, paper-style cells, summaries whose counts add up, sweep merging, error bars."""
 
 from __future__ import annotations
 
 import json
+import math
 
+import numpy as np
 import pytest
 
 from viden.evaluation.policies import row_labels
-from viden.evaluation.report import cell, markdown, merge_results, summarize, write_results
+from viden.evaluation.report import cell, markdown, merge_results, summarize, wilson_interval, write_results
 
 
 def _row(model, level, outcome, t=5.0):
@@ -28,12 +30,35 @@ def _results():
             "published": published, "models": models, "trials": rows}  # fmt: skip
 
 
+def test_wilson_intervals_of_known_counts():
+    # By hand, z = 1.96, z^2 = 3.8416, n = 25, denominator 1 + z^2 / n = 1.153664:
+    # 0/25: centre = (z^2 / 50) / 1.153664 = 0.066598, half-width = 1.96 sqrt(z^2 / 2500) / 1.153664 = 0.066598,
+    #       so [0, 0.133197]; 25/25 is its mirror image [0.866803, 1].
+    # 12/25: p = 0.48, centre = (0.48 + 0.076832) / 1.153664 = 0.482664,
+    #        half-width = 1.96 sqrt(0.48 * 0.52 / 25 + 3.8416 / 2500) / 1.153664 = 1.96 * 0.107334 / 1.153664
+    #        = 0.182354, so [0.300310, 0.665018].
+    assert wilson_interval(0, 25) == (0.0, pytest.approx(0.133197, abs=1e-5))
+    assert wilson_interval(25, 25) == (pytest.approx(0.866803, abs=1e-5), 1.0)
+    low, high = wilson_interval(12, 25)
+    assert (low, high) == (pytest.approx(0.30031, abs=1e-4), pytest.approx(0.66502, abs=1e-4))
+    assert math.isclose((low + high) / 2, 0.482664, abs_tol=1e-5)  # pulled towards 1/2 from p = 0.48
+    assert wilson_interval(0, 0) == (0.0, 1.0)  # no trials: nothing known
+    lo99, hi99 = wilson_interval(12, 25, z=2.576)
+    assert lo99 < low and hi99 > high
+    with pytest.raises(ValueError, match=r"successes=3 must be in \[0, trials=2\]"):
+        wilson_interval(3, 2)
+
+
 def test_cells_and_summaries():
-    assert cell({"successes": 21, "trials": 25}) == "84% (21/25)"
+    assert cell({"successes": 21, "trials": 25}) == "84% (21/25) [65-94]"
+    assert cell({"successes": 0, "trials": 25}) == "0% (0/25) [0-13]"
+    assert cell({"successes": 25, "trials": 25}) == "100% (25/25) [87-100]"
     assert cell({"successes": 0, "trials": 0}) == "0% (0/0)"
     s = _results()["models"]["viden"]["levels"]
-    assert s["easy"] == {"successes": 2, "trials": 2, "rate": 1.0, "collisions": 0, "fence_hits": 0, "timeouts": 0,
-                         "mean_time_to_goal": 5.0, "mean_path_length": 4.0, "mean_min_clearance": None}  # fmt: skip
+    assert s["easy"] == {"successes": 2, "trials": 2, "rate": 1.0, "rate_low": 0.3424, "rate_high": 1.0,
+                         "collisions": 0, "fence_hits": 0, "timeouts": 0, "mean_time_to_goal": 5.0,
+                         "mean_path_length": 4.0, "mean_min_clearance": None}  # fmt: skip
+    assert (s["hard"]["rate_low"], s["hard"]["rate_high"]) == (0.0, 0.6576)  # 0/2
     assert (s["hard"]["successes"], s["hard"]["collisions"], s["hard"]["timeouts"], s["hard"]["rate"]) == (0, 1, 1, 0)
     assert s["hard"]["fence_hits"] == 1
 
@@ -41,7 +66,8 @@ def test_cells_and_summaries():
 def test_markdown_has_the_paper_layout_and_published_numbers():
     md = markdown(_results())
     assert "| Model | easy | hard |" in md
-    assert "| viden | 100% (2/2) | 0% (0/2) |" in md and "| straight | 0% (0/1) | 100% (1/1) |" in md
+    assert "| viden | 100% (2/2) [34-100] | 0% (0/2) [0-66] |" in md
+    assert "| straight | 0% (0/1) [0-79] | 100% (1/1) [21-100] |" in md
     assert "| ViDEN | 100% | 84% |" in md
     assert "| viden | 0 / 0 / 5.0 / - | 1 (1 fence) / 1 / - / 0.50 |" in md
 
@@ -63,3 +89,21 @@ def test_row_labels_disambiguate_repeated_model_names():
     ckpts = ["runs/a/checkpoints/last.ckpt", "runs/b/checkpoints/last.ckpt", "straight"]
     assert row_labels(ckpts, ["viden", "viden", "straight"]) == ["viden (a)", "viden (b)", "straight"]
     assert row_labels(["x/last.ckpt", "x/last.ckpt"], ["viden", "viden"]) == ["viden (1)", "viden (2)"]
+
+
+def test_success_bars_carry_the_wilson_intervals_as_error_bars(tmp_path, monkeypatch):
+    from matplotlib.axes import Axes
+
+    from viden.evaluation.plots import success_bars
+
+    drawn, bar = [], Axes.bar
+
+    def spy(self, *args, **kwargs):
+        drawn.append(np.asarray(kwargs.get("yerr")))
+        return bar(self, *args, **kwargs)
+
+    monkeypatch.setattr(Axes, "bar", spy)
+    path = success_bars(_results(), tmp_path / "success.png")
+    assert path.stat().st_size > 0 and len(drawn) == 2  # one bar series per model
+    # viden: easy 2/2 -> 100 % in [34.2, 100]; hard 0/2 -> 0 % in [0, 65.8]; as (below, above) the bar, in %
+    np.testing.assert_allclose(drawn[0], [[100 - 34.237, 0.0], [0.0, 65.763]], atol=1e-2)

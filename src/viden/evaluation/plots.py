@@ -12,20 +12,27 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
+from viden.evaluation.report import wilson_interval
 from viden.sim.render import plot_scene
 from viden.sim.scene import Scene
 
 
 def success_bars(results: dict[str, Any], path: str | Path) -> Path:
-    """Grouped bars: success rate (%) per level, one bar per model; the paper's numbers as black ticks."""
+    """Grouped bars: success rate (%) per level, one bar per model, with the rate's 95 % Wilson interval as an error
+    bar (from the counts, :func:`viden.evaluation.report.wilson_interval`); the paper's numbers as black ticks."""
     levels, models = results["levels"], results["models"]
     published = results.get("published") or {}
     fig, ax = plt.subplots(figsize=(1.8 + 1.6 * len(levels), 3.6))
     width = 0.8 / max(1, len(models))
     x = np.arange(len(levels))
     for i, (label, m) in enumerate(models.items()):
-        rates = [100 * m["levels"][lv]["rate"] for lv in levels]
-        bars = ax.bar(x + (i - (len(models) - 1) / 2) * width, rates, width, label=label)
+        rates = np.array([100 * m["levels"][lv]["rate"] for lv in levels])
+        bounds = np.array([wilson_interval(m["levels"][lv]["successes"], m["levels"][lv]["trials"]) for lv in levels])
+        yerr = np.clip([rates - 100 * bounds[:, 0], 100 * bounds[:, 1] - rates], 0.0, None)  # (2, levels)
+        bars = ax.bar(
+            x + (i - (len(models) - 1) / 2) * width, rates, width, label=label, yerr=yerr, capsize=2,
+            error_kw={"lw": 0.8, "ecolor": "0.3"},
+        )  # fmt: skip
         paper = published.get(m.get("name"), {})
         for b, lv in zip(bars, levels):
             if paper.get(lv) is not None:
@@ -34,7 +41,7 @@ def success_bars(results: dict[str, Any], path: str | Path) -> Path:
         ax.plot([], [], color="k", lw=2, label="paper (same model)")
     ax.set_xticks(x, levels)
     ax.set_ylim(0, 105)
-    ax.set_ylabel("success rate (%)")
+    ax.set_ylabel("success rate (%), 95 % interval")
     ax.set_title(f"{results['suite']} on {results.get('robot', {}).get('name', '?')}", fontsize=10)
     ax.grid(axis="y", alpha=0.3)
     ax.legend(fontsize=7, loc="upper right")

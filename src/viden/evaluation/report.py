@@ -9,28 +9,62 @@
      "models": {row label: {"name": str, "checkpoint": str, "minutes": float | null,
                             "backend": "onnx" | "eager" | "reference" (closed loop: what ran it),
                             "runner": {RunnerSettings overrides: candidates, selection, monitor} | null,
-                            "levels": {level: {"successes", "trials", "rate", "collisions",
+                            "levels": {level: {"successes", "trials", "rate", "rate_low", "rate_high"
+                                               (the rate's 95 % Wilson score interval), "collisions",
                                                "fence_hits" (collisions with the arena's fence), "timeouts",
                                                "mean_time_to_goal", "mean_path_length", "mean_min_clearance"}},
                             "offline": {...} (offline suites)}},
      "trials": [per-trial rows, see TrialResult.row], "wall_s": float, "trials_per_s": float,
      "workers": int, "backend": "eager" | "onnx" (asked for; baselines run eagerly under "onnx")}
 
-Cells read "84% (21/25)" like the paper's Table I; rows are models, columns are levels.
+Cells read "84% (21/25) [65-94]": the rate and the counts as in the paper's Table I, then the 95 % Wilson score
+interval of the rate in percent (:func:`wilson_interval`); rows are models, columns are levels. The interval is
+computed from the counts, so tables of results files written before it existed show it too.
 """
 
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
+
+
+def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:
+    """The Wilson score interval of a success rate.
+
+    With p = k / n: centre = (p + z^2 / 2n) / (1 + z^2 / n) and half-width
+    z sqrt(p (1 - p) / n + z^2 / 4n^2) / (1 + z^2 / n). Unlike the normal interval p +- z sqrt(p (1 - p) / n),
+    it does not collapse to a point at 0 % or 100 % and stays inside [0, 1], which matters at 25 trials.
+
+    Args:
+        successes: k, successful trials (0 <= k <= n).
+        trials: n, trials run.
+        z: the standard normal quantile of the confidence level (1.96: 95 %).
+
+    Returns:
+        (low, high), fractions in [0, 1]; low is 0 exactly for k = 0 and high 1 exactly for k = n;
+        (0, 1) for no trials (nothing is known).
+    """
+    if trials < 0 or not 0 <= successes <= trials:
+        raise ValueError(f"wilson_interval: successes={successes} must be in [0, trials={trials}]")
+    if trials == 0:
+        return 0.0, 1.0
+    p, z2 = successes / trials, z * z
+    denom = 1.0 + z2 / trials
+    centre = (p + z2 / (2 * trials)) / denom
+    half = z * math.sqrt(p * (1.0 - p) / trials + z2 / (4 * trials * trials)) / denom
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == trials else min(1.0, centre + half)
+    return low, high
 
 
 def level_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Counts and means of one model's trials on one level (rows of ``TrialResult.row()``)."""
     n = len(rows)
     ok = [r for r in rows if r["success"]]
+    low, high = wilson_interval(len(ok), n)
 
     def mean(key: str, sel: Sequence[dict[str, Any]]) -> float | None:
         vals = [r[key] for r in sel if r[key] is not None]
@@ -40,6 +74,8 @@ def level_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "successes": len(ok),
         "trials": n,
         "rate": round(len(ok) / n, 4) if n else 0.0,
+        "rate_low": round(low, 4),
+        "rate_high": round(high, 4),
         "collisions": sum(bool(r["collision"]) for r in rows),
         "fence_hits": sum(r.get("collided_with") == "fence" for r in rows),
         "timeouts": sum(bool(r["timeout"]) for r in rows),
@@ -59,8 +95,12 @@ def summarize(rows: Iterable[dict[str, Any]], labels: Sequence[str], levels: Seq
 
 
 def cell(s: dict[str, Any]) -> str:
-    """ "84% (21/25)"."""
-    return f"{round(100 * s['successes'] / s['trials']) if s['trials'] else 0}% ({s['successes']}/{s['trials']})"
+    """ "84% (21/25) [65-94]": rate, counts and the 95 % Wilson interval in percent ("0% (0/0)" without trials)."""
+    k, n = s["successes"], s["trials"]
+    if not n:
+        return f"0% ({k}/{n})"
+    low, high = wilson_interval(k, n)
+    return f"{round(100 * k / n)}% ({k}/{n}) [{100 * low:.0f}-{100 * high:.0f}]"
 
 
 def _table(header: Sequence[str], body: Iterable[Sequence[str]]) -> list[str]:
