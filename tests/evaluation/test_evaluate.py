@@ -194,3 +194,13 @@ def test_runner_rows_score_one_checkpoint_with_each_option_set(tiny_ckpt, scene_
     assert [results["models"][lb]["backend"] for lb in labels] == ["eager"] * 3 + ["reference"]
     assert len(results["trials"]) == 4 * 2
     assert "| viden + selection (K=3) + monitor |" in (out / "results.md").read_text()
+
+
+def test_an_eval_run_ends_with_one_summary_line(scene_folder, tmp_path, helpers, capsys, caplog):
+    with caplog.at_level("INFO", logger="viden.evaluation.run"):
+        _, out = _eval(helpers, tmp_path, "checkpoint=straight", "suite=scenes", f"suite.path={scene_folder}", "runs=1",
+                       "gifs=0", "trajectory_plots=false")  # fmt: skip
+    line = f"eval finished: results {out / 'results.json'} (results.md and the figures beside it)"
+    printed = capsys.readouterr().out.splitlines()
+    assert printed.count(line) == 1 and printed[-1] == line
+    assert [r.getMessage() for r in caplog.records].count(line) == 1

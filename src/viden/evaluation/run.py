@@ -1,7 +1,8 @@
 """``evaluate(cfg)``: the body of ``eval.py`` (closed-loop suites and the offline suite).
 
 Writes into the Hydra run folder: ``results.json``, ``results.md``, ``success.png`` (bars per level),
-``finetune.png`` (when fine-tuning minutes are known), ``trajectories/<scene>.png`` and ``gifs/*.gif``.
+``finetune.png`` (when fine-tuning minutes are known), ``trajectories/<scene>.png`` and ``gifs/*.gif``, and
+ends with one summary line, logged and printed, naming ``results.json``.
 In a ``-m`` sweep every job also refreshes ``results.json`` / ``results.md`` in the sweep folder with all
 jobs finished so far, so several models end up in one table.
 """
@@ -251,6 +252,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     _figures(results, out)
     _sweep_summary(out)
     print(markdown(results))  # the table, for people at the terminal
+    summary = f"eval finished: results {out / 'results.json'} (results.md and the figures beside it)"
+    log.info("%s", summary)
+    print(summary)
     return results
 
 

@@ -7,12 +7,14 @@ The config groups used: ``data`` (a LightningDataModule), ``model`` (the policy)
 continues the step count, optimizer and schedule) and the optional ``finetune.init_ckpt`` (start a
 new run from another run's EMA weights *and its normaliser*, so that the actions keep their scale;
 used by ``experiment=finetune_indoor``). A run never writes a checkpoint behind one already in its
-checkpoint folder (``viden.training.callbacks.refuse_rollback``).
+checkpoint folder (``viden.training.callbacks.refuse_rollback``). A run ends with one summary line, logged and
+printed: its folder, its best and last checkpoints and the best ``val/ade`` (:func:`run_summary`).
 """
 
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 from typing import Any
 
 import lightning as L
@@ -21,7 +23,7 @@ from lightning.pytorch.callbacks import LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
 from viden.models.io import load_policy
-from viden.training.callbacks import refuse_rollback
+from viden.training.callbacks import last_checkpoints, refuse_rollback
 from viden.training.config_types import check_types
 
 log = logging.getLogger(__name__)
@@ -34,6 +36,22 @@ def _instantiate_dict(cfg: DictConfig | None) -> list[Any]:
     return [instantiate(c, _convert_="all") for c in cfg.values() if c is not None and "_target_" in c]
 
 
+def run_summary(run: str | Path, best: str | Path | None, last: str | Path | None, best_val_ade: float | None) -> str:
+    """The line a training run ends with: its folder, best and last checkpoints and best validation ADE.
+
+    Args:
+        run: the run folder (``paths.output_dir``).
+        best: the best checkpoint by ``val/ade`` (None: none was written, e.g. without validation).
+        last: the last checkpoint (None: none was written).
+        best_val_ade: the best checkpoint's ``val/ade``, metres (None: unknown).
+    """
+    ade = "-" if best_val_ade is None else f"{best_val_ade:.4f} m"
+    return (
+        f"train finished: run folder {run}, best checkpoint {best or '-'} (val/ade {ade}), "
+        f"last checkpoint {last or '-'}"
+    )
+
+
 def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     """Trains a policy; returns (metrics, objects).
 
@@ -42,9 +60,10 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
 
     Returns:
         metrics: the trainer's last logged metrics as floats (``val/ade``, ``train/loss``, ...), plus
-            ``best_val_ade`` and the paths of the best and last checkpoints when they exist (as strings
-            under ``objects``).
-        objects: {"cfg", "datamodule", "policy", "module", "trainer", "callbacks", "loggers"}.
+            ``best_val_ade`` when a best checkpoint exists.
+        objects: {"cfg", "datamodule", "policy", "module", "trainer", "callbacks", "loggers", "best_ckpt",
+            "last_ckpt", "summary"}: the checkpoints' paths as strings (None when not written) and the run's
+            summary line (:func:`run_summary`), which is also logged and printed.
     """
     if cfg.get("seed") is not None:
         L.seed_everything(cfg.seed, workers=True)
@@ -83,8 +102,13 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
         loggers=loggers,
     )  # fmt: skip
     ckpt = trainer.checkpoint_callback
-    if ckpt is not None:
-        objects["best_ckpt"] = ckpt.best_model_path or None
-        if ckpt.best_model_score is not None:
-            metrics["best_val_ade"] = float(ckpt.best_model_score)
+    objects["best_ckpt"] = (ckpt.best_model_path or None) if ckpt is not None else None
+    if ckpt is not None and ckpt.best_model_score is not None:
+        metrics["best_val_ade"] = float(ckpt.best_model_score)
+    last = [p for p in last_checkpoints(callbacks) if p.is_file()]
+    objects["last_ckpt"] = str(last[0]) if last else None
+    run = OmegaConf.select(cfg, "paths.output_dir", throw_on_resolution_failure=False) or trainer.default_root_dir
+    objects["summary"] = run_summary(run, objects["best_ckpt"], objects["last_ckpt"], metrics.get("best_val_ade"))
+    log.info("%s", objects["summary"])
+    print(objects["summary"])  # the run's outcome, for people at the terminal
     return metrics, objects
