@@ -1,6 +1,9 @@
 # The deploy runner's options beyond the paper (viden.deploy.selection); these defaults are the paper's runner:
 # one DDIM sample per frame, no selection, no monitor. runner=selection / runner=monitor are the presets;
 # any RunnerSettings field may be added too, e.g. +runner.goal_lambda=2.0.
+# The camera stream's frame rate, where the robot's camera is known (null = not checked): a stream slower than the
+# demonstrations the policy was trained on (the checkpoint's recorded rate_hz) is refused. Bag replay measures it.
+stream_rate_hz: null
 candidates: 1               # K plans sampled per frame as one batch; > 1 turns candidate selection on
 selection:                  # how one of K candidates is chosen (SelectionParams)
   margin: 0.1               # m beyond the robot's radius that the executed path keeps to every depth point

@@ -92,6 +92,27 @@ def test_replay_with_candidates_draws_them_into_candidates_png(tiny_ckpt, go2, b
     assert red.any()  # the rejected candidates are drawn in red
 
 
+def test_replay_measures_the_bags_rate_and_refuses_one_slower_than_the_training_demos(go2, bag, tmp_path):
+    from tests.deploy.conftest import model_cfg, tiny_policy
+    from viden.models.io import save_policy
+
+    stats = {}
+    for rate in (10.0, 20.0):  # the bag's depth comes at 10 Hz
+        config = {"data": {"context": 2}, "trained_on": {"rate_hz": rate}}
+        ckpt = save_policy(tmp_path / f"trained_{rate:g}hz.ckpt", tiny_policy(), model_cfg(), config)
+        runner = PolicyRunner.from_checkpoint(ckpt, robot=go2, settings={"timeout_ms": 1e6})
+        assert runner.settings.rate_hz == rate
+        if rate == 10.0:
+            stats = replay_bag(runner, bag, TOPICS, tmp_path / "ok", video=False)
+            continue
+        with pytest.raises(ValueError) as e:
+            replay_bag(runner, bag, TOPICS, tmp_path / "refused", video=False)
+        assert "depth topic '/depth'" in str(e.value)
+        assert "the stream gives 10 Hz frames, but the policy was trained on 20 Hz demonstrations" in str(e.value)
+        assert not (tmp_path / "refused" / "replay.json").exists()  # refused before any frame
+    assert stats["frames"] == N_FRAMES and stats["stream_rate_hz"] == pytest.approx(10.0)
+
+
 def test_replay_refuses_a_missing_depth_topic(artifact, bag, tmp_path):
     runner = PolicyRunner.from_artifact(artifact, "onnx")
     with pytest.raises(ValueError, match="depth topic '/nope' not in the bag"):

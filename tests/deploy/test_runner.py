@@ -8,7 +8,7 @@ import torch
 
 from tests.deploy.conftest import tiny_policy, wall_depth
 from viden.deploy.runner import PolicyRunner
-from viden.deploy.settings import settings_from_config
+from viden.deploy.settings import RunnerSettings, check_stream_rate, settings_from_config
 
 
 @pytest.fixture(scope="module")
@@ -159,3 +159,19 @@ def test_settings_follow_the_run_config(go2):
     assert (s.memory_max_age, s.spacing, s.goal_lambda) == (None, 3, 1.5)
     with pytest.raises(ValueError, match=r"data\.context=4"):
         settings_from_config({"data": {"context": 4}}, cfg, go2)
+
+
+def test_the_settings_take_the_recorded_rate_and_refuse_a_slower_stream(go2):
+    policy = tiny_policy()
+    recorded = {"data": {"rate_hz": 10.0}, "trained_on": {"rate_hz": 20.0}}  # what training recorded wins
+    s = settings_from_config(recorded, policy.config, go2)
+    assert s.rate_hz == 20.0 and s.beta == pytest.approx(1.0 / 20.0) and s.frame_dt == 0.05
+    assert settings_from_config({"data": {"rate_hz": 15.0}}, policy.config, go2).rate_hz == 15.0  # older checkpoints
+    assert settings_from_config({}, policy.config, go2).rate_hz == 10.0
+    with pytest.raises(ValueError, match=r"the stream gives 10 Hz frames, but the policy was trained on 20 Hz"):
+        settings_from_config(recorded, policy.config, go2, stream_rate_hz=10.0)
+    assert settings_from_config(recorded, policy.config, go2, stream_rate_hz=30.0).stream_rate_hz == 30.0  # faster
+    check_stream_rate(20.0, 19.2)  # within 5 %: a measured rate jitters
+    check_stream_rate(20.0, None)  # unknown: not checked
+    with pytest.raises(ValueError, match="expected a positive frame rate"):
+        RunnerSettings(stream_rate_hz=0.0)

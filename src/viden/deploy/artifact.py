@@ -2,8 +2,10 @@
 
 Layout (written by :func:`viden.deploy.export.export_artifact`)::
 
-    runner.yaml      format, settings (RunnerSettings), normaliser values, graph files, input and output
-                     names and shapes, opset, sha256 checksums of the graph files
+    runner.yaml      format, settings (RunnerSettings), trained_on (what the policy was trained on: demo files'
+                     names and sha256, frame rate, camera, context spacing, viden's version and git commit;
+                     ``viden.training.record``; null when the checkpoint predates it), normaliser values, graph
+                     files, input and output names and shapes, opset, sha256 checksums of the graph files
     encoder.onnx     per-frame encoder          planner.onnx   condition + DDIM + normaliser
     encoder.pt       the same as TorchScript    planner.pt
 """

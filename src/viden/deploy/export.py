@@ -116,6 +116,7 @@ def export_artifact(
     out: str | Path,
     formats: tuple[str, ...] = ("onnx", "torchscript"),
     optimize: bool = True,
+    trained_on: dict[str, Any] | None = None,
 ) -> Path:
     """Writes the artifact of ``policy`` for ``settings`` into ``out`` (created) and returns the folder.
 
@@ -126,6 +127,8 @@ def export_artifact(
         formats: "onnx" and / or "torchscript".
         optimize: run onnxscript's graph optimiser on the ONNX graphs (about 10 % faster in ONNX Runtime
             on the paper-size planner; doubles the export time).
+        trained_on: what the policy was trained on (the checkpoint's ``config["trained_on"]``,
+            ``viden.training.record``), saved in ``runner.yaml``; None = unknown (a checkpoint that predates it).
 
     Raises:
         NotExportableError: ``policy`` has no split API (a regression baseline); nothing is written.
@@ -160,6 +163,7 @@ def export_artifact(
     manifest = {
         "format": FORMAT,
         "settings": settings.to_dict(),
+        "trained_on": trained_on,
         "normalizer": {
             "beta_min": norm.beta_min.tolist(),
             "beta_max": norm.beta_max.tolist(),
@@ -233,7 +237,7 @@ def deploy(cfg) -> Path:
     settings = settings_from_config(config, policy.config, robot, **overrides)
     out = Path(cfg.get("out") or cfg.paths.output_dir)
     formats = tuple(cfg.get("formats", ("onnx", "torchscript")))
-    export_artifact(policy, settings, out, formats)
+    export_artifact(policy, settings, out, formats, trained_on=config.get("trained_on"))
     if cfg.get("bench", False):
         threads = int(cfg.get("threads", 2))
         torch.set_num_threads(threads)

@@ -5,8 +5,12 @@
 Messages are read in bag order with the importer's decoding (:mod:`viden.data.importers.rosmsg`) and
 topic map (:class:`viden.data.importers.rosbag.TopicMap`): each depth frame steps the runner with the
 latest odometry and the detection (box or PointStamped target) nearest in time within ``tolerance_s``.
+The depth topic's frame rate is measured first (:func:`depth_rate_hz`); a bag slower than the demonstrations
+the policy was trained on is refused before any frame is stepped
+(``viden.deploy.settings.check_stream_rate``).
 Written to ``out``: ``replay.mp4`` when imageio has an ffmpeg plugin, else ``replay.gif``; ``replay.json``
-(latency percentiles, stop reasons, frame count) and ``trajectories.npz`` (stamps, trajectories, stops).
+(latency percentiles, stop reasons, frame count, the depth topic's rate) and ``trajectories.npz`` (stamps,
+trajectories, stops).
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from viden.data.importers import rosmsg
 from viden.data.importers.rosbag import TopicMap
 from viden.deploy.export import latency_stats
 from viden.deploy.runner import PolicyRunner, RunnerOutput
-from viden.deploy.settings import runner_overrides
+from viden.deploy.settings import check_stream_rate, runner_overrides
 
 log = logging.getLogger(__name__)
 
@@ -120,6 +124,19 @@ def _write_video(frames: list[np.ndarray], out: Path, fps: float) -> Path:
     return path
 
 
+def depth_rate_hz(reader, connections: list, frames: int = 30) -> float | None:
+    """Frames per second of a bag's depth topic: 1 / the median period between the stamps of its first ``frames``
+    messages (header stamps, else the bag's receive times); None with fewer than two distinct stamps."""
+    stamps = []
+    for conn, t_ns, raw in reader.messages(connections=connections):
+        stamps.append(rosmsg.stamp_s(reader.deserialize(raw, conn.msgtype), t_ns))
+        if len(stamps) >= frames:
+            break
+    periods = np.diff(np.sort(np.asarray(stamps, dtype=np.float64)))
+    periods = periods[periods > 0]
+    return float(1.0 / np.median(periods)) if len(periods) else None
+
+
 def replay_bag(
     runner: PolicyRunner,
     bag: str | Path,
@@ -163,6 +180,8 @@ def replay_bag(
         if missing:
             log.warning("%s: topics %s not in the bag; replaying without them", bag, missing)
         conns = [c for c in reader.connections if c.topic in wanted]
+        stream_hz = depth_rate_hz(reader, [c for c in conns if c.topic == topics.depth])
+        check_stream_rate(s.rate_hz, stream_hz, f"{bag}: depth topic {topics.depth!r}")
         runner.reset()
         odom, detection = None, None
         frames, lat, reasons, stamps, trajs, stops = [], [], Counter(), [], [], []
@@ -203,6 +222,7 @@ def replay_bag(
     stats = {
         "bag": str(bag),
         "frames": len(stamps),
+        "stream_rate_hz": None if stream_hz is None else round(stream_hz, 3),
         "stops": int(sum(stops)),
         "reasons": dict(reasons),
         "latency": latency_stats(lat),

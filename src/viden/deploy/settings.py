@@ -2,7 +2,14 @@
 
 The same values that cut the training windows (``viden.data.windows.WindowConfig``) and preprocessed
 their depth must be used at deployment; :func:`settings_from_config` reads them from a checkpoint's run
-config, and the exported artifact stores them in ``runner.yaml``.
+config (the frame rate from what training recorded, ``trained_on``), and the exported artifact stores them in
+``runner.yaml``.
+
+The camera stream must be at least as fast as the demonstrations (:func:`check_stream_rate`): the runner picks
+its context frames by time, ``spacing / rate_hz`` seconds apart, so a faster stream has them (the frames in
+between go unused) while a slower one would repeat frames or take them further apart than in any training
+window. The stream's rate is known where it is given as ``stream_rate_hz`` (``conf/runner``) and where bag
+replay measures the bag's depth topic.
 """
 
 from __future__ import annotations
@@ -16,6 +23,33 @@ import numpy as np
 from viden.camera import Intrinsics
 from viden.deploy.selection import MonitorParams, SelectionParams, params_from_dict, to_plain
 
+# A stream this much slower than the training rate still passes (measured rates jitter, a bag drops frames).
+STREAM_RATE_TOLERANCE = 0.05
+
+
+def check_stream_rate(rate_hz: float, stream_hz: float | None, where: str = "runner.stream_rate_hz") -> None:
+    """Refuses a camera stream slower than the frame rate the policy was trained at.
+
+    Args:
+        rate_hz: frames per second of the training demos (``RunnerSettings.rate_hz``).
+        stream_hz: frames per second of the stream the runner is fed; None = unknown, not checked.
+        where: what gave ``stream_hz``, for the message (an option, a bag's topic).
+
+    Raises:
+        ValueError: naming both rates, when ``stream_hz`` is below ``rate_hz`` by more than
+            :data:`STREAM_RATE_TOLERANCE`, or is not a positive number.
+    """
+    if stream_hz is None:
+        return
+    if not (math.isfinite(stream_hz) and stream_hz > 0):
+        raise ValueError(f"{where}: {stream_hz!r} Hz, expected a positive frame rate")
+    if stream_hz < rate_hz * (1.0 - STREAM_RATE_TOLERANCE):
+        raise ValueError(
+            f"{where}: the stream gives {stream_hz:g} Hz frames, but the policy was trained on {rate_hz:g} Hz "
+            f"demonstrations (rate_hz): its context needs a frame every {1.0 / rate_hz:g} s; feed it "
+            f"at least {rate_hz:g} Hz, or train on demonstrations recorded at {stream_hz:g} Hz"
+        )
+
 
 @dataclass(frozen=True)
 class RunnerSettings:
@@ -25,6 +59,8 @@ class RunnerSettings:
         context: C, past frames besides the current one.
         spacing: camera frames between context frames in training.
         rate_hz: camera frame rate of the training data (one waypoint per frame).
+        stream_rate_hz: camera frame rate of the stream the runner is fed, when known (None): one slower than
+            ``rate_hz`` is refused (:func:`check_stream_rate`).
         horizon: h, predicted steps.
         execute: leading steps returned for execution (paper: 16 of 32).
         num_steps: DDIM steps (paper: 5).
@@ -49,6 +85,7 @@ class RunnerSettings:
     context: int = 4
     spacing: int = 1
     rate_hz: float = 10.0
+    stream_rate_hz: float | None = None
     horizon: int = 32
     execute: int = 16
     num_steps: int = 5
@@ -103,6 +140,7 @@ class RunnerSettings:
                 f"RunnerSettings: camera is {self.camera.width}x{self.camera.height} (W x H), "
                 f"image_size (H, W) is {self.image_size}"
             )
+        check_stream_rate(self.rate_hz, self.stream_rate_hz)
 
     @property
     def frame_dt(self) -> float:
@@ -145,8 +183,9 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
     Args:
         config: the run's resolved config as a plain dict (``load_policy``'s second value; ``{}`` = unknown,
             then the training defaults apply). Read: ``data.spacing``, ``data.goal_lambda``,
-            ``data.memory_max_age``, ``data.max_depth`` (``conf/data/h5.yaml``) and ``data.rate_hz`` when
-            present (the demo files' rate is not part of the config; 10 Hz, the project's rate, otherwise).
+            ``data.memory_max_age``, ``data.max_depth`` (``conf/data/h5.yaml``) and the demo files' frame rate:
+            ``trained_on.rate_hz``, which training records (``viden.training.record``), else ``data.rate_hz``,
+            else 10 Hz (the project's rate; checkpoints written before training recorded it).
         model_config: the policy's config (``VidenConfig``, or a baseline's): context, horizon, image size,
             DDIM steps (``infer_steps``; a config without it, a regression baseline's, keeps the default).
         robot: a ``viden.sim.robots.RobotSpec`` (name, speed limits, holonomic, radius, camera height and pitch).
@@ -157,7 +196,7 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
         trained, model = _get(data, key, None), getattr(model_config, key)
         if trained is not None and tuple(np.atleast_1d(trained)) != tuple(np.atleast_1d(model)):
             raise ValueError(f"run config: data.{key}={trained} but the policy's {key}={model}")
-    rate_hz = float(_get(data, "rate_hz", 10.0))
+    rate_hz = float(_get(_get(config, "trained_on", {}), "rate_hz", _get(data, "rate_hz", 10.0)))
     image_size = tuple(int(v) for v in model_config.image_size)
     max_depth = float(_get(data, "max_depth", 10.0))
     base = dict(

@@ -68,7 +68,7 @@ def export_for_eval(checkpoint: str, robot, folder: str | Path, options: dict[st
         return None
     settings = settings_from_config(config, policy.config, robot, **{**(options or {}), **SIM_SETTINGS})
     log.info("exporting %s to %s (ONNX) for the closed loop", checkpoint, folder)
-    return export_artifact(policy, settings, folder, formats=("onnx",))
+    return export_artifact(policy, settings, folder, formats=("onnx",), trained_on=config.get("trained_on"))
 
 
 def checkpoint_config(checkpoint: str) -> dict[str, Any]:

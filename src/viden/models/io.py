@@ -8,6 +8,9 @@ A checkpoint is a ``torch.save`` dict of tensors, containers and primitives only
     viden: {"format": 1, "model_cfg": <Hydra config of the policy, with _target_>,
             "config": <the whole resolved run config, or {}>, "weights_prefix": str, "ema_prefix": str | None}
 
+A training run's config also holds ``trained_on`` (``viden.training.record``): its demo files' names, sha256,
+frame rate and camera, the context spacing, viden's version and git commit.
+
 Lightning checkpoints written by ``viden.training`` have this shape (plus the trainer's own state);
 ``save_policy`` writes the same from a bare policy.
 

@@ -10,7 +10,9 @@
 - Normaliser: at ``setup("fit")`` the policy adopts ``trainer.datamodule.normalizer`` (fitted on the
   training split) unless ``adopt_normalizer`` is False; a resumed run then restores the saved one.
 - Checkpoints carry ``checkpoint["viden"]`` (see ``viden.models.io``): the resolved config and the
-  policy's Hydra config, so ``viden.models.io.load_policy`` needs only the path.
+  policy's Hydra config, so ``viden.models.io.load_policy`` needs only the path. At ``setup("fit")`` the config
+  gets ``trained_on`` (``viden.training.record``) when the datamodule names its demo files (``paths``): their
+  names, sha256, frame rate and camera, the context spacing, and viden's version and git commit.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ from torch import Tensor, nn
 from viden import keys
 from viden.models.io import checkpoint_meta
 from viden.training.metrics import trajectory_errors
+from viden.training.record import training_record
 
 log = logging.getLogger(__name__)
 
@@ -92,6 +95,12 @@ class PolicyModule(L.LightningModule):
         if stage == "fit" and self.adopt_normalizer and getattr(dm, "normalizer", None) is not None:
             self.policy.set_normalizer(dm.normalizer)
             self.ema_policy.set_normalizer(dm.normalizer)
+        if stage == "fit" and getattr(dm, "paths", None):  # after prepare_data: the files exist
+            window = getattr(dm, "window", None)
+            data = self.run_config.get("data") or {}
+            context = window.context if window is not None else data.get("context", 0)
+            spacing = window.spacing if window is not None else data.get("spacing", 1)
+            self.run_config["trained_on"] = training_record(dm.paths, context, spacing)
 
     # ---- training ----
 
