@@ -24,6 +24,13 @@ workers: null         # trial processes (null = min(2, CPUs))
 # The deploy runner's backend: eager (the checkpoint in PyTorch) or onnx (exported once per checkpoint into
 # the run folder, as deploy.py ships it; several times faster on a CPU, outputs within ~1e-4 of eager).
 backend: onnx
+# backend=onnx keeps each export here, one per checkpoint file (by its sha256), runner options and robot: evaluating
+# the same checkpoint again exports nothing (null: export into this run's folder, artifacts/m<i>, every time).
+# Remove the folder after changing the model or export code.
+artifact_cache: ${paths.log_dir}/artifact_cache
+# Run an already exported folder (deploy.py's out, or an entry of artifact_cache) instead of checkpoint(s): one
+# row, with the runner options it was exported with, for the robot it was exported for.
+artifact: null
 # One row per checkpoint and runner option set, side by side: e.g.
 # 'rows=[{},{candidates:8},{candidates:8,monitor:{enabled:true}}]' (each merged over `runner`); [] = one row.
 rows: []

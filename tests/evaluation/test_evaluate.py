@@ -204,3 +204,42 @@ def test_an_eval_run_ends_with_one_summary_line(scene_folder, tmp_path, helpers,
     printed = capsys.readouterr().out.splitlines()
     assert printed.count(line) == 1 and printed[-1] == line
     assert [r.getMessage() for r in caplog.records].count(line) == 1
+
+
+def test_a_second_eval_of_a_checkpoint_reuses_its_export_and_artifact_runs_a_folder(
+    tiny_ckpt, scene_folder, tmp_path, helpers, monkeypatch, caplog
+):
+    import viden.deploy.export as export
+
+    real, exported = export.export_artifact, []
+
+    def counting(policy, settings, out, formats=("onnx",), optimize=True, trained_on=None):
+        exported.append(Path(out))
+        return real(policy, settings, out, formats, optimize=False, trained_on=trained_on)  # half the export time
+
+    monkeypatch.setattr(export, "export_artifact", counting)
+    cache = tmp_path / "cache"
+    scenes = ("suite=scenes", f"suite.path={scene_folder}", "runs=1", "max_scenes=1", "gifs=0",
+              "trajectory_plots=false")  # fmt: skip
+    ckpt = (f"checkpoint={tiny_ckpt}", "backend=onnx", f"artifact_cache={cache}", *scenes)
+    first, out = _eval(helpers, tmp_path / "first", *ckpt)
+    folder = Path(first["models"]["viden"]["artifact"])
+    assert len(exported) == 1 and folder.parent == cache and (folder / "runner.yaml").is_file()
+    assert first["models"]["viden"]["backend"] == "onnx" and not (out / "artifacts").exists()
+    with caplog.at_level("INFO", logger="viden.evaluation.policies"):
+        second, _ = _eval(helpers, tmp_path / "second", *ckpt)
+    assert len(exported) == 1  # the same checkpoint file and options: nothing exported
+    assert sum("reusing its ONNX export" in r.getMessage() for r in caplog.records) == 1
+    assert second["models"]["viden"]["artifact"] == str(folder) and second["trials"] == first["trials"]
+    other, _ = _eval(helpers, tmp_path / "other", *ckpt, "runner.candidates=2")  # other options: another export
+    assert len(exported) == 2 and other["models"]["viden + selection (K=2)"]["artifact"] != str(folder)
+    # artifact=<folder>: that folder, as it was exported, and nothing else
+    ran, _ = _eval(helpers, tmp_path / "folder", f"artifact={folder}", "backend=onnx", *scenes)
+    assert len(exported) == 2 and list(ran["models"]) == [folder.name]
+    row = ran["models"][folder.name]
+    assert (row["backend"], row["artifact"], row["runner"]["candidates"]) == ("onnx", str(folder), 1)
+    assert ran["trials"] == first["trials"]  # the same seed and the same graphs
+    with pytest.raises(ValueError, match=r"exported for robot 'go2', the evaluation drives 'turtlebot3'"):
+        _eval(helpers, tmp_path / "robot", f"artifact={folder}", "robot=turtlebot3", *scenes)
+    with pytest.raises(ValueError, match="not both"):
+        _eval(helpers, tmp_path / "both", f"artifact={folder}", f"checkpoint={tiny_ckpt}", *scenes)

@@ -1,8 +1,18 @@
-"""What the closed loop drives: a ``PolicyRunner`` per checkpoint (or a reference policy by name), and row labels."""
+"""What the closed loop drives: a ``PolicyRunner`` per checkpoint (or a reference policy by name), and row labels.
+
+With ``backend=onnx`` a checkpoint runs as its exported artifact. :func:`cached_export` keeps those in a cache
+folder, one per (checkpoint file's sha256, runner options, robot, artifact format), so that evaluating the same
+checkpoint again exports nothing; an already exported folder runs as it is (:func:`artifact_row`).
+"""
 
 from __future__ import annotations
 
+import hashlib
+import json
 import logging
+import os
+import shutil
+from dataclasses import asdict, is_dataclass
 from pathlib import Path
 from typing import Any
 
@@ -40,7 +50,7 @@ def load_runner(checkpoint: str, robot, artifact: str | Path | None = None, opti
     from viden.deploy.runner import PolicyRunner
 
     if artifact is not None:
-        return PolicyRunner.from_artifact(artifact, "onnx", threads=1)
+        return PolicyRunner.from_artifact(artifact, "onnx", threads=1, settings=SIM_SETTINGS)
     return PolicyRunner.from_checkpoint(checkpoint, robot=robot, settings={**(options or {}), **SIM_SETTINGS})
 
 
@@ -69,6 +79,106 @@ def export_for_eval(checkpoint: str, robot, folder: str | Path, options: dict[st
     settings = settings_from_config(config, policy.config, robot, **{**(options or {}), **SIM_SETTINGS})
     log.info("exporting %s to %s (ONNX) for the closed loop", checkpoint, folder)
     return export_artifact(policy, settings, folder, formats=("onnx",), trained_on=config.get("trained_on"))
+
+
+def export_key(checkpoint: str, robot, options: dict[str, Any] | None = None) -> dict[str, Any]:
+    """What an evaluation export of ``checkpoint`` depends on: the file's sha256, the runner ``options``, the robot's
+    spec, the simulator's settings, the artifact format, the ONNX opset and viden's version.
+
+    Returns:
+        {"key": 20 hex digits (of the sha256 of the rest as sorted JSON), "checkpoint_sha256", "options",
+        "robot", "sim", "format", "opset", "version"}.
+    """
+    from viden import __version__
+    from viden.deploy.artifact import FORMAT, sha256
+    from viden.deploy.export import OPSET
+
+    spec = {
+        "checkpoint_sha256": sha256(checkpoint),
+        "options": options or {},
+        "robot": asdict(robot) if is_dataclass(robot) else dict(vars(robot)),
+        "sim": SIM_SETTINGS,
+        "format": FORMAT,
+        "opset": OPSET,
+        "version": __version__,
+    }
+    digest = hashlib.sha256(json.dumps(spec, sort_keys=True, default=str).encode()).hexdigest()
+    return {"key": digest[:20], **spec}
+
+
+def cached_export(checkpoint: str, robot, cache: str | Path, options: dict[str, Any] | None = None) -> Path | None:
+    """:func:`export_for_eval` through a cache: ``<cache>/<key>`` (:func:`export_key`), exported only when missing.
+
+    A cached folder is reused when its ``runner.yaml`` and checksums read back
+    (``viden.deploy.artifact.read_manifest``), else exported again. An export is written beside the cache's
+    entry and renamed into place, so that sweep jobs exporting the same checkpoint at once never see a half
+    written folder. Each entry holds ``cache_key.json`` (what it was exported from).
+
+    Returns:
+        The artifact folder, or None where :func:`export_for_eval` gives None (a reference policy, a policy
+        without the split API).
+    """
+    if is_reference(checkpoint):
+        return None
+    from viden.deploy.artifact import RUNNER_YAML, read_manifest
+
+    spec = export_key(checkpoint, robot, options)
+    cache = Path(cache)
+    folder = cache / spec["key"]
+    if (folder / RUNNER_YAML).is_file():
+        try:
+            read_manifest(folder)
+        except (OSError, ValueError) as e:
+            log.warning("%s: cached artifact unusable (%s); exporting it again", folder, e)
+            shutil.rmtree(folder, ignore_errors=True)
+        else:
+            log.info(
+                "%s: reusing its ONNX export %s (same checkpoint sha256, runner options and robot)", checkpoint, folder
+            )
+            return folder
+    tmp = cache / f".{spec['key']}.{os.getpid()}.tmp"
+    shutil.rmtree(tmp, ignore_errors=True)
+    try:
+        if export_for_eval(checkpoint, robot, tmp, options) is None:
+            return None
+        (tmp / "cache_key.json").write_text(json.dumps({"checkpoint": str(checkpoint), **spec}, indent=1, default=str))
+        try:
+            tmp.rename(folder)
+        except OSError:  # another job renamed the same export into place first
+            if not (folder / RUNNER_YAML).is_file():
+                raise
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    return folder
+
+
+ROBOT_FIELDS = ("max_lin", "max_ang", "holonomic", "radius", "camera_height", "camera_pitch")
+
+
+def artifact_row(folder: str | Path, robot) -> tuple[str, dict[str, Any]]:
+    """The row of an already exported artifact folder (``eval.py artifact=<folder>``): (name, runner options).
+
+    The name is the folder's; the options are the ones it was exported with (candidates, selection, monitor).
+
+    Raises:
+        FileNotFoundError, ValueError: not a readable artifact (``viden.deploy.artifact.read_manifest``).
+        ValueError: it was exported for another robot than ``robot`` (its beta and limits are that robot's),
+            naming the fields that differ.
+    """
+    from viden.deploy.artifact import read_manifest
+
+    folder = Path(folder)
+    s = read_manifest(folder)["settings"]
+    differ = [f"{k} {s.get(k)!r} (robot={robot.name}: {getattr(robot, k)!r})" for k in ROBOT_FIELDS
+              if s.get(k) != getattr(robot, k)]  # fmt: skip
+    if s.get("robot") != robot.name or differ:
+        raise ValueError(
+            f"{folder}: exported for robot {s.get('robot')!r}, the evaluation drives {robot.name!r}"
+            + (f" ({', '.join(differ)})" if differ else "")
+            + f": pass robot={s.get('robot')}, or export the checkpoint for this robot "
+            f"(deploy.py checkpoint=<ckpt> robot={robot.name})"
+        )
+    return folder.name, {k: s[k] for k in ("candidates", "selection", "monitor") if k in s}
 
 
 def checkpoint_config(checkpoint: str) -> dict[str, Any]:

@@ -8,6 +8,7 @@
      "published": {model name: {"label": str, level: percent}},
      "models": {row label: {"name": str, "checkpoint": str, "minutes": float | null,
                             "backend": "onnx" | "eager" | "reference" (closed loop: what ran it),
+                            "artifact": str | null (the exported folder that ran it, with "onnx"),
                             "runner": {RunnerSettings overrides: candidates, selection, monitor} | null,
                             "levels": {level: {"successes", "trials", "rate", "rate_low", "rate_high"
                                                (the rate's 95 % Wilson score interval), "collisions",

@@ -24,6 +24,8 @@ from viden.evaluation.closed_loop import TrialResult, default_workers, run_trial
 from viden.evaluation.plots import finetune_curve, scene_trajectories, success_bars
 from viden.evaluation.policies import (
     BACKENDS,
+    artifact_row,
+    cached_export,
     check_runnable,
     checkpoint_config,
     export_for_eval,
@@ -151,43 +153,66 @@ def evaluate_closed_loop(
 
 
 def export_artifacts(
-    checkpoints: list[str], robot, out: Path, backend: str, options: list[dict[str, Any]] | None = None
+    checkpoints: list[str],
+    robot,
+    out: Path,
+    backend: str,
+    options: list[dict[str, Any]] | None = None,
+    cache: str | Path | None = None,
 ) -> list[Path | None]:
-    """Per checkpoint, the ONNX artifact the closed loop runs (``out/artifacts/m<i>``), or None = eager.
+    """Per checkpoint, the ONNX artifact the closed loop runs, or None = eager.
 
     With ``backend="eager"`` all are None; with ``"onnx"`` a checkpoint that cannot be exported (a regression
     baseline, no split API) gets None too and runs eagerly (a logged note), so that a table mixing ViDEN
-    and the baselines still runs.
+    and the baselines still runs. ``cache``: a folder of exports reused across runs
+    (:func:`viden.evaluation.policies.cached_export`: a checkpoint evaluated again with the same runner options
+    and robot exports nothing); None exports every checkpoint into this run's ``out/artifacts/m<i>``.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "eager":
         return [None] * len(checkpoints)
     options = options or [{}] * len(checkpoints)
+    if cache is not None:
+        return [cached_export(c, robot, cache, o) for c, o in zip(checkpoints, options)]
     return [
         export_for_eval(c, robot, out / "artifacts" / f"m{i}", o) for i, (c, o) in enumerate(zip(checkpoints, options))
     ]
 
 
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
-    """Evaluates ``cfg.checkpoint`` / ``cfg.checkpoints`` on ``cfg.suite`` (see ``conf/eval.yaml``).
+    """Evaluates ``cfg.checkpoint`` / ``cfg.checkpoints``, or the exported ``cfg.artifact`` folder, on ``cfg.suite``
+    (see ``conf/eval.yaml``). With ``backend=onnx`` checkpoints are exported through ``cfg.artifact_cache``
+    (null: into the run folder).
 
     Returns:
         The results dict written to ``results.json``.
     """
     out = Path(cfg.paths.output_dir)
     checkpoints = [str(c) for c in (cfg.checkpoints or [])] or ([str(cfg.checkpoint)] if cfg.checkpoint else [])
-    if not checkpoints:
-        raise ValueError("eval: give checkpoint=<path|straight|reactive|planner> or checkpoints=[a,b,...]")
-    checkpoints, options = runner_rows(checkpoints, cfg.get("runner"), cfg.get("rows"))
+    artifact = str(cfg.artifact) if cfg.get("artifact") else None
+    if artifact and checkpoints:
+        raise ValueError("eval: give artifact=<folder> or checkpoint(s), not both")
+    if not checkpoints and not artifact:
+        raise ValueError(
+            "eval: give checkpoint=<path|straight|reactive|planner>, checkpoints=[a,b,...] or artifact=<folder>"
+        )
     robot = instantiate(cfg.robot)
+    if artifact:  # one row, run with the options it was exported with
+        if cfg.get("rows"):
+            raise ValueError("eval: rows= needs a checkpoint; an artifact=<folder> runs with its exported options")
+        name, exported = artifact_row(artifact, robot)
+        checkpoints, options, metas, names = [artifact], [exported], [{}], [name]
+    else:
+        checkpoints, options = runner_rows(checkpoints, cfg.get("runner"), cfg.get("rows"))
+        metas = [checkpoint_config(c) for c in checkpoints]
+        names = [
+            model_name(c, m) + ("" if is_reference(c) else runner_label(o))
+            for c, m, o in zip(checkpoints, metas, options)
+        ]
     detector = DetectorParams.from_dict(OmegaConf.to_container(cfg.detector) if cfg.get("detector") else None)
     spec = OmegaConf.to_container(cfg.suite, resolve=True) if isinstance(cfg.suite, DictConfig) else str(cfg.suite)
     suite = load_suite(spec, cfg.runs, cfg.max_scenes)
-    metas = [checkpoint_config(c) for c in checkpoints]
-    names = [
-        model_name(c, m) + ("" if is_reference(c) else runner_label(o)) for c, m, o in zip(checkpoints, metas, options)
-    ]
     minutes = fine_tuning_minutes(None if cfg.minutes is None else list(cfg.minutes), metas, suite.curve)
     shown = [n if m is None else f"{n} ({m:g} min)" for n, m in zip(names, minutes)]
     labels = row_labels(checkpoints, shown)
@@ -206,15 +231,23 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         "trials": [],
     }
     if suite.kind == "offline":
+        if artifact:
+            raise ValueError("eval: the offline suite scores a checkpoint's predictions; give checkpoint=<ckpt>")
         results["models"] = _offline(cfg, checkpoints, names, labels)
     else:
         for c, meta in zip(checkpoints, metas):
-            check_runnable(c, meta)
+            if not artifact:
+                check_runnable(c, meta)
         for lv in suite.levels:  # before any trial: a start inside an obstacle would count as the policy's failure
             for scene in lv.scenes:
                 check_starts(scene, f"{scene.name} (suite {suite.name}, level {lv.name})", robot.radius)
         workers = int(cfg.workers) if cfg.workers else default_workers()
-        artifacts = export_artifacts(checkpoints, robot, out, str(cfg.backend), options)
+        cache = cfg.get("artifact_cache")
+        artifacts = (
+            [Path(artifact)]
+            if artifact
+            else export_artifacts(checkpoints, robot, out, str(cfg.backend), options, str(cache) if cache else None)
+        )
         summary, trials, wall = evaluate_closed_loop(
             suite,
             checkpoints,
@@ -238,6 +271,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 "checkpoint": checkpoints[i],
                 "minutes": minutes[i],
                 "backend": _backend(checkpoints[i], artifacts[i]),
+                "artifact": None if artifacts[i] is None else str(artifacts[i]),
                 "runner": None if is_reference(checkpoints[i]) else options[i],
                 "levels": summary[label],
             }
