@@ -16,7 +16,7 @@ LAYERS = [  # bottom first; a module may import its own layer and the ones below
     {"models"},
     {"deploy", "training"},
     {"evaluation"},
-    {"cli"},
+    {"cli", "apps"},
 ]
 LAYER = {part: i for i, parts in enumerate(LAYERS) for part in parts}
 

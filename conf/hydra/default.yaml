@@ -5,6 +5,8 @@ sweep:
   dir: ${paths.log_dir}/${task_name}/multirun/${now:%Y-%m-%d_%H-%M-%S}
   subdir: ${hydra.job.num}_${hydra.job.override_dirname}
 job:
+  # The log file's name (<run>/<name>.log): the task's, whichever entry point runs it (train.py or viden-train).
+  name: ${task_name}
   chdir: false
   config:
     override_dirname:
