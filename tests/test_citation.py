@@ -9,12 +9,13 @@ import yaml
 REPO = Path(__file__).resolve().parents[1]
 
 
-def test_the_licence_is_mit_everywhere():
+def test_the_licence_is_apache_2_everywhere():
     text = (REPO / "LICENSE").read_text()
-    assert text.startswith("MIT License\n") and "Copyright (c) 2026 the viden authors" in text
+    assert text.lstrip().startswith("Apache License")
+    assert "Version 2.0, January 2004" in text and "Copyright 2026 the viden authors" in text
     pyproject = (REPO / "pyproject.toml").read_text().splitlines()  # text: tomllib is not in Python 3.10
-    assert 'license = "MIT"' in pyproject and 'license-files = ["LICENSE"]' in pyproject
-    assert yaml.safe_load((REPO / "CITATION.cff").read_text())["license"] == "MIT"
+    assert 'license = "Apache-2.0"' in pyproject and 'license-files = ["LICENSE"]' in pyproject
+    assert yaml.safe_load((REPO / "CITATION.cff").read_text())["license"] == "Apache-2.0"
 
 
 def test_the_citation_file_names_the_software_and_prefers_the_paper():
