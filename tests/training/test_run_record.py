@@ -39,6 +39,9 @@ def run(tmp_path_factory) -> dict:
     logger = logging.getLogger("viden.training.train")
     logger.addHandler(handler)
     level, logger.level = logger.level, logging.INFO
+    disabled, logger.disabled = logger.disabled, False  # a logging config applied by an earlier test may disable it
+    muted = logging.root.manager.disable  # and logging.disable() may mute INFO everywhere
+    logging.disable(logging.NOTSET)
     stdout = io.StringIO()
     try:
         with contextlib.redirect_stdout(stdout):
@@ -46,6 +49,8 @@ def run(tmp_path_factory) -> dict:
     finally:
         logger.removeHandler(handler)
         logger.setLevel(level)
+        logger.disabled = disabled
+        logging.disable(muted)
     return {"metrics": metrics, "objects": objects, "stdout": stdout.getvalue(), "records": records,
             "folder": tmp / "run", "demo_file": demo_file}  # fmt: skip
 
