@@ -80,12 +80,11 @@ def test_replay_writes_video_statistics_and_trajectories(artifact, bag, tmp_path
 def test_replay_with_candidates_draws_them_into_candidates_png(tiny_ckpt, go2, bag, tmp_path):
     import imageio.v3 as iio
 
-    # a margin no plan can keep to the approaching wall: every candidate is rejected, and the clearest one is
-    # driven (its first waypoints keep the bare radius)
+    # a margin no plan can keep to the approaching wall: every candidate is rejected, every frame a stop
     settings = {"timeout_ms": 1e6, "candidates": 3, "selection": {"margin": 9.0}}
     runner = PolicyRunner.from_checkpoint(tiny_ckpt, robot=go2, settings=settings)
     stats = replay_bag(runner, bag, TOPICS, tmp_path, camera_height=0.3)
-    assert stats["reasons"] == {"ok": N_FRAMES}
+    assert stats["reasons"] == {"selection": N_FRAMES}
     assert stats["candidates_png"] == {"file": "candidates.png", "frame": 0, "rejected": 3}
     img = iio.imread(tmp_path / "candidates.png")
     assert img.shape == iio.imread(tmp_path / stats["video"])[0].shape
