@@ -55,7 +55,7 @@ def draw_frame(
     depth_m: np.ndarray, out: RunnerOutput, camera: Intrinsics, camera_height: float, max_depth: float, scale: int = 4
 ) -> np.ndarray:
     """The colourised depth frame with the executed (solid) and full (thin) trajectories and the status line;
-    with candidate selection also every other candidate's executed part (rejected red, kept green).
+    with candidate selection also every other candidate's executed part (rejected black, kept magenta).
 
     Args:
         depth_m: (H, W) metres of the frame.
@@ -77,11 +77,11 @@ def draw_frame(
         for a, b in itertools.pairwise(pts):
             cv2.line(img, a, b, colour, width, cv2.LINE_AA)
 
-    if out.candidates is not None:  # candidate selection: rejected red, kept green, the chosen one below in white
+    if out.candidates is not None:  # candidate selection: rejected black, kept magenta, the chosen one white
         n = len(out.waypoints)
         for i, cand in enumerate(out.candidates):
             if i != out.chosen:
-                polyline(cand[:n], (230, 40, 40) if out.rejected[i] else (60, 220, 60), 1)
+                polyline(cand[:n], (0, 0, 0) if out.rejected[i] else (255, 0, 255), 1)
     if not out.stop:
         for wps, width in ((out.full, 1), (out.waypoints, 2)):
             polyline(wps, (255, 255, 255), width)
