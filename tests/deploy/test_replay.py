@@ -89,7 +89,7 @@ def test_replay_with_candidates_draws_them_into_candidates_png(tiny_ckpt, go2, b
     img = iio.imread(tmp_path / "candidates.png")
     assert img.shape == iio.imread(tmp_path / stats["video"])[0].shape
     lower = img[img.shape[0] // 2 :]  # the floor, where plans are drawn; the bag's only invalid pixels are on top
-    assert (lower == 0).all(axis=-1).any()  # the rejected candidates are drawn in black
+    assert (lower.max(axis=-1) < 60).any()  # the rejected candidates are drawn in black (anti-aliased)
 
 
 def test_replay_measures_the_bags_rate_and_refuses_one_slower_than_the_training_demos(go2, bag, tmp_path):
