@@ -15,7 +15,6 @@ base and camera of its demonstrations and which files and code made it::
 
 from __future__ import annotations
 
-import hashlib
 import logging
 import subprocess
 from collections.abc import Sequence
@@ -24,17 +23,9 @@ from typing import Any
 
 import viden
 from viden.demofile.file import DemoFile
+from viden.deploy.artifact import sha256
 
 log = logging.getLogger(__name__)
-
-
-def file_sha256(path: str | Path) -> str:
-    """Hex sha256 of a file's bytes, read in 1 MiB chunks."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 def git_commit(folder: str | Path | None = None) -> str | None:
@@ -70,7 +61,7 @@ def training_record(paths: Sequence[str | Path], context: int, spacing: int) -> 
         with DemoFile(path, validate=False) as f:  # the DataModule validates it; here only the root attributes
             rate, camera, source = f.rate_hz, f.camera.to_dict(), f.source
         files.append(
-            {"name": Path(path).name, "sha256": file_sha256(path), "rate_hz": rate, "camera": camera, "source": source}
+            {"name": Path(path).name, "sha256": sha256(path), "rate_hz": rate, "camera": camera, "source": source}
         )
     names = [f["name"] for f in files]
     return {
