@@ -10,8 +10,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from viden.camera import Intrinsics
-from viden.demofile.file import DemoFile
 from viden.data.importers.rosbag import BagImportError, TopicMap, import_bag, interpolate_poses, read_bag
+from viden.demofile.file import DemoFile
 from viden.geometry import se2_relative
 
 pytestmark = pytest.mark.realdata

@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from viden.camera import Intrinsics
-from viden.demofile.file import DemoFile
 from viden.data.importers.viden_folder import FolderImportError, import_folder, read_folder
+from viden.demofile.file import DemoFile
 
 TURTLEBOT = "viden_turtlebot_2024-02-20"
 DEMOS = {"turtlebot_bag-2024-02-20-14-31-46-data": 585, "turtlebot_bag-2024-02-20-14-36-29-data": 660}
@@ -62,9 +62,10 @@ def write_later_layout(demo, W: int = 32, H: int = 24):
 
 def test_later_layout(tmp_path):
     """A made-up folder in the later layout: 8-bit depth JPEGs, targets with zero rows meaning 'none'."""
-    T, W, H = 3, 32, 24
+    W, H = 32, 24
     demo = write_later_layout(tmp_path / "walk_1", W, H)
     cam, d = read_folder(demo)
+    assert len(d) == 3
     assert cam == Intrinsics.zed_mini(W, H) and d.task == "target" and d.attrs["depth_missing"] is False
     # 2000 mm -> 51 -> 2000 mm; 6000 mm -> 153 -> 6000 mm (up to JPEG ringing at the edge)
     assert abs(int(d.depth[0, H // 2, 4]) - 2000) <= 40 and abs(int(d.depth[0, H // 2, W - 4]) - 6000) <= 40

@@ -10,10 +10,10 @@ from viden import keys
 from viden.camera import Intrinsics
 from viden.data.augment import Augment
 from viden.data.dataset import WindowDataset
-from viden.demofile.demo import Demo
-from viden.demofile.file import DemoFile, write_demos
 from viden.data.depth import normalize_depth, resize_depth
 from viden.data.windows import WindowConfig
+from viden.demofile.demo import Demo
+from viden.demofile.file import DemoFile, write_demos
 from viden.geometry import to_body
 
 SIZE = 16

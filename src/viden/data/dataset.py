@@ -22,10 +22,10 @@ from torch.utils.data import Dataset
 
 from viden import keys
 from viden.data.augment import Augment, mirror_sample
-from viden.demofile.file import DemoFile
 from viden.data.depth import normalize_depth, resize_depth
 from viden.data.track import DemoTrack
 from viden.data.windows import WindowConfig, default_gaps, label_waypoints, make_window, window_starts
+from viden.demofile.file import DemoFile
 
 log = logging.getLogger(__name__)
 

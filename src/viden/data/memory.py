@@ -19,6 +19,7 @@ out), and a deployment runner only has to keep its latest detection, its depth f
 from __future__ import annotations
 
 from dataclasses import dataclass
+
 import numpy as np
 
 from viden.data.track import DemoTrack

@@ -30,8 +30,8 @@ import cv2
 import numpy as np
 
 from viden.camera import Intrinsics
-from viden.demofile.demo import Demo
 from viden.data.importers import rosmsg
+from viden.demofile.demo import Demo
 from viden.geometry import se2_relative, wrap_angle
 
 log = logging.getLogger(__name__)
