@@ -17,3 +17,4 @@ synth:
   detector: ${detector}     # conf/detector/sim.yaml: the closed loop's detector too
   scene_start_prob: 0.0     # share of walks to the human started at their scene's robot start
   operator: reactive        # who walks: reactive (by what the camera sees) | planner (privileged, whole map)
+  look_s: 4.0               # s the reactive operator turns on the spot where a search leads nowhere (0: walks on)

@@ -69,6 +69,14 @@ def test_a_lost_target_is_remembered_then_searched_for_ahead_then_looked_around_
     assert c.step(_depth([]), 6.2, None, np.array([6.5, 0.0, 1.0])).mode == "search"  # 3 s later: on
 
 
+def test_with_look_s_zero_a_search_point_reached_leads_on_to_the_next_one_ahead():
+    c = _controller(look_s=0.0, search_distance=6.0)
+    assert c.step(_depth([]), 0.0, target=None, pose=np.zeros(3)).mode == "search"
+    plan = c.step(_depth([]), 6.0, target=None, pose=np.array([5.5, 0.0, math.pi / 2]))
+    assert plan.mode == "search" and plan.speed > 0  # no turning on the spot: on, 6 m along the new heading
+    np.testing.assert_allclose(plan.goal, [6.0, 0.0], atol=1e-9)
+
+
 def test_params_are_validated_by_name():
     with pytest.raises(ValueError, match="margin"):
         ReactiveParams(margin=-0.1)

@@ -60,6 +60,30 @@ def test_the_source_names_a_detector_other_than_the_default():
     other = synth_source(DetectorParams(miss_prob=0.2), scene_start_prob=0.5)
     assert other.startswith('sim (viden synth v5; {"detector": {') and '"miss_prob": 0.2' in other
     assert '"scene_start_prob": 0.5' in other and other.endswith("})")
+    assert synth_source(look_s=4.0) == SYNTH_SOURCE and synth_source(look_s=0.0).endswith('{"look_s": 0.0})')
+
+
+@pytest.mark.slow
+def test_an_explore_walk_without_looking_around_never_turns_on_the_spot(tmp_path):
+    """look_s = 0: the operator walks on from search point to search point; with the default it stands turning."""
+    spot_turns = {}
+    for look_s in (4.0, 0.0):
+        path = synthesize(
+            tmp_path / f"look{look_s}.h5",
+            2,
+            seed=3,
+            explore_fraction=1.0,
+            image_size=(32, 32),
+            look_s=look_s,
+            progress=False,
+        )
+        with DemoFile(path) as f:
+            assert ("look_s" in f.source) == (look_s == 0.0)
+            pose = np.concatenate([f[d].pose for d in f.demo_ids])
+        step = np.hypot(*np.diff(pose[:, :2], axis=0).T)
+        turn = np.abs(np.angle(np.exp(1j * np.diff(pose[:, 2]))))
+        spot_turns[look_s] = int(((step < 0.015) & (turn > 0.04)).sum())  # < 0.15 m/s while turning > 0.4 rad/s
+    assert spot_turns[4.0] > 20 and spot_turns[0.0] < spot_turns[4.0] / 4
 
 
 def test_same_file_for_any_worker_count(synth_file, tmp_path):

@@ -31,9 +31,9 @@ from torch.utils.data import DataLoader, WeightedRandomSampler
 
 from viden.data.augment import Augment
 from viden.data.dataset import DemoRef, WindowDataset
-from viden.demofile.file import DemoFile
 from viden.data.normalize import Normalizer
 from viden.data.windows import WindowConfig
+from viden.demofile.file import DemoFile
 
 log = logging.getLogger(__name__)
 
@@ -204,13 +204,19 @@ class DemoDataModule(L.LightningDataModule):
         (its ``source`` starts with "sim" but is not ``viden.demos.synth.synth_source`` of the requested
         settings); other files (imports, recordings) never are."""
         try:
+            from viden.demos.operator import OperatorParams
             from viden.demos.synth import synth_source
             from viden.sim.detector import DetectorParams
         except ImportError:
             return False
         synth = self.synth
         detector = DetectorParams.from_dict(synth.get("detector"))
-        expected = synth_source(detector, synth.get("scene_start_prob", 0.0), synth.get("operator", "reactive"))
+        expected = synth_source(
+            detector,
+            synth.get("scene_start_prob", 0.0),
+            synth.get("operator", "reactive"),
+            synth.get("look_s", OperatorParams.look_s),
+        )
         with DemoFile(path, validate=False) as f:
             source = f.source
         if source.startswith("sim") and source != expected:
@@ -291,7 +297,8 @@ class DemoDataModule(L.LightningDataModule):
         if self.turn_weight > 0:
             weights = self.turn_weights()
             share = float((weights > 1).double().mean())
-            log.info("turning windows (%.0f %% of %d) drawn %.1fx as often", 100 * share, len(weights), 1 + self.turn_weight)
+            msg = "turning windows (%.0f %% of %d) drawn %.1fx as often"
+            log.info(msg, 100 * share, len(weights), 1 + self.turn_weight)
             generator = torch.Generator().manual_seed(self.seed)
             sampler = WeightedRandomSampler(weights, len(weights), replacement=True, generator=generator)
         return self._loader(self.train_set, shuffle=True, sampler=sampler)

@@ -47,6 +47,8 @@ class OperatorParams:
         drift_rate: per second, the chance that a drift starts; drift_yaw_rate: its yaw-rate bias range (rad/s);
             drift_s: its duration range (s).
         max_time: a walk to the human that has not ended by then fails (s).
+        look_s: how long the operator turns on the spot to look around where a search leads nowhere
+            (``ReactiveParams.look_s``; 0: walks on to the next search point instead).
     """
 
     radius: float = 0.35
@@ -58,14 +60,16 @@ class OperatorParams:
     drift_yaw_rate: tuple[float, float] = (0.4, 0.9)
     drift_s: tuple[float, float] = (0.5, 1.2)
     max_time: float = 60.0
+    look_s: float = 4.0
 
     def __post_init__(self) -> None:
         for name in ("radius", "max_yaw_rate", "accel", "stop_distance", "max_time"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"OperatorParams.{name} must be > 0, got {getattr(self, name)!r}")
-        if self.drift_rate < 0 or self.margin < 0:
+        if self.drift_rate < 0 or self.margin < 0 or not self.look_s >= 0:
             raise ValueError(
-                f"OperatorParams: drift_rate and margin must be >= 0, got {self.drift_rate}, {self.margin}"
+                "OperatorParams: drift_rate, margin and look_s must be >= 0, got "
+                f"{self.drift_rate}, {self.margin}, {self.look_s}"
             )
 
 
@@ -116,6 +120,7 @@ class Operator:
             max_speed=cruise,
             max_yaw_rate=p.max_yaw_rate,
             stop_distance=p.stop_distance,
+            look_s=p.look_s,
             dt=dt,
         )
         controller = ReactiveController(params, self.intrinsics, float(np.mean(w.height_range)))

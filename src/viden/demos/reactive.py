@@ -60,7 +60,7 @@ class ReactiveParams:
         stop_distance: the walk ends this close to the target (m, from the camera to the person's front, which is
             what box + depth measure).
         search_distance: how far ahead a search point lies (m); look_s: how long the walker turns on the spot to
-            look around at a search point.
+            look around at a search point (0: it never turns on the spot to look, it walks on to the next one).
         scan_memory_s: how long obstacle points are remembered; target_memory_s: the last seen target.
         min_height, max_height: the band above the floor that is an obstacle.
         grid_ahead, grid_behind, grid_side, grid_res: the local raster (m ahead, behind, to each side; cell).
@@ -184,10 +184,13 @@ class ReactiveController:
         if self._search is None:
             self._search = to_world(pose, np.array([p.search_distance, 0.0]))
         goal = to_body(pose, self._search)
-        if float(np.hypot(*goal)) < 1.0:  # there: look around, then search on ahead
-            self._look_until = stamp + p.look_s
+        if float(np.hypot(*goal)) < 1.0:  # there: look around (for look_s), then search on ahead
             self._search = None
-            return np.zeros(2), "look"
+            if p.look_s > 0:
+                self._look_until = stamp + p.look_s
+                return np.zeros(2), "look"
+            self._search = to_world(pose, np.array([p.search_distance, 0.0]))
+            goal = to_body(pose, self._search)
         return goal, "search"
 
     # ---- the way ----

@@ -57,11 +57,16 @@ SYNTH_SOURCE = f"sim (viden synth v{SYNTH_VERSION})"
 
 
 def synth_source(
-    detector: DetectorParams | None = None, scene_start_prob: float = 0.0, operator: str = "reactive"
+    detector: DetectorParams | None = None,
+    scene_start_prob: float = 0.0,
+    operator: str = "reactive",
+    look_s: float = OperatorParams.look_s,
 ) -> str:
     """The ``source`` attribute of a synthesized file: the synthesizer's version, and the synthesis options that
     are not the defaults (so that a cached file made with other options is recognised as stale)."""
     extra: dict = {}
+    if float(look_s) != OperatorParams.look_s:
+        extra["look_s"] = float(look_s)
     if detector is not None and detector != DetectorParams():
         extra["detector"] = dataclasses.asdict(detector)
     if scene_start_prob:
@@ -320,6 +325,7 @@ def synthesize(
     detector: DetectorParams | dict | None = None,
     scene_start_prob: float = 0.0,
     operator: str = "reactive",
+    look_s: float = OperatorParams.look_s,
     progress: bool = True,
     overwrite: bool = True,
 ) -> Path:
@@ -338,6 +344,8 @@ def synthesize(
         scene_start_prob: share of walks to the human that start at their scene's robot start
             (``SynthSettings.scene_start_prob``).
         operator: "reactive" (the realisable operator) or "planner" (the privileged planner walks).
+        look_s: seconds the reactive operator turns on the spot to look around where a search leads nowhere
+            (``OperatorParams.look_s``; 0: it walks on).
         progress: show a progress bar.
         overwrite: replace an existing ``path`` (the default: a synthesized file is remade from its seed);
             False refuses one (``viden synth`` without ``--force``).
@@ -358,6 +366,7 @@ def synthesize(
         detector=detector,
         scene_start_prob=float(scene_start_prob),
         operator=str(operator),
+        operator_params=OperatorParams(look_s=float(look_s)),
     )
     jobs = [(seed, i, task, settings) for i, task in enumerate(demo_tasks(n_demos, explore_fraction, seed))]
     log.info(
@@ -370,7 +379,7 @@ def synthesize(
         workers,
     )
     frames = 0
-    source = synth_source(detector, scene_start_prob, operator)
+    source = synth_source(detector, scene_start_prob, operator, look_s)
     writer = DemoWriter(path, settings.camera, settings.rate_hz, source, overwrite=overwrite)
     with writer:
         bar = tqdm(total=n_demos, desc="synth", unit="demo", disable=not progress)
