@@ -32,12 +32,12 @@ import cv2
 import numpy as np
 
 from viden.camera import Intrinsics
+from viden.data.imagefiles import depth_from_8bit
 from viden.demofile.demo import Demo
 
 log = logging.getLogger(__name__)
 
 TRAJ_FILES = ("traj_robot_data.json", "traj_data.json")  # later, early layout
-DEPTH_8BIT_MAX_MM = 10000.0
 
 
 class FolderImportError(ValueError):
@@ -128,8 +128,7 @@ def read_folder(
     rgb_size = _imread(rgb_paths[0], cv2.IMREAD_COLOR).shape[1::-1]
     if later:
         depth_paths = _frames(folder, "depth", T)
-        mm = np.stack([_imread(p, cv2.IMREAD_GRAYSCALE) for p in depth_paths]).astype(np.float64)
-        depth = np.rint(mm * (DEPTH_8BIT_MAX_MM / 255.0)).astype(np.uint16)
+        depth = depth_from_8bit(np.stack([_imread(p, cv2.IMREAD_GRAYSCALE) for p in depth_paths]))
         size = (depth.shape[2], depth.shape[1])
     elif allow_missing_depth:
         log.warning("%s: no depth frames (early layout); importing with zero depth", folder)
