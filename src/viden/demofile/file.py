@@ -518,6 +518,11 @@ class DemoFile:
         out["length"] = self._lengths[demo_id]
         return out
 
+    def shapes(self, demo_id: str) -> dict[str, tuple[int, ...]]:
+        """The shape of each dataset the demo holds, optional ones (``rgb``, ``bbox``) included; reads no frames."""
+        g = self._group(demo_id)
+        return {spec.name: tuple(g[spec.name].shape) for spec in DATASETS if spec.name in g}
+
     def arrays(self, demo_id: str) -> dict[str, np.ndarray]:
         """The small per-frame arrays: pose (T, 3), target (T, 2), target_visible (T,), stamp (T,)."""
         g = self._group(demo_id)
