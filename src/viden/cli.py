@@ -1,4 +1,5 @@
-"""The ``viden`` console script for data work: ``info``, ``import-bag``, ``import-folder``, ``synth``, ``show``.
+"""The ``viden`` console script for data work: ``info``, ``import-bag``, ``import-folder``, ``import-lerobot``,
+``export``, ``synth``, ``show``.
 
 Each subcommand is a small ``add_<name>(subparsers)`` function that declares its arguments and sets
 ``func`` to the function that runs it; :data:`COMMANDS` lists them in one place. A user error (a bad file,
@@ -187,6 +188,44 @@ def add_import_folder(sub) -> None:
     p.set_defaults(func=cmd_import_folder)
 
 
+# --- import-lerobot -----------------------------------------------------------------------------------------
+def cmd_import_lerobot(args) -> int:
+    from viden.data.importers.lerobot import import_lerobot
+
+    check_out(args)
+    frames = import_lerobot(args.dir, args.out, append=args.append, overwrite=args.force, rgb=args.rgb)
+    print(f"{args.out}: wrote {frames} frames from {args.dir}")
+    return 0
+
+
+def add_import_lerobot(sub) -> None:
+    p = sub.add_parser("import-lerobot", help="import a LeRobotDataset v3.0 folder (as `viden export` writes it)")
+    p.add_argument("dir", type=Path, help="dataset folder (holding meta/info.json and data/)")
+    p.add_argument("--out", type=Path, required=True, help="demo file to write")
+    p.add_argument("--rgb", action="store_true", help="also store the RGB frames, when the dataset has them")
+    p.add_argument("--append", action="store_true", help="add to an existing demo file")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+    p.set_defaults(func=cmd_import_lerobot)
+
+
+# --- export -------------------------------------------------------------------------------------------------
+def cmd_export(args) -> int:
+    from viden.data.exporters.lerobot import export_lerobot
+
+    episodes, frames = export_lerobot(args.file, args.out, overwrite=args.force)
+    print(f"{args.out}: wrote {episodes} episodes, {frames} frames (LeRobotDataset v3.0) from {args.file}")
+    return 0
+
+
+def add_export(sub) -> None:
+    p = sub.add_parser("export", help="write a demo file as a LeRobotDataset v3.0")
+    p.add_argument("file", type=Path, help="demo file (HDF5)")
+    p.add_argument("--format", choices=("lerobot",), required=True, help="the dataset layout to write")
+    p.add_argument("--out", type=Path, required=True, help="folder to write (new or empty, or --force)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out dataset of that format")
+    p.set_defaults(func=cmd_export)
+
+
 # --- synth --------------------------------------------------------------------------------------------------
 MIN_SIZE, MAX_SIZE = 8, 1024  # depth image side in pixels; 1024 x 1024 uint16 frames are 2 MiB each
 
@@ -259,7 +298,7 @@ def add_show(sub) -> None:
     p.set_defaults(func=cmd_show)
 
 
-COMMANDS = [add_info, add_import_bag, add_import_folder, add_synth, add_show]
+COMMANDS = [add_info, add_import_bag, add_import_folder, add_import_lerobot, add_export, add_synth, add_show]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -272,12 +311,25 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
+    from viden.data.exporters.output import ExportError
+    from viden.data.imagefiles import ImageFileError
+    from viden.data.importers.lerobot import LeRobotImportError
     from viden.data.importers.rosbag import BagImportError
     from viden.data.importers.rosmsg import MessageError
     from viden.data.importers.viden_folder import FolderImportError
     from viden.demofile.file import DemoFileError
 
-    return (UserError, DemoFileError, BagImportError, MessageError, FolderImportError, FileNotFoundError)
+    return (
+        UserError,
+        DemoFileError,
+        BagImportError,
+        MessageError,
+        FolderImportError,
+        LeRobotImportError,
+        ImageFileError,
+        ExportError,
+        FileNotFoundError,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

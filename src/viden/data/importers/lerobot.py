@@ -1,0 +1,359 @@
+"""Reader of LeRobotDataset v3.0 folders in the layout ``viden export --format lerobot`` writes.
+
+The layout (``codebase_version`` "v3.0"; docs/formats.md#lerobotdataset-v30 shows it as a table)::
+
+    meta/info.json                    codebase_version, fps, features {key: {dtype, shape, names[, info]}},
+                                      total_episodes, total_frames, total_tasks, chunks_size, data_path, ...
+    meta/stats.json                   per feature: min, max, mean, std, count
+    meta/tasks.parquet                task (the index) -> task_index
+    meta/episodes/chunk-000/file-000.parquet
+                                      one row per episode: episode_index, tasks, length, data/chunk_index,
+                                      data/file_index, dataset_from_index, dataset_to_index, stats/<key>/<stat>
+    data/chunk-000/file-000.parquet   one row per frame, many episodes per file (``data_path``)
+    meta/viden.json                   viden's sidecar: camera, rate and each episode's demo id, task, attributes
+
+Frame columns: ``observation.images.depth`` (an image feature: ``{bytes, path}``, a 16-bit PNG of
+millimetres, ``info.is_depth_map``), ``observation.state`` (x, y, yaw float32), ``observation.target``
+(x, y float32, (0, 0) where unseen) with ``observation.target_visible`` (bool), optional ``observation.bbox``
+(4 float32, zeros where none) and ``observation.images.rgb`` (PNG), the exact ``viden.pose`` (float64) and
+``viden.stamp`` (float64 seconds), LeRobot's ``action`` (the step to the next frame, not read back), and the
+index columns ``timestamp``, ``frame_index``, ``episode_index``, ``index``, ``task_index``.
+
+Without ``viden.pose`` / ``viden.stamp`` the pose comes from ``observation.state`` (then expressed w.r.t. the
+episode's first pose) and the stamps from ``timestamp``; without the sidecar the camera is the ZED Mini at
+the depth resolution, the rate is ``fps``, demos are named ``episode_<index>`` and the task is read from the
+task text. Every check names the file, the episode or frame, the field and the value found.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from collections.abc import Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from viden.camera import Intrinsics
+from viden.demofile.demo import TASKS, Demo
+from viden.geometry import to_body
+
+log = logging.getLogger(__name__)
+
+CODEBASE_VERSION = "v3.0"
+INFO_PATH = "meta/info.json"
+STATS_PATH = "meta/stats.json"
+TASKS_PATH = "meta/tasks.parquet"
+EPISODES_DIR = "meta/episodes"
+EPISODES_PATH = EPISODES_DIR + "/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+SIDECAR_PATH = "meta/viden.json"
+SIDECAR_FORMAT, SIDECAR_VERSION = "viden-lerobot", 1
+
+DEPTH = "observation.images.depth"
+RGB = "observation.images.rgb"
+STATE = "observation.state"
+ACTION = "action"
+TARGET = "observation.target"
+VISIBLE = "observation.target_visible"
+BBOX = "observation.bbox"
+POSE = "viden.pose"
+STAMP = "viden.stamp"
+INDEX_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
+TASK_TEXT = {"target": "walk to the person", "explore": "explore; there is no person to reach"}
+EPISODE_COLUMNS = ("episode_index", "tasks", "length", "data/chunk_index", "data/file_index")
+
+
+class LeRobotImportError(ValueError):
+    """A LeRobot dataset cannot be imported; the message names the file, field, value and what was expected."""
+
+
+@dataclass(frozen=True)
+class Episode:
+    """One row of ``meta/episodes``: where an episode's frames are.
+
+    Attributes:
+        index: episode_index.
+        length: number of frames.
+        task: its first task text ("" when none).
+        data_file: the data parquet file that holds its frames.
+    """
+
+    index: int
+    length: int
+    task: str
+    data_file: Path
+
+
+def _read_json(path: Path) -> dict:
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError as e:
+        raise LeRobotImportError(f"{path}: missing") from e
+    except (OSError, json.JSONDecodeError) as e:
+        raise LeRobotImportError(f"{path}: cannot read JSON ({e})") from e
+    if not isinstance(data, dict):
+        raise LeRobotImportError(f"{path}: holds a {type(data).__name__}, expected a JSON object")
+    return data
+
+
+def read_info(root) -> dict:
+    """Reads and checks ``meta/info.json`` of the dataset folder ``root``; returns it."""
+    root = Path(root)
+    path = root / INFO_PATH
+    if not root.is_dir():
+        raise LeRobotImportError(f"{root}: not a folder, expected a LeRobotDataset {CODEBASE_VERSION} folder")
+    if not path.is_file():
+        raise LeRobotImportError(
+            f"{root}: no {INFO_PATH}, expected a LeRobotDataset {CODEBASE_VERSION} folder "
+            f"({INFO_PATH}, {EPISODES_DIR}/, data/)"
+        )
+    info = _read_json(path)
+    version = info.get("codebase_version")
+    if version != CODEBASE_VERSION:
+        raise LeRobotImportError(
+            f"{path}: codebase_version = {version!r}, expected {CODEBASE_VERSION!r} "
+            "(convert an older dataset with LeRobot's own converter first)"
+        )
+    fps = info.get("fps")
+    if not isinstance(fps, (int, float)) or isinstance(fps, bool) or not 0 < fps < math.inf:
+        raise LeRobotImportError(f"{path}: fps = {fps!r}, expected a positive number")
+    features = info.get("features")
+    if not isinstance(features, dict):
+        raise LeRobotImportError(f"{path}: features = {features!r}, expected an object of feature specs")
+    for key in (DEPTH, STATE):
+        if key not in features:
+            raise LeRobotImportError(f"{path}: features has no {key!r} (found {sorted(features)}), expected one")
+    _check_feature(path, features, DEPTH, "image", 3, last=1)
+    _check_feature(path, features, STATE, "float32", 1, last=3)
+    names = features[STATE].get("names")
+    if names is not None and list(names) != ["x", "y", "yaw"]:
+        raise LeRobotImportError(f"{path}: features.{STATE}.names = {names!r}, expected ['x', 'y', 'yaw'] (a pose)")
+    unit = (features[DEPTH].get("info") or {}).get("depth_unit", "mm")
+    if unit != "mm":
+        raise LeRobotImportError(f"{path}: features.{DEPTH}.info.depth_unit = {unit!r}, expected 'mm'")
+    template = info.get("data_path", DATA_PATH)
+    if not isinstance(template, str) or "{chunk_index" not in template or "{file_index" not in template:
+        raise LeRobotImportError(f"{path}: data_path = {template!r}, expected a template with chunk and file index")
+    return info
+
+
+def _check_feature(path: Path, features: dict, key: str, dtype: str, ndim: int, last: int) -> None:
+    spec = features[key]
+    shape = spec.get("shape") if isinstance(spec, dict) else None
+    if not isinstance(spec, dict) or spec.get("dtype") != dtype:
+        raise LeRobotImportError(f"{path}: features.{key} = {spec!r}, expected dtype {dtype!r}")
+    if not isinstance(shape, list) or len(shape) != ndim or shape[-1] != last:
+        raise LeRobotImportError(
+            f"{path}: features.{key}.shape = {shape!r}, expected {ndim} sizes ending in {last}"
+            + (" ([height, width, 1]: one depth channel)" if key == DEPTH else "")
+        )
+
+
+def read_episodes(root: Path, info: dict) -> list[Episode]:
+    """The rows of ``meta/episodes/*/*.parquet``, sorted by episode_index, checked against ``info``."""
+    files = sorted((root / EPISODES_DIR).glob("*/*.parquet"))
+    if not files:
+        raise LeRobotImportError(f"{root / EPISODES_DIR}: no episode files (chunk-*/file-*.parquet)")
+    rows = []
+    for path in files:
+        table = _read_parquet(path)
+        missing = [c for c in EPISODE_COLUMNS if c not in table.column_names]
+        if missing:
+            raise LeRobotImportError(f"{path}: columns {missing} missing, expected {list(EPISODE_COLUMNS)}")
+        for r in table.select(list(EPISODE_COLUMNS)).to_pylist():
+            tasks = r["tasks"] or [""]
+            data_file = root / info.get("data_path", DATA_PATH).format(
+                chunk_index=r["data/chunk_index"], file_index=r["data/file_index"]
+            )
+            rows.append(Episode(int(r["episode_index"]), int(r["length"]), str(tasks[0]), data_file))
+    rows.sort(key=lambda e: e.index)
+    indices = [e.index for e in rows]
+    if indices != list(range(len(rows))):
+        raise LeRobotImportError(
+            f"{root / EPISODES_DIR}: episode_index {indices[:10]}..., expected 0 .. {len(rows) - 1} each once"
+        )
+    for key, found in (("total_episodes", len(rows)), ("total_frames", sum(e.length for e in rows))):
+        if info.get(key) != found:
+            raise LeRobotImportError(
+                f"{root / INFO_PATH}: {key} = {info.get(key)!r}, expected {found} (as in {EPISODES_DIR})"
+            )
+    return rows
+
+
+def _read_parquet(path: Path):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    try:
+        return pq.read_table(path)
+    except FileNotFoundError as e:
+        raise LeRobotImportError(f"{path}: missing (named by {EPISODES_DIR})") from e
+    except (OSError, pa.ArrowException) as e:
+        raise LeRobotImportError(f"{path}: not a readable parquet file ({e})") from e
+
+
+def read_sidecar(root: Path) -> dict | None:
+    """viden's ``meta/viden.json`` when the dataset has one (checked), else None."""
+    path = root / SIDECAR_PATH
+    if not path.is_file():
+        return None
+    side = _read_json(path)
+    if side.get("format") != SIDECAR_FORMAT or side.get("version") != SIDECAR_VERSION:
+        raise LeRobotImportError(
+            f"{path}: format {side.get('format')!r} version {side.get('version')!r}, "
+            f"expected {SIDECAR_FORMAT!r} version {SIDECAR_VERSION}"
+        )
+    try:
+        side["camera"] = Intrinsics.from_dict(side["camera"])
+        side["episodes"] = {int(e["episode_index"]): e for e in side["episodes"]}
+    except (KeyError, TypeError, ValueError) as e:
+        raise LeRobotImportError(f"{path}: camera or episodes missing or malformed ({e})") from e
+    return side
+
+
+def _vectors(table, key: str, width: int, where: str, dtype) -> np.ndarray:
+    """A list column of ``table`` as an (N, width) array; a scalar column as (N, 1)."""
+    import pyarrow as pa
+
+    col = table.column(key).combine_chunks()
+    if pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type) or pa.types.is_large_list(col.type):
+        flat = col.flatten().to_numpy(zero_copy_only=False)
+    else:
+        flat = col.to_numpy(zero_copy_only=False)
+    if flat.size != len(table) * width:
+        raise LeRobotImportError(
+            f"{where}, field {key!r}: {flat.size} values for {len(table)} frames, expected {width} per frame"
+        )
+    return flat.astype(dtype).reshape(len(table), width)
+
+
+def _images(table, key: str, where: str, decode) -> list[np.ndarray]:
+    col = table.column(key).combine_chunks()
+    try:
+        data = col.field("bytes").to_pylist()
+    except (KeyError, AttributeError) as e:  # not a struct, or one without bytes
+        raise LeRobotImportError(f"{where}, field {key!r}: type {col.type}, expected an image {{bytes, path}}") from e
+    out = []
+    for i, b in enumerate(data):
+        if b is None:
+            raise LeRobotImportError(f"{where}, frame {i}, field {key!r}: no image bytes (only a path), expected PNG")
+        out.append(decode(b, f"{where}, frame {i}, field {key!r}"))
+    return out
+
+
+def _episode_demo(table, ep: Episode, info: dict, side: dict | None, rgb: bool, source: str) -> Demo:
+    """The frames of episode ``ep`` (rows of ``table``) as a Demo; ``source`` is its source without a sidecar."""
+    from viden.data.imagefiles import decode_depth_png, decode_rgb
+
+    where = f"{ep.data_file}: episode {ep.index}"
+    T = len(table)
+    if ep.length != T:
+        raise LeRobotImportError(f"{where}: {T} frames, but {EPISODES_DIR} gives length {ep.length}")
+    frame_index = _vectors(table, "frame_index", 1, where, np.int64)[:, 0]
+    if not np.array_equal(frame_index, np.arange(T)):
+        raise LeRobotImportError(f"{where}, field 'frame_index': {frame_index[:5].tolist()}..., expected 0 .. {T - 1}")
+    shape = tuple(info["features"][DEPTH]["shape"][:2])
+    depth = np.stack(_images(table, DEPTH, where, decode_depth_png))
+    if depth.shape[1:] != shape:
+        raise LeRobotImportError(
+            f"{where}, field {DEPTH!r}: frames of {depth.shape[1]}x{depth.shape[2]} pixels (height x width), "
+            f"expected {shape[0]}x{shape[1]} from {INFO_PATH} features.{DEPTH}.shape"
+        )
+    names = table.column_names
+    if POSE in names:
+        pose = _vectors(table, POSE, 3, where, np.float64)
+    else:
+        pose = _vectors(table, STATE, 3, where, np.float64)
+        if np.any(pose[0] != 0):  # odometry of some frame: w.r.t. the first pose, yaw left continuous
+            pose = np.c_[to_body(pose[0], pose[:, :2]), pose[:, 2] - pose[0, 2]]
+    if STAMP in names:
+        stamp = _vectors(table, STAMP, 1, where, np.float64)[:, 0]
+    else:
+        stamp = _vectors(table, "timestamp", 1, where, np.float64)[:, 0]
+    target = np.full((T, 2), np.nan, np.float32)
+    visible = np.zeros(T, bool)
+    if TARGET in names and VISIBLE in names:
+        visible = _vectors(table, VISIBLE, 1, where, bool)[:, 0]
+        target[visible] = _vectors(table, TARGET, 2, where, np.float32)[visible]
+    record = (side or {}).get("episodes", {}).get(ep.index, {})
+    bbox = None
+    if BBOX in names and record.get("has_bbox", True):
+        bbox = _vectors(table, BBOX, 4, where, np.float32)
+        bbox[(bbox == 0).all(axis=1)] = np.nan
+    frames = np.stack(_images(table, RGB, where, decode_rgb)) if rgb and RGB in names else None
+    inverse = {text: task for task, text in TASK_TEXT.items()}
+    task = record.get("task") or inverse.get(ep.task) or ("target" if visible.any() else "explore")
+    if task not in TASKS:
+        raise LeRobotImportError(f"{ep.data_file}: episode {ep.index}, field 'task': {task!r}, expected {TASKS}")
+    return Demo(
+        demo_id=str(record.get("demo_id", f"episode_{ep.index:06d}")),
+        depth=depth,
+        pose=pose,
+        target=target,
+        target_visible=visible,
+        stamp=stamp,
+        task=task,
+        environment=str(record.get("environment", "unknown")),
+        source=str(record.get("source", source)),
+        rgb=frames,
+        bbox=bbox,
+        attrs=dict(record.get("attrs", {})),
+    )
+
+
+def read_lerobot(root, rgb: bool = False) -> tuple[Intrinsics, float, Iterator[Demo]]:
+    """Opens a LeRobotDataset v3.0 folder: (the depth camera, the frame rate in Hz, its episodes as Demos).
+
+    The metadata is checked first; the demos are read one data file at a time as the iterator is consumed.
+
+    Args:
+        root: the dataset folder (holding ``meta/`` and ``data/``).
+        rgb: also read the ``observation.images.rgb`` frames, when the dataset has them.
+    """
+    root = Path(root)
+    info = read_info(root)
+    episodes = read_episodes(root, info)
+    side = read_sidecar(root)
+    height, width = info["features"][DEPTH]["shape"][:2]
+    camera = side["camera"] if side else Intrinsics.zed_mini(width, height)
+    if (camera.height, camera.width) != (height, width):
+        raise LeRobotImportError(
+            f"{root / SIDECAR_PATH}: camera {camera.width}x{camera.height}, expected {width}x{height} "
+            f"(the depth frames' size in {INFO_PATH})"
+        )
+    rate = float(side["rate_hz"]) if side else float(info["fps"])
+
+    def demos() -> Iterator[Demo]:
+        by_file: dict[Path, list[Episode]] = {}
+        for ep in episodes:
+            by_file.setdefault(ep.data_file, []).append(ep)
+        for path, eps in by_file.items():
+            table = _read_parquet(path)
+            if "episode_index" not in table.column_names:
+                raise LeRobotImportError(f"{path}: no 'episode_index' column, expected one per frame")
+            episode_index = _vectors(table, "episode_index", 1, str(path), np.int64)[:, 0]
+            for ep in eps:
+                rows = np.flatnonzero(episode_index == ep.index)
+                yield _episode_demo(table.take(rows), ep, info, side, rgb, f"lerobot:{root.name}")
+
+    return camera, rate, demos()
+
+
+def import_lerobot(path, out, append: bool = False, overwrite: bool = False, rgb: bool = False) -> int:
+    """Imports the LeRobotDataset v3.0 folder ``path`` into the demo file ``out``; returns the frames written.
+
+    An existing ``out`` is refused unless ``append`` (add the demos; camera and rate must match) or
+    ``overwrite``. ``rgb`` also imports the colour frames.
+    """
+    from viden.demofile.file import DemoWriter, check_out_path
+
+    check_out_path(out, append, overwrite)
+    camera, rate, demos = read_lerobot(path, rgb=rgb)
+    source = f"lerobot:{Path(path).name}"
+    with DemoWriter(out, camera, rate, source=source, append=append, overwrite=overwrite) as writer:
+        for demo in demos:
+            writer.add(demo)
+    return writer.frames_written
