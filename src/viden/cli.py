@@ -171,20 +171,26 @@ def cmd_import_folder(args) -> int:
         allow_missing_depth=args.allow_missing_depth,
         rgb=args.rgb,
         environment=args.environment,
+        rate_hz=args.rate,
     )
     print(f"{args.out}: wrote {frames} frames from {args.dir}")
     return 0
 
 
 def add_import_folder(sub) -> None:
-    p = sub.add_parser("import-folder", help="import a ViDEN dataset folder (or a parent of several)")
-    p.add_argument("dir", type=Path, help="demo folder, or a folder of demo folders")
+    p = sub.add_parser(
+        "import-folder", help="import a ViDEN dataset folder or a GNM / ViNT trajectory folder (or a parent of several)"
+    )
+    p.add_argument("dir", type=Path, help="demo or trajectory folder, or a folder of them")
     p.add_argument("--out", type=Path, required=True, help="demo file to write")
     p.add_argument("--rgb", action="store_true", help="also store the RGB frames")
     p.add_argument("--environment", default="unknown", help="environment attribute of the demos")
     p.add_argument("--append", action="store_true", help="add to an existing demo file")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--allow-missing-depth", action="store_true", help="import RGB-only folders with zero depth")
+    p.add_argument(
+        "--rate", type=float, default=None, help="frame rate in Hz of GNM trajectories without viden.json (none stored)"
+    )
     p.set_defaults(func=cmd_import_folder)
 
 
@@ -210,17 +216,25 @@ def add_import_lerobot(sub) -> None:
 
 # --- export -------------------------------------------------------------------------------------------------
 def cmd_export(args) -> int:
+    from viden.data.exporters.gnm import export_gnm
     from viden.data.exporters.lerobot import export_lerobot
 
-    episodes, frames = export_lerobot(args.file, args.out, overwrite=args.force)
-    print(f"{args.out}: wrote {episodes} episodes, {frames} frames (LeRobotDataset v3.0) from {args.file}")
+    if args.format == "lerobot":
+        episodes, frames = export_lerobot(args.file, args.out, overwrite=args.force)
+        print(f"{args.out}: wrote {episodes} episodes, {frames} frames (LeRobotDataset v3.0) from {args.file}")
+    else:
+        trajectories, frames, spacing = export_gnm(args.file, args.out, overwrite=args.force)
+        print(
+            f"{args.out}: wrote {trajectories} trajectories, {frames} frames (GNM / ViNT) from {args.file}; "
+            f"metric_waypoint_spacing {spacing:.3f} m"
+        )
     return 0
 
 
 def add_export(sub) -> None:
-    p = sub.add_parser("export", help="write a demo file as a LeRobotDataset v3.0")
+    p = sub.add_parser("export", help="write a demo file as a LeRobotDataset v3.0 or as GNM / ViNT trajectories")
     p.add_argument("file", type=Path, help="demo file (HDF5)")
-    p.add_argument("--format", choices=("lerobot",), required=True, help="the dataset layout to write")
+    p.add_argument("--format", choices=("lerobot", "gnm"), required=True, help="the dataset layout to write")
     p.add_argument("--out", type=Path, required=True, help="folder to write (new or empty, or --force)")
     p.add_argument("--force", action="store_true", help="replace an existing --out dataset of that format")
     p.set_defaults(func=cmd_export)
@@ -313,6 +327,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _user_errors() -> tuple[type[BaseException], ...]:
     from viden.data.exporters.output import ExportError
     from viden.data.imagefiles import ImageFileError
+    from viden.data.importers.gnm import GnmImportError
     from viden.data.importers.lerobot import LeRobotImportError
     from viden.data.importers.rosbag import BagImportError
     from viden.data.importers.rosmsg import MessageError
@@ -325,6 +340,7 @@ def _user_errors() -> tuple[type[BaseException], ...]:
         BagImportError,
         MessageError,
         FolderImportError,
+        GnmImportError,
         LeRobotImportError,
         ImageFileError,
         ExportError,

@@ -19,6 +19,9 @@ is decoded to ``round(v * 10000 / 255)`` mm (a 39 mm quantisation step; 0 stays 
 depth is refused unless ``allow_missing_depth`` (zero depth at the RGB resolution, attr ``depth_missing``).
 Intrinsics: the ZED Mini (90 x 60 deg) at the image resolution unless ``camera`` is given. A ``bbox2d`` of
 four numbers is taken as (u_min, v_min, u_max, v_max) RGB pixels and scaled to the depth image.
+
+:func:`import_folder` also takes GNM / ViNT trajectory folders (``traj_data.pkl`` + ``N.jpg``), read by
+:mod:`viden.data.importers.gnm`, alone or beside ViDEN folders under one parent.
 """
 
 from __future__ import annotations
@@ -33,11 +36,14 @@ import numpy as np
 
 from viden.camera import Intrinsics
 from viden.data.imagefiles import depth_from_8bit
+from viden.data.importers.gnm import TRAJ_FILE as GNM_TRAJ_FILE
+from viden.data.importers.gnm import read_trajectory
 from viden.demofile.demo import Demo
 
 log = logging.getLogger(__name__)
 
 TRAJ_FILES = ("traj_robot_data.json", "traj_data.json")  # later, early layout
+FOLDER_FILES = (*TRAJ_FILES, GNM_TRAJ_FILE)  # what makes a folder one demo: a ViDEN or a GNM / ViNT layout
 
 
 class FolderImportError(ValueError):
@@ -45,16 +51,17 @@ class FolderImportError(ValueError):
 
 
 def demo_folders(root) -> list[Path]:
-    """``root`` itself when it is one demo folder, else its demo sub-folders (sorted by name)."""
+    """``root`` itself when it is one demo folder (ViDEN or GNM), else its demo sub-folders (sorted by name)."""
     root = Path(root)
     if not root.is_dir():
         raise FolderImportError(f"{root}: not a folder")
-    if any((root / f).is_file() for f in TRAJ_FILES):
+    if any((root / f).is_file() for f in FOLDER_FILES):
         return [root]
-    subs = sorted(p for p in root.iterdir() if p.is_dir() and any((p / f).is_file() for f in TRAJ_FILES))
+    subs = sorted(p for p in root.iterdir() if p.is_dir() and any((p / f).is_file() for f in FOLDER_FILES))
     if not subs:
         raise FolderImportError(
-            f"{root}: neither a ViDEN demo folder nor a parent of any (no {' / '.join(TRAJ_FILES)})"
+            f"{root}: neither a ViDEN demo folder nor a GNM trajectory folder, nor a parent of any "
+            f"(no {' / '.join(FOLDER_FILES)})"
         )
     return subs
 
@@ -180,25 +187,34 @@ def read_folder(
     return cam, demo
 
 
-def import_folder(path, out, append: bool = False, overwrite: bool = False, **kwargs) -> int:
+def _read(folder: Path, rate_hz: float | None, **kwargs) -> tuple[Intrinsics, Demo, float]:
+    """(camera, demo, rate) of a ViDEN folder (its rate from the stamps) or a GNM trajectory (``rate_hz``)."""
+    if (folder / GNM_TRAJ_FILE).is_file():
+        return read_trajectory(folder, rate_hz=rate_hz, **kwargs)
+    cam, demo = read_folder(folder, **kwargs)
+    return cam, demo, _rate(demo)
+
+
+def import_folder(
+    path, out, append: bool = False, overwrite: bool = False, rate_hz: float | None = None, **kwargs
+) -> int:
     """Imports a demo folder or a parent of demo folders (options of :func:`read_folder`) into ``out``.
 
     Demos are read and written one at a time. All must share one camera and rate. ``append`` adds them to an
-    existing ``out``, ``overwrite`` replaces it; otherwise an existing ``out`` is refused. Returns the frames
-    written.
+    existing ``out``, ``overwrite`` replaces it; otherwise an existing ``out`` is refused. ``rate_hz`` is the
+    frame rate of GNM trajectories that have no ``viden.json`` (ViDEN folders carry theirs). Returns the
+    frames written.
     """
     from viden.demofile.file import DemoWriter, check_out_path
 
     check_out_path(out, append, overwrite)
     folders = demo_folders(path)
-    cam, demo = read_folder(folders[0], **kwargs)
-    rate = _rate(demo)
+    cam, demo, rate = _read(folders[0], rate_hz, **kwargs)
     source = f"viden-folder:{Path(path).name}"
     with DemoWriter(out, cam, round(rate, 6), source=source, append=append, overwrite=overwrite) as writer:
         writer.add(demo)
         for folder in folders[1:]:
-            cam, demo = read_folder(folder, **kwargs)
-            rate = _rate(demo)
+            cam, demo, rate = _read(folder, rate_hz, **kwargs)
             if cam != writer.camera or not np.isclose(rate, writer.rate_hz):
                 raise FolderImportError(
                     f"{folder}: camera {cam.to_dict()} at {rate} Hz differs from the first demo's "
