@@ -1,4 +1,5 @@
-"""The ``viden`` console script for data work: ``info``, ``import-bag``, ``import-folder``, ``synth``, ``show``.
+"""The ``viden`` console script for data work: ``info``, ``import-bag``, ``import-folder``, ``import-lerobot``,
+``export``, ``synth``, ``show``.
 
 Each subcommand is a small ``add_<name>(subparsers)`` function that declares its arguments and sets
 ``func`` to the function that runs it; :data:`COMMANDS` lists them in one place. A user error (a bad file,
@@ -170,21 +171,73 @@ def cmd_import_folder(args) -> int:
         allow_missing_depth=args.allow_missing_depth,
         rgb=args.rgb,
         environment=args.environment,
+        rate_hz=args.rate,
     )
     print(f"{args.out}: wrote {frames} frames from {args.dir}")
     return 0
 
 
 def add_import_folder(sub) -> None:
-    p = sub.add_parser("import-folder", help="import a ViDEN dataset folder (or a parent of several)")
-    p.add_argument("dir", type=Path, help="demo folder, or a folder of demo folders")
+    p = sub.add_parser(
+        "import-folder", help="import a ViDEN dataset folder or a GNM / ViNT trajectory folder (or a parent of several)"
+    )
+    p.add_argument("dir", type=Path, help="demo or trajectory folder, or a folder of them")
     p.add_argument("--out", type=Path, required=True, help="demo file to write")
     p.add_argument("--rgb", action="store_true", help="also store the RGB frames")
     p.add_argument("--environment", default="unknown", help="environment attribute of the demos")
     p.add_argument("--append", action="store_true", help="add to an existing demo file")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--allow-missing-depth", action="store_true", help="import RGB-only folders with zero depth")
+    p.add_argument(
+        "--rate", type=float, default=None, help="frame rate in Hz of GNM trajectories without viden.json (none stored)"
+    )
     p.set_defaults(func=cmd_import_folder)
+
+
+# --- import-lerobot -----------------------------------------------------------------------------------------
+def cmd_import_lerobot(args) -> int:
+    from viden.data.importers.lerobot import import_lerobot
+
+    check_out(args)
+    frames = import_lerobot(args.dir, args.out, append=args.append, overwrite=args.force, rgb=args.rgb)
+    print(f"{args.out}: wrote {frames} frames from {args.dir}")
+    return 0
+
+
+def add_import_lerobot(sub) -> None:
+    p = sub.add_parser("import-lerobot", help="import a LeRobotDataset v3.0 folder (as `viden export` writes it)")
+    p.add_argument("dir", type=Path, help="dataset folder (holding meta/info.json and data/)")
+    p.add_argument("--out", type=Path, required=True, help="demo file to write")
+    p.add_argument("--rgb", action="store_true", help="also store the RGB frames, when the dataset has them")
+    p.add_argument("--append", action="store_true", help="add to an existing demo file")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+    p.set_defaults(func=cmd_import_lerobot)
+
+
+# --- export -------------------------------------------------------------------------------------------------
+def cmd_export(args) -> int:
+    from viden.data.exporters.gnm import export_gnm
+    from viden.data.exporters.lerobot import export_lerobot
+
+    if args.format == "lerobot":
+        episodes, frames = export_lerobot(args.file, args.out, overwrite=args.force)
+        print(f"{args.out}: wrote {episodes} episodes, {frames} frames (LeRobotDataset v3.0) from {args.file}")
+    else:
+        trajectories, frames, spacing = export_gnm(args.file, args.out, overwrite=args.force)
+        print(
+            f"{args.out}: wrote {trajectories} trajectories, {frames} frames (GNM / ViNT) from {args.file}; "
+            f"metric_waypoint_spacing {spacing:.3f} m"
+        )
+    return 0
+
+
+def add_export(sub) -> None:
+    p = sub.add_parser("export", help="write a demo file as a LeRobotDataset v3.0 or as GNM / ViNT trajectories")
+    p.add_argument("file", type=Path, help="demo file (HDF5)")
+    p.add_argument("--format", choices=("lerobot", "gnm"), required=True, help="the dataset layout to write")
+    p.add_argument("--out", type=Path, required=True, help="folder to write (new or empty, or --force)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out dataset of that format")
+    p.set_defaults(func=cmd_export)
 
 
 # --- synth --------------------------------------------------------------------------------------------------
@@ -259,7 +312,7 @@ def add_show(sub) -> None:
     p.set_defaults(func=cmd_show)
 
 
-COMMANDS = [add_info, add_import_bag, add_import_folder, add_synth, add_show]
+COMMANDS = [add_info, add_import_bag, add_import_folder, add_import_lerobot, add_export, add_synth, add_show]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -272,12 +325,27 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _user_errors() -> tuple[type[BaseException], ...]:
+    from viden.data.exporters.output import ExportError
+    from viden.data.imagefiles import ImageFileError
+    from viden.data.importers.gnm import GnmImportError
+    from viden.data.importers.lerobot import LeRobotImportError
     from viden.data.importers.rosbag import BagImportError
     from viden.data.importers.rosmsg import MessageError
     from viden.data.importers.viden_folder import FolderImportError
     from viden.demofile.file import DemoFileError
 
-    return (UserError, DemoFileError, BagImportError, MessageError, FolderImportError, FileNotFoundError)
+    return (
+        UserError,
+        DemoFileError,
+        BagImportError,
+        MessageError,
+        FolderImportError,
+        GnmImportError,
+        LeRobotImportError,
+        ImageFileError,
+        ExportError,
+        FileNotFoundError,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
