@@ -28,7 +28,7 @@ demo: $(DEMO_DIR)/train/checkpoints/last.ckpt
 	@echo "Results: $(DEMO_DIR)/eval/results.md  $(DEMO_DIR)/eval/results.json  (checkpoint: $(DEMO_DIR)/train/checkpoints/)"
 
 test: $(STAMP)
-	$(PY) -m pytest -m "not slow" -q
+	$(PY) -m pytest -m "not slow" -q --durations=15
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -m slow -q
