@@ -1,14 +1,15 @@
-"""Pictures: a PNG of a scene with a trajectory, and an episode GIF with the known number of frames."""
+"""Pictures: a PNG of a scene with a trajectory, and episode videos (GIF, MP4) with the known number of frames."""
 
 import imageio.v2 as imageio
 import numpy as np
 
 from viden.camera import Intrinsics
 from viden.sim.env import NavEnv
-from viden.sim.render import episode_frame, save_scene_png, topdown_image, write_video
+from viden.sim.render import episode_frame, save_scene_png, topdown_image
 from viden.sim.robots import get_robot
 from viden.sim.suites import make_suite
 from viden.sim.world import World
+from viden.video import count_frames, write_video
 
 
 def test_scene_png(tmp_path):
@@ -26,7 +27,16 @@ def test_topdown_marks_robot_human_and_obstacles():
     assert {(70, 70, 70), (220, 40, 40), (40, 90, 220)} <= colours
 
 
-def test_episode_gif(tmp_path):
+def test_topdown_draws_the_plan_in_magenta():
+    scene = make_suite("easy", seed=0)[0]
+    start = np.array(scene.robot_start)
+    plan = start[None, :2] + np.outer(np.linspace(0.2, 2.0, 10), [np.cos(start[2]), np.sin(start[2])])
+    img = topdown_image(World(scene), robot_pose=start, size=120, plan=plan)
+    assert ((img == (220, 0, 220)).all(-1)).sum() >= 10
+    assert not ((topdown_image(World(scene), robot_pose=start, size=120) == (220, 0, 220)).all(-1)).any()
+
+
+def test_episode_videos(tmp_path):
     scene = make_suite("easy", seed=0)[0]
     env = NavEnv(scene, get_robot("go2"), intrinsics=Intrinsics.zed_mini(32, 32), render_mode="rgb_array")
     obs, _ = env.reset(seed=0)
@@ -36,4 +46,8 @@ def test_episode_gif(tmp_path):
         obs, *_ = env.step(np.zeros((8, 2)))
     out = write_video(tmp_path / "ep.gif", frames, fps=10)
     back = imageio.mimread(out)
-    assert len(back) == 4 and back[0].shape[:2] == frames[0].shape[:2]
+    assert len(back) == 4 and back[0].shape[:2] == frames[0].shape[:2] and count_frames(out) == 4
+    mp4 = write_video(tmp_path / "ep.mp4", frames, fps=10)
+    assert count_frames(mp4) == 4
+    first = imageio.mimread(mp4)[0]  # padded with white to the 16-pixel macro blocks, never resampled
+    assert first.shape[0] % 16 == 0 and first.shape[1] % 16 == 0 and first.shape[0] >= frames[0].shape[0]

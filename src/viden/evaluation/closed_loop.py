@@ -132,7 +132,7 @@ def run_trial(
     outcome = "success" if info["success"] else ("collision" if info["collision"] else "timeout")
     gif = None
     if gif_path is not None:
-        from viden.sim.render import write_video
+        from viden.video import write_video
 
         frames.append(_frame(env, obs["depth"], robot, s.max_depth))
         gif = str(write_video(gif_path, frames, fps=s.rate_hz).name)

@@ -1,8 +1,9 @@
-"""Pictures of scenes and episodes: a top-down matplotlib plot (PNG) and fast numpy frames for GIF videos.
+"""Pictures of scenes and episodes: a top-down matplotlib plot (PNG) and fast numpy frames for videos.
 
 ``plot_scene`` draws obstacles, the human and its walk, moving obstacles (start and end), pushes and
-trajectories; ``topdown_image`` rasterises the world at one instant (no matplotlib, fast enough per frame);
-``episode_frame`` puts a colour-mapped depth image beside it and ``write_video`` saves frames with imageio.
+trajectories; ``topdown_image`` rasterises the world at one instant (no matplotlib, fast enough per frame),
+optionally with the plan being driven; ``episode_frame`` puts a colour-mapped depth image beside it
+(``viden.video.write_video`` saves such frames as MP4 or GIF).
 """
 
 from __future__ import annotations
@@ -13,13 +14,13 @@ from pathlib import Path
 import matplotlib
 
 matplotlib.use("Agg")
-import imageio.v2 as imageio
 import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import patches
 
 from viden.sim.scene import Box, Cylinder, Obstacle, Scene, Wall
 from viden.sim.world import FENCE_THICKNESS, World
+from viden.video import side_by_side
 
 
 def _patch(o: Obstacle, **style) -> patches.Patch:
@@ -111,8 +112,10 @@ def topdown_image(
     robot_pose: np.ndarray | None = None,
     radius: float = 0.35,
     size: int = 240,
+    plan: np.ndarray | None = None,
 ) -> np.ndarray:
-    """A (size, size, 3) uint8 raster of the world now: obstacles dark, human red, robot blue, paths green."""
+    """A (size, size, 3) uint8 raster of the world now: obstacles dark, human red, robot blue, paths green and
+    ``plan`` ((k, 2|3) world points, e.g. the executed waypoints) magenta."""
     x0, y0, x1, y1 = world.bounds
     res = max(x1 - x0, y1 - y0) / size
     xs = x0 + (np.arange(size) + 0.5) * res
@@ -137,6 +140,13 @@ def topdown_image(
             s = np.linspace(0, 1, 8)[:, None, None]
             tr = (tr[:-1][None] * (1 - s) + tr[1:][None] * s).reshape(-1, 2)
         img[to_px(tr)] = (30, 160, 60)
+    if plan is not None and len(plan):
+        p = np.asarray(plan, dtype=np.float64)[:, :2]
+        if robot_pose is not None:
+            p = np.concatenate([np.asarray(robot_pose, dtype=np.float64)[None, :2], p])
+        s = np.linspace(0, 1, 8)[:, None, None]
+        p = (p[:-1][None] * (1 - s) + p[1:][None] * s).reshape(-1, 2) if len(p) > 1 else p
+        img[to_px(p)] = (220, 0, 220)
     if robot_pose is not None:
         rp = np.asarray(robot_pose, dtype=np.float64)
         img[np.hypot(*(pts - rp[:2]).transpose(2, 0, 1)) <= radius] = (40, 90, 220)
@@ -145,29 +155,13 @@ def topdown_image(
     return img
 
 
-def depth_image(depth: np.ndarray, max_depth: float = 10.0, height: int | None = None) -> np.ndarray:
-    """A colour-mapped (turbo) uint8 (h, w, 3) picture of an (H, W) depth image; invalid pixels black."""
+def depth_image(depth: np.ndarray, max_depth: float = 10.0) -> np.ndarray:
+    """A colour-mapped (turbo) uint8 (H, W, 3) picture of an (H, W) depth image; invalid pixels black."""
     rgb = (matplotlib.colormaps["turbo"](np.clip(depth / max_depth, 0, 1))[..., :3] * 255).astype(np.uint8)
     rgb[depth <= 0] = 0
-    if height is not None and height != depth.shape[0]:
-        rows = (np.arange(height) * depth.shape[0] / height).astype(int)
-        cols = (np.arange(round(depth.shape[1] * height / depth.shape[0])) * depth.shape[0] / height).astype(int)
-        rgb = rgb[rows][:, cols]
     return rgb
 
 
 def episode_frame(depth: np.ndarray, topdown: np.ndarray, max_depth: float = 10.0) -> np.ndarray:
     """The depth frame (scaled to the top-down view's height) beside the top-down view: (h, w, 3) uint8."""
-    d = depth_image(depth, max_depth, topdown.shape[0])
-    return np.concatenate([d, np.full((topdown.shape[0], 4, 3), 255, np.uint8), topdown], axis=1)
-
-
-def write_video(path: str | Path, frames: list[np.ndarray], fps: float = 10.0) -> Path:
-    """Writes (h, w, 3) uint8 frames as a GIF (or another format imageio knows from the suffix)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.suffix.lower() == ".gif":
-        imageio.mimsave(path, frames, duration=1000.0 / fps, loop=0)
-    else:
-        imageio.mimsave(path, frames, fps=fps)
-    return path
+    return side_by_side(depth_image(depth, max_depth), topdown)
