@@ -1,9 +1,11 @@
 # python deploy.py replay bag=<bag> checkpoint=<ckpt> | artifact=<folder> [topics.depth=...] [robot=go2]
+#     [video=mp4|gif|null] [viewer=rerun viewer.save=<file>.rrd]
 defaults:
   - _self_
   - paths: default
   - robot: go2
   - runner: default        # conf/runner: the paper's runner (default), selection, monitor
+  - viewer: null           # conf/viewer: rerun logs every frame (viewer=rerun; viewer.save=<file>.rrd)
   - hydra: default
 
 task_name: replay
@@ -25,4 +27,4 @@ rgb_size: null            # [W, H] of the image the boxes refer to, when not the
 camera_height: null       # metres, for drawing; default the robot's
 tolerance_s: 0.05         # detection <-> depth frame matching
 max_frames: null
-video: true
+video: mp4                # mp4: replay.mp4 | gif: replay.gif | null: no video

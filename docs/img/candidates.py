@@ -11,7 +11,7 @@ import sys
 import cv2
 import numpy as np
 
-from viden.deploy.replay import draw_frame
+from viden.deploy.draw import draw_frame
 from viden.deploy.runner import PolicyRunner
 from viden.evaluation.policies import SIM_SETTINGS
 from viden.sim.env import NavEnv

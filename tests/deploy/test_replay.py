@@ -1,4 +1,5 @@
-"""Bag replay (a ROS 2 bag written here) and the ``deploy.py`` / ``deploy.py replay`` entry functions."""
+"""Bag replay (a ROS 2 bag written here): its MP4 / GIF, its rerun recording, and the ``deploy.py`` /
+``deploy.py replay`` entry functions."""
 
 from __future__ import annotations
 
@@ -9,8 +10,10 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from viden.data.importers.rosbag import TopicMap
-from viden.deploy.replay import draw_frame, project_waypoints, replay_bag
+from viden.deploy.draw import draw_frame, project_waypoints, topdown_plan
+from viden.deploy.replay import replay_bag
 from viden.deploy.runner import PolicyRunner, RunnerOutput
+from viden.video import count_frames
 
 N_FRAMES = 12
 
@@ -62,16 +65,19 @@ def bag(tmp_path_factory):
 TOPICS = TopicMap(depth="/depth", odom="/odom", target="/target")
 
 
-def test_replay_writes_video_statistics_and_trajectories(artifact, bag, tmp_path):
-    import imageio.v3 as iio
+def test_replay_writes_an_mp4_of_every_frame_statistics_and_trajectories(artifact, bag, tmp_path):
+    import imageio_ffmpeg
 
     runner = PolicyRunner.from_artifact(artifact, "onnx", settings={"timeout_ms": 1e6})
     stats = replay_bag(runner, bag, TOPICS, tmp_path, camera_height=0.3)
     assert stats["frames"] == N_FRAMES and stats["stops"] == 0 and stats["reasons"] == {"ok": N_FRAMES}
     assert set(stats["latency"]) == {"p50_ms", "p95_ms", "p99_ms", "mean_ms"}
     assert json.loads((tmp_path / "replay.json").read_text())["frames"] == N_FRAMES
-    video = iio.imread(tmp_path / stats["video"])
-    assert video.shape[0] == N_FRAMES and video.shape[-1] == 3
+    assert stats["video"] == "replay.mp4" and count_frames(tmp_path / "replay.mp4") == N_FRAMES
+    frames = imageio_ffmpeg.read_frames(str(tmp_path / "replay.mp4"))
+    # the 48x40 depth enlarged 8 times (384 x 320) beside a 320 x 320 view from above, padded to 16-pixel blocks
+    assert next(frames)["size"] == (384 + 4 + 320 + 12, 320)
+    frames.close()
     npz = np.load(tmp_path / "trajectories.npz")
     assert npz["trajectory"].shape == (N_FRAMES, 32, 3)
     np.testing.assert_allclose(np.diff(npz["stamp"]), 0.1, atol=1e-6)
@@ -83,13 +89,27 @@ def test_replay_with_candidates_draws_them_into_candidates_png(tiny_ckpt, go2, b
     # a margin no plan can keep to the approaching wall: every candidate is rejected, every frame a stop
     settings = {"timeout_ms": 1e6, "candidates": 3, "selection": {"margin": 9.0}}
     runner = PolicyRunner.from_checkpoint(tiny_ckpt, robot=go2, settings=settings)
-    stats = replay_bag(runner, bag, TOPICS, tmp_path, camera_height=0.3)
-    assert stats["reasons"] == {"selection": N_FRAMES}
+    stats = replay_bag(runner, bag, TOPICS, tmp_path, camera_height=0.3, video="gif")
+    assert stats["reasons"] == {"selection": N_FRAMES} and count_frames(tmp_path / "replay.gif") == N_FRAMES
     assert stats["candidates_png"] == {"file": "candidates.png", "frame": 0, "rejected": 3}
     img = iio.imread(tmp_path / "candidates.png")
-    assert img.shape == iio.imread(tmp_path / stats["video"])[0].shape
-    lower = img[img.shape[0] // 2 :]  # the floor, where plans are drawn; the bag's only invalid pixels are on top
-    assert (lower.max(axis=-1) < 60).any()  # the rejected candidates are drawn in black (anti-aliased)
+    assert img.shape == iio.imread(tmp_path / stats["video"], index=0).shape
+    depth_view = img[img.shape[0] // 2 :, :384]  # the floor, where plans are drawn; the bag's invalid pixels are on top
+    assert (depth_view.max(axis=-1) < 60).any()  # the rejected candidates are drawn in black (anti-aliased)
+
+
+def test_replay_logs_every_frame_into_a_rerun_recording(tiny_ckpt, go2, bag, tmp_path):
+    from viden.viewer import frame_counts, recording
+
+    settings = {"timeout_ms": 1e6, "candidates": 3, "selection": {"margin": 9.0}}  # every frame a selection stop
+    runner = PolicyRunner.from_checkpoint(tiny_ckpt, robot=go2, settings=settings)
+    with recording("viden-replay", True, tmp_path / "replay.rrd") as rec:
+        replay_bag(runner, bag, TOPICS, tmp_path, camera_height=0.3, video=None, viewer=rec)
+    counts = frame_counts(tmp_path / "replay.rrd")
+    for entity in ("/world/robot", "/world/robot/camera/depth", "/world/robot/plan/candidates", "/status/stops",
+                   "/status/latency_ms", "/world/robot/plan/executed", "/world/robot/obstacles"):  # fmt: skip
+        assert counts[entity] == N_FRAMES, entity  # (the plan cleared on every stop is a row too)
+    assert counts["/world/robot/camera"] == 0 and counts["/world/odometry"] == 0  # static: the camera, the path
 
 
 def test_replay_measures_the_bags_rate_and_refuses_one_slower_than_the_training_demos(go2, bag, tmp_path):
@@ -103,10 +123,10 @@ def test_replay_measures_the_bags_rate_and_refuses_one_slower_than_the_training_
         runner = PolicyRunner.from_checkpoint(ckpt, robot=go2, settings={"timeout_ms": 1e6})
         assert runner.settings.rate_hz == rate
         if rate == 10.0:
-            stats = replay_bag(runner, bag, TOPICS, tmp_path / "ok", video=False)
+            stats = replay_bag(runner, bag, TOPICS, tmp_path / "ok", video=None)
             continue
         with pytest.raises(ValueError) as e:
-            replay_bag(runner, bag, TOPICS, tmp_path / "refused", video=False)
+            replay_bag(runner, bag, TOPICS, tmp_path / "refused", video=None)
         assert "depth topic '/depth'" in str(e.value)
         assert "the stream gives 10 Hz frames, but the policy was trained on 20 Hz demonstrations" in str(e.value)
         assert not (tmp_path / "refused" / "replay.json").exists()  # refused before any frame
@@ -131,19 +151,34 @@ def test_waypoints_project_onto_the_floor():
     assert img.shape == (48, 48, 3) and img.dtype == np.uint8
 
 
+def test_the_view_from_above_puts_the_plan_ahead_of_the_robot():
+    full = np.stack([np.linspace(0.1, 3.0, 32), np.zeros(32), np.zeros(32)], -1).astype(np.float32)
+    out = RunnerOutput(full[:16], full, False, "ok", 1.0, target=np.array([4.0, 0.0], np.float32))
+    img = topdown_plan(out, np.array([[2.0, 1.5]]), size=120, ahead=6.0)  # 20 pixels a metre
+    r, g, b = np.moveaxis(img.astype(int), -1, 0)
+    magenta = np.argwhere((r > 150) & (b > 150) & (g < 120))  # anti-aliased: the thin line is not pure magenta
+    assert len(magenta) and (magenta[:, 1].min() >= 58) and (magenta[:, 1].max() <= 61)  # straight up the middle
+    assert magenta[:, 0].min() == pytest.approx(108 - 3.0 * 20, abs=2)  # 3 m ahead of the robot at row 108
+    assert tuple(img[108 - 40, 60 - 30]) == (70, 70, 70)  # the obstacle point 2 m ahead, 1.5 m to the left
+
+
 def test_deploy_and_replay_entry_points(tiny_ckpt, bag, tmp_path):
     from tests.deploy.conftest import compose
     from viden.deploy.export import deploy
     from viden.deploy.replay import replay
+    from viden.viewer import frame_counts
 
     art = tmp_path / "art"
     cfg = compose("deploy", [f"checkpoint={tiny_ckpt}", "robot=turtlebot3", f"out={art}", "formats=[onnx]"], tmp_path)
     deploy(cfg)
     assert (art / "runner.yaml").is_file() and not (art / "planner.pt").exists()
     overrides = [f"bag={bag}", f"artifact={art}", "topics.depth=/depth", "topics.odom=/odom", "topics.target=/target",
-                 f"out={tmp_path / 'replay'}", "video=false", "+runner.timeout_ms=1e6"]  # fmt: skip
+                 f"out={tmp_path / 'replay'}", "video=null", "+runner.timeout_ms=1e6", "viewer=rerun",
+                 f"viewer.save={tmp_path / 'replay.rrd'}", "viewer.depth=false"]  # fmt: skip
     stats = replay(compose("replay", overrides, tmp_path))
     assert stats["frames"] == N_FRAMES and "video" not in stats
+    counts = frame_counts(tmp_path / "replay.rrd")
+    assert counts["/world/robot/plan/executed"] == N_FRAMES and "/world/robot/camera/depth" not in counts
 
 
 @pytest.mark.realdata

@@ -1,6 +1,7 @@
-"""Replay a recorded ROS 1 / ROS 2 bag through a policy runner: trajectories drawn over depth, latency JSON.
+"""Replay a recorded ROS 1 / ROS 2 bag through a policy runner: a video of the plans, latency JSON, a rerun view.
 
     python deploy.py replay bag=<bag> checkpoint=<ckpt> | artifact=<folder> [topics.depth=...] [robot=go2]
+        [video=mp4|gif|null] [viewer=rerun [viewer.save=<file>.rrd]]
 
 Messages are read in bag order with the importer's decoding (:mod:`viden.data.importers.rosmsg`) and
 topic map (:class:`viden.data.importers.rosbag.TopicMap`): each depth frame steps the runner with the
@@ -8,90 +9,38 @@ latest odometry and the detection (box or PointStamped target) nearest in time w
 The depth topic's frame rate is measured first (:func:`depth_rate_hz`); a bag slower than the demonstrations
 the policy was trained on is refused before any frame is stepped
 (``viden.deploy.settings.check_stream_rate``).
-Written to ``out``: ``replay.mp4`` when imageio has an ffmpeg plugin, else ``replay.gif``; ``replay.json``
+Written to ``out``: ``replay.mp4`` (``video=gif``: ``replay.gif``), one frame per depth frame stepped: the depth
+with the plan drawn over it beside a bird's-eye view of the body frame (``viden.deploy.draw``); ``replay.json``
 (latency percentiles, stop reasons, frame count, the depth topic's rate) and ``trajectories.npz`` (stamps,
-trajectories, stops).
+trajectories, stops). With a rerun recording (``viewer=rerun``) every frame is logged as well
+(``viden.deploy.viewer``): the robot on its odometry, the depth, every plan and candidate, each stop's reason.
 """
 
 from __future__ import annotations
 
-import itertools
 import json
 import logging
 from collections import Counter
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
-from viden.camera import Intrinsics
 from viden.data.importers import rosmsg
 from viden.data.importers.rosbag import TopicMap
+from viden.deploy.draw import draw_frame, scan_points, topdown_plan
 from viden.deploy.export import latency_stats
-from viden.deploy.runner import PolicyRunner, RunnerOutput
+from viden.deploy.runner import PolicyRunner
 from viden.deploy.settings import check_stream_rate, runner_overrides
+from viden.deploy.viewer import log_replay_frame
+from viden.video import VIDEO_FORMATS, side_by_side, write_video
+from viden.viewer import log_camera, log_walk, recording
+
+if TYPE_CHECKING:
+    import rerun as rr
 
 log = logging.getLogger(__name__)
-
-
-def colorize_depth(depth_m: np.ndarray, max_depth: float) -> np.ndarray:
-    """(H, W) metres -> (H, W, 3) uint8 RGB (turbo colour map, near = red; invalid pixels black)."""
-    v = np.clip(depth_m / max_depth, 0.0, 1.0)
-    img = cv2.applyColorMap((255 * (1.0 - v)).astype(np.uint8), cv2.COLORMAP_TURBO)[..., ::-1]
-    img = np.ascontiguousarray(img)
-    img[depth_m <= 0] = 0
-    return img
-
-
-def project_waypoints(waypoints: np.ndarray, camera: Intrinsics, camera_height: float) -> np.ndarray:
-    """(k, 2) pixels of body-frame waypoints on the floor (``camera_height`` below the camera); NaN behind it."""
-    wp = np.asarray(waypoints, dtype=np.float64)
-    pts = np.stack([wp[:, 0], wp[:, 1], np.full(len(wp), -camera_height)], -1)
-    uv = camera.body_to_pixel(np.where(pts[:, :1] > 0.05, pts, np.nan))
-    return uv
-
-
-def draw_frame(
-    depth_m: np.ndarray, out: RunnerOutput, camera: Intrinsics, camera_height: float, max_depth: float, scale: int = 4
-) -> np.ndarray:
-    """The colourised depth frame with the executed (solid) and full (thin) trajectories and the status line;
-    with candidate selection also every other candidate's executed part (rejected black, kept magenta).
-
-    Args:
-        depth_m: (H, W) metres of the frame.
-        out: the runner's output for it.
-        camera: intrinsics at the depth's resolution.
-        camera_height: metres above the floor.
-        max_depth: of the colour map.
-        scale: the image is enlarged this many times (nearest) before drawing.
-
-    Returns:
-        (scale H, scale W, 3) uint8 RGB.
-    """
-    img = colorize_depth(depth_m, max_depth)
-    img = np.ascontiguousarray(cv2.resize(img, None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST))
-
-    def polyline(wps: np.ndarray, colour: tuple[int, int, int], width: int) -> None:
-        uv = project_waypoints(np.concatenate([np.zeros((1, 3)), wps]), camera, camera_height) * scale
-        pts = [tuple(int(c) for c in p) for p in uv if np.isfinite(p).all() and np.abs(p).max() < 1e5]
-        for a, b in itertools.pairwise(pts):
-            cv2.line(img, a, b, colour, width, cv2.LINE_AA)
-
-    if out.candidates is not None:  # candidate selection: rejected black, kept magenta, the chosen one white
-        n = len(out.waypoints)
-        for i, cand in enumerate(out.candidates):
-            if i != out.chosen:
-                polyline(cand[:n], (0, 0, 0) if out.rejected[i] else (255, 0, 255), 1)
-    if not out.stop:
-        for wps, width in ((out.full, 1), (out.waypoints, 2)):
-            polyline(wps, (255, 255, 255), width)
-        if out.target is not None:
-            uv = project_waypoints(np.array([[*out.target, 0.0]]), camera, camera_height)[0] * scale
-            if np.isfinite(uv).all() and np.abs(uv).max() < 1e5:
-                cv2.drawMarker(img, tuple(int(c) for c in uv), (255, 0, 255), cv2.MARKER_CROSS, 12, 2)
-    text = f"STOP: {out.reason}" if out.stop else f"{out.latency_ms:.1f} ms"
-    cv2.putText(img, text[:48], (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1, cv2.LINE_AA)
-    return img
 
 
 def _open(bag: Path):
@@ -103,25 +52,6 @@ def _open(bag: Path):
     reader.open()
     rosmsg.register_vision_msgs(reader.typestore)
     return reader
-
-
-def _write_video(frames: list[np.ndarray], out: Path, fps: float) -> Path:
-    """MP4 through imageio's pyav or ffmpeg plugin where installed, else a GIF (pillow)."""
-    import importlib.util
-
-    import imageio.v3 as iio
-
-    if importlib.util.find_spec("av") is not None:
-        path = out / "replay.mp4"
-        iio.imwrite(path, np.stack(frames), plugin="pyav", fps=fps, codec="libx264")
-    elif importlib.util.find_spec("imageio_ffmpeg") is not None:
-        path = out / "replay.mp4"
-        iio.imwrite(path, np.stack(frames), plugin="FFMPEG", fps=fps)
-    else:
-        log.info("no pyav / imageio-ffmpeg: writing a GIF")
-        path = out / "replay.gif"
-        iio.imwrite(path, np.stack(frames), plugin="pillow", duration=1000.0 / fps, loop=0)
-    return path
 
 
 def depth_rate_hz(reader, connections: list, frames: int = 30) -> float | None:
@@ -147,7 +77,10 @@ def replay_bag(
     label: str | None = "person",
     rgb_size: tuple[int, int] | None = None,
     max_frames: int | None = None,
-    video: bool = True,
+    video: str | None = "mp4",
+    viewer: rr.RecordingStream | None = None,
+    camera_pitch: float = 0.0,
+    viewer_depth: bool = True,
 ) -> dict:
     """Runs ``runner`` over the depth frames of ``bag`` and writes the video, statistics and trajectories.
 
@@ -161,12 +94,18 @@ def replay_bag(
         label: detection class to follow (None = any).
         rgb_size: (W, H) of the image the detection boxes refer to, when not the depth image.
         max_frames: stop after this many depth frames.
-        video: write the video (False: statistics and trajectories only); with candidate selection also
-            ``candidates.png``, the frame with the most rejected candidates.
+        video: "mp4" or "gif": write ``replay.<video>``, one frame per depth frame (None: statistics and
+            trajectories only); with candidate selection also ``candidates.png``, the frame with the most
+            rejected candidates.
+        viewer: a rerun recording (``viden.viewer.open_recording``) to log every frame into, or None.
+        camera_pitch: downward tilt of the camera (rad), for the viewer's camera and the obstacle scan drawn.
+        viewer_depth: log the depth frames into ``viewer`` (False: plans, poses and stops only).
 
     Returns:
         The statistics written to ``replay.json``.
     """
+    if video is not None and video not in VIDEO_FORMATS:
+        raise ValueError(f"replay: video={video!r}, expected one of {VIDEO_FORMATS} or null (no video)")
     bag, out = Path(bag), Path(out)
     out.mkdir(parents=True, exist_ok=True)
     s = runner.settings
@@ -184,7 +123,7 @@ def replay_bag(
         check_stream_rate(s.rate_hz, stream_hz, f"{bag}: depth topic {topics.depth!r}")
         runner.reset()
         odom, detection = None, None
-        frames, lat, reasons, stamps, trajs, stops = [], [], Counter(), [], [], []
+        frames, lat, reasons, stamps, trajs, stops, poses = [], [], Counter(), [], [], [], []
         best = None  # (rejected candidates, frame index) of the frame written to candidates.png
         for conn, t_ns, raw in reader.messages(connections=conns):
             msg = reader.deserialize(raw, conn.msgtype)
@@ -207,12 +146,27 @@ def replay_bag(
                 stamps.append(stamp)
                 trajs.append(res.full)
                 stops.append(res.stop)
+                cam = s.camera.scaled(depth.shape[1], depth.shape[0])
                 if video:
-                    cam = s.camera.scaled(depth.shape[1], depth.shape[0])
                     scale = max(1, round(384 / max(depth.shape)))
-                    frames.append(draw_frame(depth, res, cam, camera_height, s.max_depth, scale))
+                    view = draw_frame(depth, res, cam, camera_height, s.max_depth, scale)
+                    above = topdown_plan(res, scan_points(depth, res, cam, camera_height, camera_pitch), view.shape[0])
+                    frames.append(side_by_side(view, above))
                     if res.rejected is not None and (best is None or res.rejected.sum() > best[0]):
                         best = (int(res.rejected.sum()), len(frames) - 1)  # the frame selection mattered most
+                if viewer is not None:
+                    if len(stamps) == 1:  # the camera once, at the depth's resolution
+                        log_camera(viewer, "world/robot/camera", cam, camera_height, camera_pitch)
+                    poses.append(np.zeros(3) if odom is None else odom)
+                    log_replay_frame(
+                        viewer,
+                        len(stamps) - 1,
+                        stamp - stamps[0],
+                        poses[-1],
+                        depth if viewer_depth else None,
+                        res,
+                        s.max_depth,
+                    )
                 if max_frames is not None and len(stamps) >= max_frames:
                     break
     finally:
@@ -229,7 +183,9 @@ def replay_bag(
         "backend": runner.backend.name,
     }
     if video:
-        stats["video"] = _write_video(frames, out, s.rate_hz).name
+        stats["video"] = write_video(out / f"replay.{video}", frames, s.rate_hz).name
+    if viewer is not None:
+        log_walk(viewer, "world/odometry", np.array(poses))
     if best is not None:
         cv2.imwrite(str(out / "candidates.png"), frames[best[1]][..., ::-1])
         stats["candidates_png"] = {"file": "candidates.png", "frame": best[1], "rejected": best[0]}
@@ -262,9 +218,11 @@ def replay(cfg) -> dict:
     height = cfg.get("camera_height") or robot.camera_height
     rgb_size = tuple(cfg.rgb_size) if cfg.get("rgb_size") else None
     out = Path(cfg.get("out") or cfg.paths.output_dir)
-    stats = replay_bag(
-        runner, cfg.bag, topics, out, height, cfg.tolerance_s, cfg.get("label"), rgb_size, cfg.get("max_frames"),
-        bool(cfg.video),
-    )  # fmt: skip
+    view = cfg.get("viewer")  # conf/viewer, when chosen
+    with recording("viden-replay", view is not None, view.get("save") if view else None) as rec:
+        stats = replay_bag(
+            runner, cfg.bag, topics, out, height, cfg.tolerance_s, cfg.get("label"), rgb_size, cfg.get("max_frames"),
+            cfg.get("video") or None, rec, robot.camera_pitch, bool(view.get("depth", True)) if view else True,
+        )  # fmt: skip
     print(json.dumps(stats, indent=2))  # CLI output for people
     return stats
