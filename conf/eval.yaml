@@ -7,6 +7,7 @@ defaults:
   - robot: go2
   - detector: sim
   - runner: default       # conf/runner: the deploy runner's options for every row (paper | selection | monitor)
+  - viewer: null          # conf/viewer: rerun logs every closed-loop trial (viewer=rerun; viewer.save=<file>.rrd)
   - hydra: default
 
 task_name: eval
@@ -37,7 +38,8 @@ rows: []
 # DDIM start noise of each plan: fresh (a new draw every frame, as the runner on the robot) or episode (one draw
 # held for the episode: similar views give similar plans instead of hopping between the plan's modes).
 noise: fresh
-gifs: 3               # rollout GIFs per model: the first run of the first scene of the first N levels
+gifs: 3               # rollout videos per model, in gifs/: the first run of the first scene of the first N levels
+video: mp4            # their format: mp4 (H.264) | gif
 trajectory_plots: true  # top-down trajectories per scene (PNG)
 progress: true        # tqdm bar over trials
 # Generalization: fine-tuning minutes of each checkpoint, aligned with checkpoints; null = from each run's

@@ -79,8 +79,8 @@ def test_tiny_checkpoint_and_straight_on_a_two_scene_suite(run_ckpt, scene_folde
     assert "| straight | 100% (2/2) [34-100] | 0% (0/2) [0-66] |" in md
     assert (out / "success.png").stat().st_size > 0 and not (out / "finetune.png").exists()
     assert sorted(p.name for p in (out / "trajectories").iterdir()) == ["easy_ahead.png", "moderate_blocked.png"]
-    assert sorted(p.name for p in (out / "gifs").iterdir()) == ["m0_ahead_run0.gif", "m1_ahead_run0.gif"]
-    assert [r["gif"] for r in rows if r["gif"]] == ["m0_ahead_run0.gif", "m1_ahead_run0.gif"]
+    assert sorted(p.name for p in (out / "gifs").iterdir()) == ["m0_ahead_run0.mp4", "m1_ahead_run0.mp4"]
+    assert [r["gif"] for r in rows if r["gif"]] == ["m0_ahead_run0.mp4", "m1_ahead_run0.mp4"]
     # Same seed, same trials: the table is reproducible.
     again, _ = _eval(helpers, tmp_path / "again", f"checkpoints=[{run_ckpt},straight]", "suite=scenes",
                      f"suite.path={scene_folder}", "runs=2", "gifs=0", "seed=7", "trajectory_plots=false")  # fmt: skip

@@ -6,6 +6,10 @@ in the depth as on the robot and returns a trajectory; its executed waypoints ar
 controller tracks them at 30 Hz until the next frame re-plans). A runner stop commands a zero trajectory
 (stand still) for that frame. The episode ends in success, collision or timeout (the scene's time limit).
 
+A trial can write a rollout video (MP4 or GIF, by its file's suffix: each frame the depth with the plan drawn
+over it beside the simulator's top-down view with the plan in it) and gather a trace for the rerun viewer
+(``viden.evaluation.viewer``), which travels back with its result to the process that holds the recording.
+
 ``run_trials`` spreads trials over worker processes; each worker loads every policy once and reuses it.
 All randomness of a trial (depth and detector noise, odometry drift, diffusion noise) comes from its
 seed, so results do not depend on the number of workers. The diffusion noise is drawn anew for every plan
@@ -25,8 +29,10 @@ from typing import Any
 
 import numpy as np
 
+from viden.deploy.runner import RunnerOutput
 from viden.evaluation.policies import load_runner
 from viden.evaluation.suites import Trial
+from viden.evaluation.viewer import TraceRecorder, TrialTrace
 from viden.sim.detector import DetectorParams
 from viden.sim.env import NavEnv
 from viden.sim.robots import RobotSpec
@@ -38,7 +44,7 @@ NOISE_MODES = ("fresh", "episode")
 
 @dataclass
 class TrialResult:
-    """The outcome of one trial (``row()`` is its per-trial JSON row; ``trajectory`` stays out of the JSON).
+    """The outcome of one trial (``row()`` is its per-trial JSON row; ``trajectory`` and ``trace`` stay out of it).
 
     Attributes:
         outcome: "success", "collision" or "timeout".
@@ -48,7 +54,8 @@ class TrialResult:
         final_distance: robot centre to the human's centre at the end (m).
         frames: camera frames run. stops: frames on which the runner stopped.
         trajectory: (frames + 1, 3) world poses.
-        gif: file name of the rollout GIF (in the ``gifs`` folder), or None.
+        gif: file name of the rollout video, MP4 or GIF (in the ``gifs`` folder), or None.
+        trace: what the rerun viewer shows of the trial, when it was asked for; else None.
     """
 
     model: int
@@ -67,10 +74,11 @@ class TrialResult:
     stops: int
     trajectory: np.ndarray
     gif: str | None = None
+    trace: TrialTrace | None = None
 
     def row(self) -> dict[str, Any]:
-        """The JSON row: every field but the trajectory, with success / collision / timeout flags."""
-        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k != "trajectory"}
+        """The JSON row: every field but the trajectory and the trace, with success / collision / timeout flags."""
+        d = {k: getattr(self, k) for k in self.__dataclass_fields__ if k not in ("trajectory", "trace")}
         d.update(
             success=self.outcome == "success", collision=self.outcome == "collision", timeout=self.outcome == "timeout"
         )
@@ -81,9 +89,10 @@ def run_trial(
     policy,
     trial: Trial,
     robot: RobotSpec,
-    gif_path: str | Path | None = None,
+    video_path: str | Path | None = None,
     detector: DetectorParams | None = None,
     noise: str = "fresh",
+    trace: TraceRecorder | None = None,
 ) -> TrialResult:
     """Runs one episode.
 
@@ -91,10 +100,11 @@ def run_trial(
         policy: a ``PolicyRunner`` (or anything with its ``settings`` / ``reset()`` / ``step()``).
         trial: scene, run and seed.
         robot: the embodiment driven by the PD controller.
-        gif_path: write a rollout GIF (depth beside top-down) there, or None.
+        video_path: write a rollout video there (``.mp4`` or ``.gif``: ``viden.video.write_video``), or None.
         detector: the person detector's parameters (None = the defaults of ``conf/detector/sim.yaml``).
         noise: the DDIM start noise of each plan: "fresh" (a new draw every frame) or "episode" (one draw held
             for the whole episode, so that similar views give similar plans instead of hopping between modes).
+        trace: gathers every frame for the rerun viewer (``TrialResult.trace``), or None.
 
     Returns:
         The trial's :class:`TrialResult`.
@@ -115,27 +125,29 @@ def run_trial(
     held = noise_rng.standard_normal(shape).astype(np.float32) if noise == "episode" else None
     n, stops, done = 0, 0, False
     while not done:
-        if gif_path is not None:
-            frames.append(_frame(env, obs["depth"], robot, s.max_depth))
+        box = obs["box"] if obs["detected"] else None
         out = policy.step(
             obs["depth"],
             info["time"],
-            box=obs["box"] if obs["detected"] else None,
+            box=box,
             odom=obs["odometry"],
             noise=held if noise == "episode" else noise_rng.standard_normal(shape).astype(np.float32),
         )
+        if video_path is not None:
+            frames.append(_frame(env, obs["depth"], out, robot, s))
+        if trace is not None:
+            trace.add(info["time"], obs["depth"], box, out)
         stops += int(out.stop)
         action = np.zeros((s.execute, 3)) if out.stop else np.asarray(out.waypoints, np.float64)
         obs, _, terminated, truncated, info = env.step(action)
         n += 1
         done = terminated or truncated
     outcome = "success" if info["success"] else ("collision" if info["collision"] else "timeout")
-    gif = None
-    if gif_path is not None:
+    video = None
+    if video_path is not None:
         from viden.video import write_video
 
-        frames.append(_frame(env, obs["depth"], robot, s.max_depth))
-        gif = str(write_video(gif_path, frames, fps=s.rate_hz).name)
+        video = str(write_video(video_path, frames, fps=s.rate_hz).name)
     return TrialResult(
         model=trial.model,
         level=trial.level,
@@ -152,15 +164,27 @@ def run_trial(
         frames=n,
         stops=stops,
         trajectory=np.array(env.trajectory),
-        gif=gif,
+        gif=video,
+        trace=None if trace is None else trace.finish(),
     )
 
 
-def _frame(env: NavEnv, depth: np.ndarray, robot: RobotSpec, max_depth: float) -> np.ndarray:
-    from viden.sim.render import episode_frame, topdown_image
+def _frame(env: NavEnv, depth: np.ndarray, out: RunnerOutput, robot: RobotSpec, settings) -> np.ndarray:
+    """One video frame: the depth with the plan drawn over it (as replay draws it) beside the top-down view, where
+    the executed waypoints are magenta, the path so far green."""
+    from viden.deploy.draw import draw_frame
+    from viden.geometry import to_world
+    from viden.sim.render import topdown_image
+    from viden.video import side_by_side
 
-    top = topdown_image(env.world, [np.array(env.trajectory)], robot_pose=env.pose, radius=robot.radius, size=200)
-    return episode_frame(depth, top, max_depth)
+    view = draw_frame(
+        depth, out, settings.camera, robot.camera_height, settings.max_depth, max(1, round(200 / len(depth)))
+    )
+    plan = None if out.stop else to_world(env.pose, np.asarray(out.waypoints, np.float64)[:, :2])
+    top = topdown_image(
+        env.world, [np.array(env.trajectory)], robot_pose=env.pose, radius=robot.radius, size=len(view), plan=plan
+    )
+    return side_by_side(view, top)
 
 
 # ---- workers ------------------------------------------------------------------------------------------------------
@@ -172,11 +196,13 @@ def _init_worker(
     checkpoints: list[str],
     artifacts: list,
     robot: RobotSpec,
-    gif_dir: str | None,
+    video_dir: str | None,
     detector: DetectorParams | None,
     threads: int,
     noise: str = "fresh",
     options: list | None = None,
+    video: str = "mp4",
+    trace: tuple[bool, bool] = (False, True),
 ) -> None:
     import torch
 
@@ -185,10 +211,12 @@ def _init_worker(
         checkpoints=checkpoints,
         artifacts=artifacts,
         robot=robot,
-        gif_dir=gif_dir,
+        video_dir=video_dir,
         detector=detector,
         noise=noise,
         options=options or [None] * len(checkpoints),
+        video=video,
+        trace=trace,
         policies={},
     )
 
@@ -203,10 +231,12 @@ def _policy(model: int):
 
 
 def _run(trial: Trial) -> TrialResult:
-    gif = None
-    if trial.record and _WORKER["gif_dir"]:
-        gif = Path(_WORKER["gif_dir"]) / f"m{trial.model}_{trial.scene.name}_run{trial.run}.gif"
-    return run_trial(_policy(trial.model), trial, _WORKER["robot"], gif, _WORKER["detector"], _WORKER["noise"])
+    video = None
+    if trial.record and _WORKER["video_dir"]:
+        video = Path(_WORKER["video_dir"]) / f"m{trial.model}_{trial.scene.name}_run{trial.run}.{_WORKER['video']}"
+    policy, (traced, depth) = _policy(trial.model), _WORKER["trace"]
+    trace = TraceRecorder(policy.settings.camera, policy.settings.max_depth, depth) if traced else None
+    return run_trial(policy, trial, _WORKER["robot"], video, _WORKER["detector"], _WORKER["noise"], trace)
 
 
 def default_workers() -> int:
@@ -219,12 +249,15 @@ def run_trials(
     checkpoints: list[str],
     robot: RobotSpec,
     workers: int = 1,
-    gif_dir: str | Path | None = None,
+    video_dir: str | Path | None = None,
     artifacts: list[str | Path | None] | None = None,
     start_method: str = "spawn",
     detector: DetectorParams | None = None,
     noise: str = "fresh",
     options: list[dict[str, Any] | None] | None = None,
+    video: str = "mp4",
+    trace: bool = False,
+    trace_depth: bool = True,
 ) -> Iterator[TrialResult]:
     """Runs trials, in ``workers`` processes when more than one, yielding results as they finish.
 
@@ -233,12 +266,15 @@ def run_trials(
         checkpoints: checkpoint paths or reference policy names (``straight``, ``reactive``, ``planner``).
         robot: the robot.
         workers: processes; 1 = in this process (torch limited to one thread, like each worker).
-        gif_dir: folder for the GIFs of trials with ``record``; None = no GIFs.
+        video_dir: folder for the rollout videos of trials with ``record``; None = no videos.
         artifacts: per model, an ONNX artifact folder to run instead of the eager checkpoint (or None).
         start_method: multiprocessing start method of the workers ("spawn" is safe with torch threads).
         detector: the person detector's parameters (None = the defaults).
         noise: the DDIM start noise of each plan, "fresh" or "episode" (see :func:`run_trial`).
         options: per model, the runner's ``RunnerSettings`` overrides (candidates, selection, monitor) or None.
+        video: the videos' format, "mp4" or "gif".
+        trace: every result carries its :class:`~viden.evaluation.viewer.TrialTrace` (for the rerun viewer);
+            ``trace_depth`` keeps its depth frames.
 
     Yields:
         :class:`TrialResult` in completion order (sort by (model, level, scene, run) for a stable order).
@@ -248,11 +284,13 @@ def run_trials(
         list(checkpoints),
         arts,
         robot,
-        None if gif_dir is None else str(gif_dir),
+        None if video_dir is None else str(video_dir),
         detector,
         1,
         noise,
         list(options) if options else None,
+        video,
+        (trace, trace_depth),
     )
     if workers <= 1 or len(trials) <= 1:
         import torch

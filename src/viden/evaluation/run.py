@@ -1,8 +1,10 @@
 """``evaluate(cfg)``: the body of ``eval.py`` (closed-loop suites and the offline suite).
 
 Writes into the Hydra run folder: ``results.json``, ``results.md``, ``success.png`` (bars per level),
-``finetune.png`` (when fine-tuning minutes are known), ``trajectories/<scene>.png`` and ``gifs/*.gif``, and
-ends with one summary line, logged and printed, naming ``results.json``.
+``finetune.png`` (when fine-tuning minutes are known), ``trajectories/<scene>.png`` and rollout videos
+``gifs/*.mp4`` (``video=gif``: ``*.gif``), and ends with one summary line, logged and printed, naming
+``results.json``. With ``viewer=rerun`` every closed-loop trial is logged into one rerun recording
+(``viden.evaluation.viewer``), saved to ``viewer.save`` or streamed to a spawned viewer.
 In a ``-m`` sweep every job also refreshes ``results.json`` / ``results.md`` in the sweep folder with all
 jobs finished so far, so several models end up in one table.
 """
@@ -13,7 +15,7 @@ import logging
 import time
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from hydra.utils import instantiate
 from omegaconf import DictConfig, ListConfig, OmegaConf
@@ -35,8 +37,14 @@ from viden.evaluation.policies import (
 from viden.evaluation.reference import is_reference
 from viden.evaluation.report import markdown, merge_results, summarize, write_results
 from viden.evaluation.suites import Suite, load_suite, make_trials
+from viden.evaluation.viewer import log_result, send_layout
 from viden.sim.detector import DetectorParams
 from viden.sim.playable import check_starts
+from viden.video import VIDEO_FORMATS
+from viden.viewer import recording
+
+if TYPE_CHECKING:
+    import rerun as rr
 
 log = logging.getLogger(__name__)
 
@@ -102,6 +110,9 @@ def evaluate_closed_loop(
     detector: DetectorParams | None = None,
     noise: str = "fresh",
     options: list[dict[str, Any]] | None = None,
+    video: str = "mp4",
+    viewer: rr.RecordingStream | None = None,
+    viewer_depth: bool = True,
 ) -> tuple[dict[str, dict], list[TrialResult], float]:
     """Runs every trial of ``suite`` for every checkpoint; returns (summary, results, wall seconds).
 
@@ -109,7 +120,9 @@ def evaluate_closed_loop(
     :func:`export_artifacts` into ``out/artifacts/m<i>``) and the eager one of the others. ``detector``: the
     simulated person detector's parameters (None = defaults). ``noise``: the DDIM start noise per plan,
     "fresh" or "episode" (``viden.evaluation.closed_loop.run_trial``). ``options``: per model, the runner's
-    ``RunnerSettings`` overrides (candidates, selection, monitor).
+    ``RunnerSettings`` overrides (candidates, selection, monitor). ``video``: the rollout videos' format ("mp4" or
+    "gif"). ``viewer``: a rerun recording that gets every trial as it finishes (``viden.evaluation.viewer``; with
+    their depth frames unless ``viewer_depth`` is False), or None.
     """
     if artifacts is None:
         artifacts = export_artifacts(checkpoints, robot, out, backend, options)
@@ -126,16 +139,23 @@ def evaluate_closed_loop(
     start = time.perf_counter()
     results = []
     bar = tqdm(total=len(trials), desc=f"eval {suite.name}", unit="trial", disable=not progress)
-    gif_dir = out / "gifs" if gifs else None
+    video_dir = out / "gifs" if gifs else None
+    scenes = {(lv.name, sc.name): sc for lv in suite.levels for sc in lv.scenes}
     for r in run_trials(
-        trials, checkpoints, robot, workers, gif_dir, artifacts, detector=detector, noise=noise, options=options
-    ):
+        trials, checkpoints, robot, workers, video_dir, artifacts, detector=detector, noise=noise, options=options,
+        video=video, trace=viewer is not None, trace_depth=viewer_depth,
+    ):  # fmt: skip
+        if r.trace is not None:  # logged here, where the recording is, and dropped
+            log_result(viewer, r, scenes[(r.level, r.scene)], robot)
+            r.trace = None
         results.append(r)
         bar.update()
         bar.set_postfix(ok=sum(x.outcome == "success" for x in results))
     bar.close()
     wall = time.perf_counter() - start
     results.sort(key=lambda r: (r.model, [lv.name for lv in suite.levels].index(r.level), r.scene, r.run))
+    if viewer is not None:
+        send_layout(viewer, [(r.model, r.level, r.scene, r.run) for r in results], labels)
     summary = summarize([r.row() for r in results], labels, [lv.name for lv in suite.levels])
     if trajectory_plots:
         for lv in suite.levels:
@@ -197,6 +217,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         raise ValueError(
             "eval: give checkpoint=<path|straight|reactive|planner>, checkpoints=[a,b,...] or artifact=<folder>"
         )
+    video = str(cfg.get("video", "mp4"))
+    if video not in VIDEO_FORMATS:
+        raise ValueError(f"eval: video={video!r}, expected one of {VIDEO_FORMATS}")
     robot = instantiate(cfg.robot)
     if artifact:  # one row, run with the options it was exported with
         if cfg.get("rows"):
@@ -248,23 +271,28 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             if artifact
             else export_artifacts(checkpoints, robot, out, str(cfg.backend), options, str(cache) if cache else None)
         )
-        summary, trials, wall = evaluate_closed_loop(
-            suite,
-            checkpoints,
-            labels,
-            robot,
-            int(cfg.seed),
-            out,
-            workers,
-            int(cfg.gifs),
-            bool(cfg.trajectory_plots),
-            bool(cfg.progress),
-            str(cfg.backend),
-            artifacts,
-            detector,
-            str(cfg.get("noise", "fresh")),
-            options,
-        )
+        view = cfg.get("viewer")  # conf/viewer, when chosen
+        with recording("viden-eval", view is not None, view.get("save") if view else None) as rec:
+            summary, trials, wall = evaluate_closed_loop(
+                suite,
+                checkpoints,
+                labels,
+                robot,
+                int(cfg.seed),
+                out,
+                workers,
+                int(cfg.gifs),
+                bool(cfg.trajectory_plots),
+                bool(cfg.progress),
+                str(cfg.backend),
+                artifacts,
+                detector,
+                str(cfg.get("noise", "fresh")),
+                options,
+                video,
+                rec,
+                bool(view.get("depth", True)) if view else True,
+            )
         for i, label in enumerate(labels):
             results["models"][label] = {
                 "name": names[i],
