@@ -290,25 +290,70 @@ def add_synth(sub) -> None:
 # --- show ---------------------------------------------------------------------------------------------------
 def cmd_show(args) -> int:
     from viden.demofile.file import DemoFileError
-    from viden.demos.show import show_demo
 
+    if args.save is not None and not args.rerun:
+        raise UserError("--save writes a rerun recording: give --rerun with it")
+    if args.rerun and args.out is not None:
+        raise UserError("--out writes a picture and --rerun a recording: give one of them")
     try:
-        out = show_demo(args.file, args.demo, args.out)
+        out = _show_rerun(args) if args.rerun else f"{_show_picture(args)}: demo {args.demo} of {args.file}"
     except KeyError as e:
         raise UserError(e.args[0]) from e
     except DemoFileError:
         raise
-    except ValueError as e:  # an image type it cannot write
+    except ValueError as e:  # an image type it cannot write, a recording not ending in .rrd
         raise UserError(str(e)) from e
-    print(f"{out}: demo {args.demo} of {args.file}")
+    print(out)
     return 0
 
 
+def _show_picture(args) -> Path:
+    from viden.demos.show import show_demo
+
+    return show_demo(args.file, args.demo, args.out)
+
+
+def _show_rerun(args) -> str:
+    """Logs the demo into a rerun recording (``viden.data.viewer``), saved to ``--save`` or else streamed to a viewer
+    spawned for it; returns the line to print."""
+    from viden.data.viewer import log_demo
+    from viden.demofile.file import DemoFile
+    from viden.demos.show import resolve_demo_id
+    from viden.viewer import recording
+
+    if args.save is not None and Path(args.save).suffix != ".rrd":
+        raise ValueError(f"--save {args.save}: a rerun recording is written to a file ending in .rrd")
+    with DemoFile(args.file) as f:
+        demo, camera = f[resolve_demo_id(f, str(args.demo))], f.camera
+    with recording("viden-demo", True, args.save) as rec:
+        frames = log_demo(rec, demo, camera, seed=args.seed, camera_height=args.camera_height)
+    shown = f"demo {args.demo} of {args.file}, {frames} frames"
+    return f"{args.save}: {shown} (open it with `rerun {args.save}`)" if args.save else f"rerun viewer: {shown}"
+
+
 def add_show(sub) -> None:
-    p = sub.add_parser("show", help="draw a demo: top-down path and target track + depth frames (PNG or GIF)")
+    from viden.data.viewer import HANDHELD_HEIGHT
+
+    p = sub.add_parser(
+        "show",
+        help="draw a demo (top-down path and target track + depth frames: PNG or GIF) or step through it in rerun",
+    )
     p.add_argument("file", type=Path, help="demo file (HDF5)")
     p.add_argument("--demo", required=True, help="demo id or 0-based index")
     p.add_argument("--out", type=Path, default=None, help="image to write (.png or .gif; default beside the file)")
+    p.add_argument(
+        "--rerun",
+        action="store_true",
+        help="every frame in the rerun viewer, with its window's labels, goal and memory",
+    )
+    p.add_argument("--save", type=Path, default=None, help="with --rerun: write this .rrd instead of spawning a viewer")
+    p.add_argument("--seed", type=int, default=0, help="with --rerun: seed of the windows' goal times (default 0)")
+    p.add_argument(
+        "--camera-height",
+        type=float,
+        default=HANDHELD_HEIGHT,
+        help=f"with --rerun: the camera's height above the floor in m (default {HANDHELD_HEIGHT})",
+    )
     p.set_defaults(func=cmd_show)
 
 
