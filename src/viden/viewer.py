@@ -126,11 +126,16 @@ def log_camera(
     )
 
 
-def depth_image(depth_m: np.ndarray, max_depth: float) -> rr.DepthImage:
-    """An (H, W) depth frame in metres as a rerun depth image (0 = no measurement), coloured up to ``max_depth``."""
+def depth_image(depth: np.ndarray, max_depth: float) -> rr.DepthImage:
+    """An (H, W) depth frame as a rerun depth image (0 = no measurement), coloured up to ``max_depth`` metres: float
+    metres, or uint16 millimetres as on disk (half the bytes)."""
     import rerun as rr
 
-    return rr.DepthImage(np.asarray(depth_m, np.float32), meter=1.0, depth_range=[0.0, float(max_depth)])
+    depth = np.asarray(depth)
+    mm = depth.dtype == np.uint16
+    return rr.DepthImage(
+        depth if mm else depth.astype(np.float32), meter=1000.0 if mm else 1.0, depth_range=[0.0, float(max_depth)]
+    )
 
 
 def frame_counts(path: str | Path, timeline: str = FRAME) -> dict[str, int]:

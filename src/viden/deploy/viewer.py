@@ -73,8 +73,8 @@ def log_plan(rec: rr.RecordingStream, body: str, out: RunnerOutput) -> None:
 def log_runner_frame(
     rec: rr.RecordingStream, body: str, status: str, depth_m: np.ndarray | None, out: RunnerOutput, max_depth: float
 ) -> None:
-    """One camera frame: the depth under ``body``'s camera (None: none), :func:`log_plan`, and a line in ``status``
-    on a stop."""
+    """One camera frame: the depth (metres, or uint16 millimetres; None: none) under ``body``'s camera,
+    :func:`log_plan`, and a line in ``status`` on a stop."""
     import rerun as rr
 
     if depth_m is not None:

@@ -179,8 +179,7 @@ def log_trial(
             _log_obstacles(rec, f"{prefix}/world/obstacles", world, static=False)
         rec.log(f"{prefix}/world/human", rr.Transform3D(translation=[*world.target_xy, 0.0]))
         rec.log(body, pose_transform(trajectory[i]))
-        depth = None if trace.depth is None else trace.depth[i].astype(np.float32) / 1000.0
-        log_runner_frame(rec, body, status, depth, out, trace.max_depth)
+        log_runner_frame(rec, body, status, None if trace.depth is None else trace.depth[i], out, trace.max_depth)
         box = trace.box[i]
         seen = np.isfinite(box).all()
         rec.log(
