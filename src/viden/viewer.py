@@ -17,6 +17,7 @@ one, streamed to a viewer it spawns. Every recording of the project keeps these 
 from __future__ import annotations
 
 import logging
+import sys
 import uuid
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -46,7 +47,7 @@ def open_recording(application_id: str, save: str | Path | None = None) -> rr.Re
 
     rec = rr.RecordingStream(application_id, recording_id=uuid.uuid4())  # a new one per call, not per process
     if save is None:
-        rec.spawn()
+        rr.spawn(recording=rec, executable_path=viewer_executable())
     else:
         save = Path(save)
         if save.suffix != ".rrd":
@@ -68,6 +69,13 @@ def recording(
     with open_recording(application_id, save) as rec:
         yield rec
     log.info("rerun recording %s", f"saved: {save} (open it with `rerun {save}`)" if save else "streamed to the viewer")
+
+
+def viewer_executable() -> str | None:
+    """The ``rerun`` command installed beside this Python (rerun-sdk's), so that a viewer is found from a venv that
+    is not activated; None (look in PATH) when there is none."""
+    exe = Path(sys.executable).with_name("rerun")
+    return str(exe) if exe.is_file() else None
 
 
 def set_frame(rec: rr.RecordingStream, frame: int, seconds: float) -> None:
