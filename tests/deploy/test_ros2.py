@@ -66,6 +66,39 @@ def test_waypoints_to_path_and_back_and_twist():
     assert (tw.linear.x, tw.linear.y, tw.angular.z) == (0.5, -0.1, 0.2)
 
 
+def test_twist_stamped_carries_the_command_the_frame_and_the_stamp():
+    cmd = np.array([0.5, -0.1, 0.2])
+    msg = messages.command_to_twist_stamped(cmd, 7.25, "base_link", types)
+    assert msg.header.frame_id == "base_link" and (msg.header.stamp.sec, msg.header.stamp.nanosec) == (7, 250_000_000)
+    assert (msg.twist.linear.x, msg.twist.linear.y, msg.twist.angular.z) == (0.5, -0.1, 0.2)
+    assert (msg.twist.linear.z, msg.twist.angular.x, msg.twist.angular.y) == (0.0, 0.0, 0.0)
+    TS.serialize_cdr(msg, "geometry_msgs/msg/TwistStamped")  # every field is set, with its ROS type
+
+
+def test_sensor_messages_built_here_decode_to_what_they_were_built_from():
+    """The builders the sample bag is written with are the inverses of the decoders the node and the importer use."""
+    from viden.camera import Intrinsics
+    from viden.data.importers import rosmsg
+
+    mm = np.array([[0, 1500, 9999], [2000, 65535, 7]], np.uint16)
+    img = TS.deserialize_cdr(TS.serialize_cdr(messages.depth_to_image(mm, 3.5, "cam", types), "sensor_msgs/msg/Image"),
+                             "sensor_msgs/msg/Image")  # fmt: skip
+    assert (img.encoding, img.step, img.header.frame_id) == ("16UC1", 6, "cam")
+    np.testing.assert_array_equal(rosmsg.depth_mm(img, 10.0), mm)
+    np.testing.assert_allclose(messages.image_to_depth(img), [[0.0, 1.5, 9.999], [2.0, 10.0, 0.007]], atol=1e-6)
+    with pytest.raises(ValueError, match=r"depth of shape \(2, 2, 2\), expected \(H, W\)"):
+        messages.depth_to_image(np.zeros((2, 2, 2), np.uint16), 0.0, "cam", types)
+
+    cam = Intrinsics.zed_mini(96, 96)
+    info = messages.intrinsics_to_camera_info(cam, 3.5, "cam", types)
+    assert rosmsg.intrinsics_of(info, cam.max_depth) == cam
+
+    odom = messages.pose_to_odometry(np.array([1.0, -2.0, 2.5]), 3.5, "odom", "base_link", types)
+    TS.serialize_cdr(odom, "nav_msgs/msg/Odometry")
+    assert (odom.header.frame_id, odom.child_frame_id) == ("odom", "base_link")
+    np.testing.assert_allclose(messages.odometry_to_pose(odom), [1.0, -2.0, 2.5])
+
+
 def test_detections_to_box():
     from viden.data.importers.rosmsg import register_vision_msgs
 
@@ -93,6 +126,23 @@ def test_detections_to_box():
     )  # fmt: skip
     np.testing.assert_allclose(messages.detection_to_box(msg, "person"), [19, 11, 21, 13])
     assert messages.detection_to_box(msg, "dog") is None
+
+
+def test_detections_built_here_decode_to_their_boxes():
+    from viden.data.importers.rosmsg import detections_of, register_vision_msgs
+
+    register_vision_msgs(TS)
+    boxes = [(np.array([10.0, 20.0, 30.0, 60.0]), 0.6, "person"), (np.array([1.0, 2.0, 5.0, 4.0]), 0.9, "chair")]
+    msg = messages.boxes_to_detections(boxes, 4.0, "cam", types)
+    msg = TS.deserialize_cdr(
+        TS.serialize_cdr(msg, "vision_msgs/msg/Detection2DArray"), "vision_msgs/msg/Detection2DArray"
+    )
+    decoded = detections_of(msg)
+    assert [(d[1], d[2]) for d in decoded] == [(0.6, "person"), (0.9, "chair")]
+    np.testing.assert_allclose(decoded[0][0], boxes[0][0])
+    np.testing.assert_allclose(messages.detection_to_box(msg, "person"), [10.0, 20.0, 30.0, 60.0])
+    empty = messages.boxes_to_detections([], 4.0, "cam", types)
+    assert len(empty.detections) == 0 and messages.detection_to_box(empty) is None
 
 
 @pytest.fixture
@@ -135,3 +185,47 @@ def test_the_runner_parameter_reads_runner_settings():
     assert runner_parameter("", "turtlebot3") == {"robot": "turtlebot3"}
     with pytest.raises(ValueError, match="ROS 2 parameter runner: expected a mapping"):
         runner_parameter("[1, 2]", "go2")
+
+
+def test_every_parameter_is_declared_with_a_ros_type():
+    """ROS 2 types a parameter by its default: only str, int and bool defaults here (no float, no None)."""
+    from viden.deploy.ros2 import PARAMETERS
+
+    assert {type(v) for v in PARAMETERS.values()} <= {str, int, bool}
+    assert PARAMETERS["twist_stamped"] is False and PARAMETERS["qos_reliability"] == "best_effort"
+
+
+def test_qos_settings_read_the_parameters_and_name_a_bad_value():
+    from viden.deploy.ros2 import PARAMETERS, qos_settings
+
+    assert qos_settings(PARAMETERS["qos_reliability"], PARAMETERS["qos_depth"]) == {
+        "reliability": "best_effort",
+        "depth": 1,
+    }
+    assert qos_settings("reliable", 5) == {"reliability": "reliable", "depth": 5}
+    with pytest.raises(
+        ValueError, match=r"qos_reliability: 'sensor_data', expected one of \('best_effort', 'reliable'\)"
+    ):
+        qos_settings("sensor_data", 1)
+    for bad in (0, True, 2.0):
+        with pytest.raises(ValueError, match=r"ROS 2 parameter qos_depth: .* expected an integer >= 1"):
+            qos_settings("reliable", bad)
+
+
+def test_the_deploy_page_lists_every_parameter_with_its_default():
+    import re
+    from pathlib import Path
+
+    from viden.deploy.ros2 import PARAMETERS
+
+    page = (Path(__file__).resolve().parents[2] / "docs" / "deploy.md").read_text()
+    section = page[page.index("### Parameters") :]
+    rows = {}
+    for names, defaults in re.findall(r"^\| (`[^|]+`) \| (`[^|]*`) \|", section, flags=re.M):
+        for name, default in zip(re.findall(r"`([^`]+)`", names), re.findall(r"`([^`]*)`", defaults)):
+            rows[name] = default
+
+    def shown(value) -> str:
+        return '""' if value == "" else str(value).lower() if isinstance(value, bool) else str(value)
+
+    assert rows == {k: shown(v) for k, v in PARAMETERS.items()}

@@ -1,12 +1,17 @@
 """ROS 2 node: depth + detections + odometry in, nav_msgs/Path and geometry_msgs/Twist out.
 
-    ros2 run ... python -m viden.deploy.ros2 --ros-args -p artifact:=<folder> -p robot:=go2
+    ros2 run viden_ros viden_runner --ros-args -p artifact:=<folder> -p robot:=go2
+    ros2 launch viden_ros viden_runner.launch.py artifact:=<folder>      (the package in ``ros2/``)
+    python -m viden.deploy.ros2 --ros-args -p artifact:=<folder>           (the same node, without a workspace)
 
 Subscriptions: ``depth`` (sensor_msgs/Image 16UC1 / 32FC1), ``detections`` (vision_msgs/Detection2DArray,
 boxes in the depth image's pixels unless ``rgb_width`` / ``rgb_height`` are set) or ``target``
-(geometry_msgs/PointStamped), ``odom`` (nav_msgs/Odometry). Each depth frame runs the policy runner and
-publishes its executed trajectory on ``path``; a 30 Hz timer tracks it with the PD tracker and publishes
-``cmd_vel``. A runner stop, or no fresh plan for ``plan_timeout`` seconds, publishes zero velocity.
+(geometry_msgs/PointStamped), ``odom`` (nav_msgs/Odometry), each with the QoS of ``qos_reliability`` and
+``qos_depth`` (:func:`qos_settings`). Each depth frame runs the policy runner and publishes its executed
+trajectory on ``path``; a 30 Hz timer tracks it with the PD tracker and publishes ``cmd_vel``
+(geometry_msgs/Twist, or TwistStamped with ``twist_stamped``). A runner stop, or no fresh plan for
+``plan_timeout`` seconds, publishes zero velocity. :data:`PARAMETERS` lists every parameter and its default
+(``ros2/config/viden_runner.yaml`` holds the same; docs/deploy.md#parameters describes them).
 rclpy is imported only in :func:`main`; :class:`DeployLoop` holds all the logic and needs no ROS.
 """
 
@@ -20,6 +25,31 @@ from viden.deploy.runner import PolicyRunner, RunnerOutput
 from viden.deploy.safety import clip_twist
 
 log = logging.getLogger(__name__)
+
+NODE_NAME = "viden_policy"
+PARAMETERS: dict[str, str | int | bool] = {  # name -> default; ROS 2 types each parameter by its default
+    "artifact": "",  # the exported folder (deploy.py); required
+    "backend": "onnx",  # onnx | torchscript
+    "robot": "go2",  # conf/robot/<name>.yaml: speed limits of the tracker and the commands
+    "runner": "",  # YAML mapping of RunnerSettings overrides, e.g. "{monitor: {enabled: true}}"
+    "threads": 2,
+    "spin": True,
+    "cpus": "",  # "0,1" pins the runner's threads
+    "depth": "/camera/depth/image_rect_raw",
+    "detections": "",  # vision_msgs/Detection2DArray topic ("" = none)
+    "target": "",  # geometry_msgs/PointStamped topic ("" = none)
+    "odom": "/odom",
+    "label": "person",  # detection class followed ("" = any)
+    "rgb_width": 0,  # size of the image the boxes refer to (0 = the depth image)
+    "rgb_height": 0,
+    "path": "viden/path",
+    "cmd_vel": "/cmd_vel",
+    "twist_stamped": False,  # publish geometry_msgs/TwistStamped instead of Twist
+    "frame_id": "base_link",  # of the path and the stamped commands
+    "qos_reliability": "best_effort",  # of the subscriptions: best_effort | reliable
+    "qos_depth": 1,  # history depth of the subscriptions (the node uses the newest message of each)
+}
+QOS_RELIABILITY = ("best_effort", "reliable")
 
 
 class DeployLoop:
@@ -124,24 +154,44 @@ def runner_parameter(text: str, robot: str) -> dict:
     return {**value, "robot": robot}
 
 
+def qos_settings(reliability: str, depth: int) -> dict[str, str | int]:
+    """The subscriptions' QoS of the node's ``qos_reliability`` and ``qos_depth`` parameters.
+
+    ``best_effort`` (the default) receives from reliable and best-effort publishers alike (camera drivers
+    publish either); ``reliable`` receives from reliable publishers only. The history keeps the last ``depth``
+    messages; the node uses only the newest of each topic.
+
+    Returns:
+        {"reliability": one of :data:`QOS_RELIABILITY`, "depth": int >= 1}: the fields of rclpy's ``QoSProfile``.
+
+    Raises:
+        ValueError: naming the parameter and the value.
+    """
+    if reliability not in QOS_RELIABILITY:
+        raise ValueError(f"ROS 2 parameter qos_reliability: {reliability!r}, expected one of {QOS_RELIABILITY}")
+    if isinstance(depth, bool) or not isinstance(depth, int) or depth < 1:
+        raise ValueError(f"ROS 2 parameter qos_depth: {depth!r}, expected an integer >= 1")
+    return {"reliability": reliability, "depth": depth}
+
+
 def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a ROS 2 installation
-    """Runs the node (parameters: artifact, backend, robot, topics, label, rgb_width, rgb_height, runner)."""
+    """Runs the node with the parameters of :data:`PARAMETERS` (``ros2 run viden_ros viden_runner``)."""
     import rclpy
     from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     from viden.deploy import messages
     from viden.sim.robots import get_robot
 
     rclpy.init(args=args)
-    node = Node("viden_policy")
-    p = {
-        k: node.declare_parameter(k, v).value
-        for k, v in dict(
-            artifact="", backend="onnx", robot="go2", depth="/camera/depth/image_rect_raw", detections="",
-            target="", odom="/odom", path="viden/path", cmd_vel="/cmd_vel", label="person", frame_id="base_link",
-            rgb_width=0, rgb_height=0, threads=2, spin=True, cpus="", runner="",
-        ).items()
-    }  # fmt: skip
+    node = Node(NODE_NAME)
+    p = {k: node.declare_parameter(k, v).value for k, v in PARAMETERS.items()}
+    qos = qos_settings(p["qos_reliability"], p["qos_depth"])
+    sensor_qos = QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=qos["depth"],
+        reliability=getattr(ReliabilityPolicy, str(qos["reliability"]).upper()),
+    )
     robot = get_robot(p["robot"])
     runner = PolicyRunner.from_artifact(
         p["artifact"],
@@ -155,10 +205,17 @@ def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a R
     max_depth = runner.settings.max_depth
     rgb_size = (p["rgb_width"], p["rgb_height"]) if p["rgb_width"] else None
     path_pub = node.create_publisher(rclpy_types("nav_msgs/msg/Path"), p["path"], 1)
-    cmd_pub = node.create_publisher(rclpy_types("geometry_msgs/msg/Twist"), p["cmd_vel"], 1)
+    twist_type = "geometry_msgs/msg/TwistStamped" if p["twist_stamped"] else "geometry_msgs/msg/Twist"
+    cmd_pub = node.create_publisher(rclpy_types(twist_type), p["cmd_vel"], 1)
 
     def now_s() -> float:
         return node.get_clock().now().nanoseconds * 1e-9
+
+    def publish_command(cmd: np.ndarray) -> None:
+        if p["twist_stamped"]:
+            cmd_pub.publish(messages.command_to_twist_stamped(cmd, now_s(), p["frame_id"], rclpy_types))
+        else:
+            cmd_pub.publish(messages.command_to_twist(cmd, rclpy_types))
 
     def on_depth(msg) -> None:
         stamp = messages.stamp_seconds(msg)
@@ -166,32 +223,34 @@ def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a R
         path_pub.publish(messages.waypoints_to_path(out.waypoints, stamp, p["frame_id"], rclpy_types))
         if out.stop:
             node.get_logger().warning(f"stop: {out.reason}")
-            cmd_pub.publish(messages.command_to_twist(np.zeros(3), rclpy_types))
+            publish_command(np.zeros(3))
 
-    node.create_subscription(rclpy_types("sensor_msgs/msg/Image"), p["depth"], on_depth, 1)
+    node.create_subscription(rclpy_types("sensor_msgs/msg/Image"), p["depth"], on_depth, sensor_qos)
     node.create_subscription(
-        rclpy_types("nav_msgs/msg/Odometry"), p["odom"], lambda m: loop.on_odometry(messages.odometry_to_pose(m)), 10
+        rclpy_types("nav_msgs/msg/Odometry"),
+        p["odom"],
+        lambda m: loop.on_odometry(messages.odometry_to_pose(m)),
+        sensor_qos,
     )
 
     def on_detections(msg) -> None:
         loop.on_detection(messages.stamp_seconds(msg), box=messages.detection_to_box(msg, p["label"] or None))
 
     if p["detections"]:
-        node.create_subscription(rclpy_types("vision_msgs/msg/Detection2DArray"), p["detections"], on_detections, 10)
+        detections_type = rclpy_types("vision_msgs/msg/Detection2DArray")
+        node.create_subscription(detections_type, p["detections"], on_detections, sensor_qos)
     if p["target"]:
         node.create_subscription(
             rclpy_types("geometry_msgs/msg/PointStamped"),
             p["target"],
             lambda m: loop.on_detection(messages.stamp_seconds(m), target=messages.point_to_target(m)),
-            10,
+            sensor_qos,
         )
-    node.create_timer(
-        loop.control_dt, lambda: cmd_pub.publish(messages.command_to_twist(loop.command(now_s()), rclpy_types))
-    )
+    node.create_timer(loop.control_dt, lambda: publish_command(loop.command(now_s())))
     try:
         rclpy.spin(node)
     finally:
-        cmd_pub.publish(messages.command_to_twist(np.zeros(3), rclpy_types))
+        publish_command(np.zeros(3))
         node.destroy_node()
         rclpy.shutdown()
 
