@@ -1,6 +1,7 @@
-# Quick start targets. Both are idempotent: the venv is built once (stamp file) and reused.
-#   make demo   synthesize demos -> train a quick ViDEN -> evaluate closed-loop (Table I) -> print the table
-#   make test   run the default (fast) test suite
+# Quick start targets. All are idempotent: the venv is built once (stamp file) and reused.
+#   make demo     synthesize demos -> train a quick ViDEN -> evaluate closed-loop (Table I) -> print the table
+#   make replay   replay the sample bag (data/samples/) through an exported runner -> video + latency JSON
+#   make test     run the default (fast) test suite
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV ?= .venv
@@ -10,8 +11,9 @@ STAMP := $(VENV)/.viden-installed
 # is pulled in. With a GPU: `make install TORCH_CONSTRAINT=` and install your CUDA torch first (README).
 TORCH_CONSTRAINT ?= -c constraints.txt
 DEMO_DIR ?= outputs/demo
+REPLAY_DIR ?= outputs/replay
 
-.PHONY: install demo test test-slow lint bench clean-demo
+.PHONY: install demo replay test test-slow lint bench clean-demo
 
 install: $(STAMP)
 
@@ -26,6 +28,10 @@ $(DEMO_DIR)/train/checkpoints/last.ckpt: | $(STAMP)
 demo: $(DEMO_DIR)/train/checkpoints/last.ckpt
 	$(PY) eval.py checkpoint=$(DEMO_DIR)/train/checkpoints/last.ckpt suite=table1 hydra.run.dir=$(DEMO_DIR)/eval
 	@echo "Results: $(DEMO_DIR)/eval/results.md  $(DEMO_DIR)/eval/results.json  (checkpoint: $(DEMO_DIR)/train/checkpoints/)"
+
+# The checkpoint of `make demo` where it exists, else an untrained paper-size ViDEN (the output says which).
+replay: $(STAMP)
+	$(PY) -m viden.deploy.sample replay --checkpoint $(DEMO_DIR)/train/checkpoints/last.ckpt --out $(REPLAY_DIR)
 
 test: $(STAMP)
 	$(PY) -m pytest -m "not slow" -q

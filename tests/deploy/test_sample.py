@@ -1,8 +1,9 @@
-"""The committed sample bag (``data/samples/``) holds what ``viden.deploy.sample`` documents and is written again
-identically."""
+"""The committed sample bag (``data/samples/``) holds what ``viden.deploy.sample`` documents, is written again
+identically, and ``make replay`` (``replay_sample``) replays it through an exported runner."""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -81,3 +82,46 @@ def test_the_sample_is_synthesized_again_identically(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == [BAG.name]
     with pytest.raises(FileExistsError, match="exists; pass --force to replace it"):
         sample.write_sample(tmp_path / BAG.name)
+
+
+def test_without_a_checkpoint_replay_runs_an_untrained_paper_size_viden(tmp_path):
+    from viden.models.viden import ViDEN, VidenConfig
+
+    policy, config, what = sample.replay_policy(tmp_path / "last.ckpt")
+    assert isinstance(policy, ViDEN) and policy.config == VidenConfig() and config == {}
+    assert what.startswith("untrained paper-size ViDEN") and f"no checkpoint at {tmp_path / 'last.ckpt'}" in what
+
+
+def test_make_replay_writes_the_video_and_statistics_of_every_frame(tiny_ckpt, artifact, tmp_path):
+    """``make replay``'s code path on the tiny checkpoint, whose export the deploy tests share: it is found in
+    ``<out>/artifact`` with its ``source.json``, as a second ``make replay`` finds its own."""
+    import shutil
+
+    import imageio.v3 as iio
+
+    from viden.sim.robots import get_robot
+
+    shutil.copytree(artifact, tmp_path / "artifact")
+    source = {**sample.replay_source(tiny_ckpt, get_robot("go2")), "what": f"checkpoint {tiny_ckpt}"}
+    (tmp_path / "artifact" / "source.json").write_text(json.dumps(source))
+    stats = sample.replay_sample(tmp_path, tiny_ckpt, BAG)
+    assert stats["frames"] == sample.FRAMES and stats["stream_rate_hz"] == pytest.approx(sample.RATE_HZ)
+    assert stats["policy"] == f"checkpoint {tiny_ckpt}" and stats["backend"] == "onnx"
+    assert sum(stats["reasons"].values()) == sample.FRAMES
+    assert json.loads((tmp_path / "replay.json").read_text()) == stats
+    video = iio.imread(tmp_path / stats["video"])
+    assert video.shape == (sample.FRAMES, 384, 384, 3)  # 96 x 96 depth drawn 4 x larger
+    assert np.load(tmp_path / "trajectories.npz")["trajectory"].shape == (sample.FRAMES, 32, 3)
+    assert (tmp_path / "artifact" / "encoder.onnx").read_bytes() == (artifact / "encoder.onnx").read_bytes()
+
+
+@pytest.mark.slow
+def test_make_replay_exports_the_checkpoint_once(tiny_ckpt, tmp_path):
+    """The export itself (about 30 s on 2 cores for the tiny checkpoint), and its reuse by the next replay."""
+    stats = sample.replay_sample(tmp_path, tiny_ckpt, BAG, video=False)
+    assert stats["frames"] == sample.FRAMES and stats["policy"] == f"checkpoint {tiny_ckpt}"
+    source = json.loads((tmp_path / "artifact" / "source.json").read_text())
+    assert source["checkpoint"] == str(tiny_ckpt) and source["robot"]["name"] == "go2"
+    exported = (tmp_path / "artifact" / "encoder.onnx").stat().st_mtime_ns
+    assert sample.replay_sample(tmp_path, tiny_ckpt, BAG, video=False)["frames"] == sample.FRAMES
+    assert (tmp_path / "artifact" / "encoder.onnx").stat().st_mtime_ns == exported  # not exported again
