@@ -20,7 +20,7 @@ OUTSIDE = re.compile(r"DESIGN\.md|STYLE\.md|TEAM[_]CONTRACTS|shared[/]|[/]work[/
 # The one exception: the tests' real recordings (the `realdata` fixture in tests/conftest.py, skipped when the
 # folder is absent), which the test files and the pytest marker's description name.
 REALDATA = "shared/realdata"
-SCANNED = ("src", "tests", "docs", "conf", "benchmarks", "notebooks")
+SCANNED = ("src", "tests", "docs", "conf", "benchmarks", "notebooks", "ros2")
 ROOT_FILES = ("README.md", "CONTRIBUTING.md", "Makefile", "pyproject.toml", "train.py", "eval.py", "deploy.py")
 OTHER_FILES = ("data/README.md", ".ci/run")
 
