@@ -114,8 +114,8 @@ def test_onnx_runner_runs_without_torch_lightning_or_training_code(artifact):
 
 def test_no_deploy_module_imports_lightning_or_the_training_code():
     banned = ("lightning", "pytorch_lightning", "viden.training", "viden.data.windows", "viden.data.datamodule")
-    modules = ["artifact", "backends", "context", "export", "graphs", "messages", "replay", "ros2", "runner",
-               "safety", "settings", "torch_backends"]  # fmt: skip
+    modules = ["artifact", "backends", "context", "export", "graphs", "messages", "openvino_backend", "replay",
+               "ros2", "runner", "safety", "settings", "torch_backends"]  # fmt: skip
     body = f"""
         import importlib
         for m in {modules!r}:

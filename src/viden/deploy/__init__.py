@@ -2,9 +2,9 @@
 
 Modules: ``settings`` (what the runner needs to know, saved as ``runner.yaml``), ``context`` (context
 buffer, detection memory, intermediate goal), ``safety`` (stops and limits), ``backends`` (ONNX Runtime,
-numpy only), ``torch_backends`` (eager PyTorch, TorchScript, and the
+numpy only), ``openvino_backend`` (OpenVINO, numpy only), ``torch_backends`` (eager PyTorch, TorchScript, and the
 observation backend of the regression baselines), ``graphs`` (the exported modules),
 ``runner`` (``PolicyRunner``), ``export`` (``deploy.py``), ``replay`` (bags), ``messages`` and ``ros2``.
-Nothing here imports Lightning, ``viden.training`` or the training data code; the ONNX path of the
-runner needs no torch either.
+Nothing here imports Lightning, ``viden.training`` or the training data code; the ONNX and OpenVINO paths of
+the runner need no torch either.
 """

@@ -5,7 +5,8 @@ The encoder graph is exported for one frame (1, 1, 1, H, W); the planner graph f
 loop unrolled over its fixed timesteps. ONNX uses torch's dynamo exporter (onnxscript); the
 TorchScript-based ONNX exporter mis-converts the transformer's key-padding mask, so it is not used.
 TorchScript graphs come from ``torch.jit.trace`` of the same modules. The transformer's fused "fast path"
-kernel cannot be exported and is switched off while exporting.
+kernel cannot be exported and is switched off while exporting. OpenVINO runs the ONNX graphs: the ``openvino``
+format converts them to its IR now (:func:`viden.deploy.artifact.ir_graphs`), which its first load does otherwise.
 
 Only policies with ViDEN's split API (``encode_frames`` / ``condition`` / ``sample``: ViDEN and its variants)
 export; the regression baselines raise :class:`NotExportableError` and run eagerly
@@ -28,7 +29,7 @@ import torch
 import yaml
 from torch import nn
 
-from viden.deploy.artifact import FORMAT, RUNNER_YAML, sha256
+from viden.deploy.artifact import FORMAT, RUNNER_YAML, ir_graphs, sha256
 from viden.deploy.backends import ENCODER_INPUTS, ENCODER_OUTPUTS, PLANNER_INPUTS, PLANNER_OUTPUTS
 from viden.deploy.graphs import FrameEncoder, Planner, onnx_friendly
 from viden.deploy.settings import RunnerSettings
@@ -124,7 +125,8 @@ def export_artifact(
         policy: a ViDEN policy (``encode_frames`` / ``condition`` / ``sample``, owns ``normalizer``).
         settings: deployment settings, saved as ``runner.yaml``.
         out: folder.
-        formats: "onnx" and / or "torchscript".
+        formats: "onnx", "torchscript" and / or "openvino" (the ONNX graphs converted to OpenVINO IR and
+            cached in ``out``; needs "onnx").
         optimize: run onnxscript's graph optimiser on the ONNX graphs (about 10 % faster in ONNX Runtime
             on the paper-size planner; doubles the export time).
         trained_on: what the policy was trained on (the checkpoint's ``config["trained_on"]``,
@@ -134,6 +136,12 @@ def export_artifact(
         NotExportableError: ``policy`` has no split API (a regression baseline); nothing is written.
     """
     check_exportable(policy)
+    unknown = sorted(set(formats) - {"onnx", "torchscript", "openvino"})
+    if unknown or ("openvino" in formats and "onnx" not in formats):
+        raise ValueError(
+            f"export: formats={list(formats)}: expected some of onnx, torchscript, openvino (openvino converts the "
+            "ONNX graphs, so it needs onnx)"
+        )
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     policy = policy.eval()
@@ -182,7 +190,9 @@ def export_artifact(
         "checksums": {f: sha256(out / f) for f in files},
     }
     (out / RUNNER_YAML).write_text(yaml.safe_dump(manifest, sort_keys=False))
-    log.info("wrote the %s artifact to %s", "+".join(graphs), out)
+    if "openvino" in formats:
+        ir_graphs(out, {"encoder": "encoder.onnx", "planner": "planner.onnx"})
+    log.info("wrote the %s artifact to %s", "+".join(formats), out)
     return out
 
 
@@ -222,8 +232,8 @@ def bench_runner(runner, steps: int = 50, warmup: int = 5, seed: int = 0, raw: b
 def deploy(cfg) -> Path:
     """``deploy.py``: export ``cfg.checkpoint`` for ``cfg.robot`` into ``cfg.out`` (default the run folder).
 
-    With ``cfg.bench`` the exported ONNX runner, its TorchScript twin and the eager policy are timed and
-    the figures printed as JSON.
+    With ``cfg.bench`` the exported runners (ONNX, TorchScript, OpenVINO fp32 and bf16, as exported) and the
+    eager policy are timed and the figures printed as JSON.
     """
     from hydra.utils import instantiate
 
@@ -244,12 +254,19 @@ def deploy(cfg) -> Path:
         no_timeout = {"timeout_ms": 1e9}  # measure, do not stop
         figures = {}
         spin, cpus = bool(cfg.get("spin", True)), cfg.get("cpus") or None
-        for name, make in (  # ONNX last: with ``cpus`` it pins the calling thread
-            ("torchscript", lambda: PolicyRunner.from_artifact(out, "torchscript", threads, settings=no_timeout)),
-            ("eager", lambda: PolicyRunner.from_policy(policy, replace(settings, **no_timeout))),
-            ("onnx", lambda: PolicyRunner.from_artifact(out, "onnx", threads, spin, no_timeout, cpus)),
-        ):
-            if name != "eager" and name not in formats:
+
+        def exported(backend: str, **kwargs):
+            return lambda: PolicyRunner.from_artifact(out, backend, threads, settings=no_timeout, **kwargs)
+
+        runners = {  # ONNX last: with ``cpus`` it pins the calling thread
+            "torchscript": ("torchscript", exported("torchscript")),
+            "eager": (None, lambda: PolicyRunner.from_policy(policy, replace(settings, **no_timeout))),
+            "openvino": ("openvino", exported("openvino")),
+            "openvino_bf16": ("openvino", exported("openvino", precision="bf16")),
+            "onnx": ("onnx", exported("onnx", spin=spin, cpus=cpus)),
+        }
+        for name, (fmt, make) in runners.items():
+            if fmt is not None and fmt not in formats:
                 continue
             runner = make()
             figures.update({f"{name}_{k}": v for k, v in bench_runner(runner).items()})

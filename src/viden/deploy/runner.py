@@ -14,7 +14,7 @@ plans in one batch and keeps the one that clears the depth's obstacle points and
 ``settings.monitor`` stops or slows the executed trajectory when depth points enter zones around the footprint.
 
 Backends: eager PyTorch (``from_policy`` / ``from_checkpoint``) or an exported artifact
-(``from_artifact``: ONNX Runtime, needing neither torch nor the training code, or TorchScript).
+(``from_artifact``: ONNX Runtime or OpenVINO, needing neither torch nor the training code, or TorchScript).
 A policy without ViDEN's split API (the regression baselines) runs eagerly through its plain ``predict``
 (``viden.deploy.torch_backends.ObservationBackend``): the context, memory and goal are the same, but
 instead of cached tokens the planner gets the observation dict of :mod:`viden.keys` assembled from the
@@ -82,7 +82,7 @@ class PolicyRunner:
     """Runs a policy frame by frame with cached encoder features.
 
     Args:
-        backend: eager, TorchScript or ONNX (see :mod:`viden.deploy.backends`); one whose
+        backend: eager, TorchScript, ONNX or OpenVINO (see :mod:`viden.deploy.backends`); one whose
             ``planner_inputs`` are :data:`~viden.deploy.backends.OBSERVATION_INPUTS` plans from the
             assembled observation (nothing to cache).
         settings: deployment settings (robot beta, context, goal lambda, camera ...).
@@ -158,22 +158,25 @@ class PolicyRunner:
         spin: bool = True,
         settings: dict | None = None,
         cpus: tuple[int, ...] | None = None,
+        precision: str = "fp32",
         **kwargs,
     ) -> PolicyRunner:
         """A runner of an exported artifact folder (``runner.yaml`` + graphs).
 
         Args:
             folder: the artifact.
-            backend: "onnx" (numpy + onnxruntime only) or "torchscript".
+            backend: "onnx" (numpy + onnxruntime only), "openvino" (numpy + openvino only; the ONNX graphs
+                converted to OpenVINO IR and cached in the folder) or "torchscript".
             threads: CPU threads of the backend.
             spin: ORT worker threads busy-wait for work during a run (see ``ort_session``).
             settings: overrides of the saved :class:`RunnerSettings` fields.
             cpus: ONNX only: CPUs to pin the stepping thread and ORT's workers to (one per thread).
+            precision: OpenVINO only: "fp32" or "bf16" (see ``viden.deploy.openvino_backend``).
             **kwargs: of the constructor (``cache_features``, ``seed``, ``clock``).
         """
         from viden.deploy.artifact import load_artifact
 
-        be, s = load_artifact(folder, backend, threads, spin, settings, cpus)
+        be, s = load_artifact(folder, backend, threads, spin, settings, cpus, precision)
         return cls(be, s, **kwargs)
 
     def reset(self) -> None:
