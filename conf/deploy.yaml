@@ -13,7 +13,7 @@ checkpoint: ???
 bench: false
 out: null                     # artifact folder; default the Hydra run folder
 ema: true                     # export the EMA weights when the checkpoint has them
-formats: [onnx, torchscript]
+formats: [onnx, torchscript]  # + openvino: convert the ONNX graphs to OpenVINO IR now (else at its first load)
 threads: 2                    # CPU threads of the bench
 spin: true                    # ONNX Runtime threads busy-wait during a run (false on shared cores)
 cpus: null                    # e.g. [0, 1]: pin the bench's ONNX runner, one CPU per thread

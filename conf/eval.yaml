@@ -21,9 +21,13 @@ checkpoints: []
 runs: null            # runs per scene of every level (null = the suite's)
 max_scenes: null      # at most this many scenes per level (null = all)
 workers: null         # trial processes (null = min(2, CPUs))
-# The deploy runner's backend: eager (the checkpoint in PyTorch) or onnx (exported once per checkpoint into
-# the run folder, as deploy.py ships it; several times faster on a CPU, outputs within ~1e-4 of eager).
+# The deploy runner's backend: eager (the checkpoint in PyTorch), onnx (exported once per checkpoint, as deploy.py
+# ships it; several times faster on a CPU, outputs within ~1e-4 of eager) or openvino (the same export's ONNX graphs
+# in OpenVINO, converted once and cached beside them; see docs/deploy.md#which-backend).
 backend: onnx
+# openvino only: fp32, or bf16 (bfloat16 inference: its plans differ from eager's, and its Table I is not measured
+# yet; docs/deploy.md#which-backend).
+precision: fp32
 # backend=onnx keeps each export here, one per checkpoint file (by its sha256), runner options and robot: evaluating
 # the same checkpoint again exports nothing (null: export into this run's folder, artifacts/m<i>, every time).
 # Remove the folder after changing the model or export code.

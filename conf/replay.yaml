@@ -10,7 +10,8 @@ task_name: replay
 bag: ???
 checkpoint: null          # eager PyTorch runner of a checkpoint, or
 artifact: null            # an exported folder (deploy.py) run with `backend`
-backend: onnx             # onnx | torchscript
+backend: onnx             # onnx | openvino | torchscript
+precision: fp32           # openvino only: fp32 | bf16
 threads: 2
 spin: true                # ONNX Runtime threads busy-wait during a run (false on shared cores)
 cpus: null                # e.g. [0, 1]: pin the ONNX runner, one CPU per thread

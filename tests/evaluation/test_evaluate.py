@@ -243,3 +243,23 @@ def test_a_second_eval_of_a_checkpoint_reuses_its_export_and_artifact_runs_a_fol
         _eval(helpers, tmp_path / "robot", f"artifact={folder}", "robot=turtlebot3", *scenes)
     with pytest.raises(ValueError, match="not both"):
         _eval(helpers, tmp_path / "both", f"artifact={folder}", f"checkpoint={tiny_ckpt}", *scenes)
+
+
+def test_backend_openvino_runs_the_export_in_openvino(tiny_ckpt, scene_folder, tmp_path, helpers, monkeypatch):
+    import viden.deploy.export as export
+
+    real = export.export_artifact
+
+    def unoptimised(policy, settings, out, formats=("onnx",), optimize=True, trained_on=None):
+        return real(policy, settings, out, formats, optimize=False, trained_on=trained_on)  # half the export time
+
+    monkeypatch.setattr(export, "export_artifact", unoptimised)
+    scenes = ("suite=scenes", f"suite.path={scene_folder}", "runs=1", "max_scenes=1", "gifs=0",
+              "trajectory_plots=false", "artifact_cache=null")  # fmt: skip
+    with pytest.raises(ValueError, match="precision=bf16: expected fp32, or bf16 with backend=openvino"):
+        _eval(helpers, tmp_path / "bad", f"checkpoint={tiny_ckpt}", "backend=onnx", "precision=bf16", *scenes)
+    results, out = _eval(helpers, tmp_path, f"checkpoint={tiny_ckpt}", "backend=openvino", *scenes)
+    assert (results["backend"], results["precision"]) == ("openvino", "fp32")
+    row = results["models"]["viden"]
+    assert row["backend"] == "openvino" and Path(row["artifact"]) == out / "artifacts" / "m0"
+    assert (out / "artifacts" / "m0" / "openvino.yaml").is_file()  # converted once, before the trials

@@ -1,4 +1,4 @@
-"""backend=onnx: the closed loop runs the exported artifact (as deploy.py ships it) through the same runner."""
+"""backend=onnx / openvino: the closed loop runs the exported artifact (as deploy.py ships it) through the runner."""
 
 from __future__ import annotations
 
@@ -27,3 +27,17 @@ def test_a_baseline_is_not_exported_and_loads_eagerly(baseline_ckpts, go2, tmp_p
     assert export_for_eval(ckpt, go2, tmp_path / "art") is None and not (tmp_path / "art").exists()
     runner = load_runner(ckpt, go2, None)
     assert runner.backend.name == "eager" and runner.observes
+
+
+def test_openvino_runner_drives_like_the_eager_one(tiny_ckpt, go2, scenes, tmp_path):
+    folder = export_for_eval(str(tiny_ckpt), go2, tmp_path / "art")
+    runner = load_runner(str(tiny_ckpt), go2, folder, backend="openvino")
+    assert (runner.backend.name, runner.backend.precision) == ("openvino", "fp32")
+    assert runner.settings.timeout_ms >= 1e6
+    scene = scenes.straight_ahead(time_limit=1.0)
+    trials = [Trial(0, "easy", scene, 0, trial_seed(0, scene.name, 0))]
+    eager = next(run_trials(trials, [str(tiny_ckpt)], go2))
+    openvino = next(run_trials(trials, [str(tiny_ckpt)], go2, artifacts=[folder], backend="openvino"))
+    assert (openvino.outcome, openvino.frames) == (eager.outcome, eager.frames)
+    np.testing.assert_allclose(openvino.trajectory, eager.trajectory, atol=1e-3)
+    assert (folder / "openvino.yaml").is_file()  # converted once, cached beside the ONNX graphs

@@ -227,6 +227,7 @@ def replay_bag(
         "reasons": dict(reasons),
         "latency": latency_stats(lat),
         "backend": runner.backend.name,
+        "precision": getattr(runner.backend, "precision", "fp32"),
     }
     if video:
         stats["video"] = _write_video(frames, out, s.rate_hz).name
@@ -249,7 +250,10 @@ def replay(cfg) -> dict:
     overrides = runner_overrides(cfg.get("runner"), keep_defaults=cfg.get("artifact") is None)
     if cfg.get("artifact"):
         spin, cpus = bool(cfg.get("spin", True)), cfg.get("cpus") or None
-        runner = PolicyRunner.from_artifact(cfg.artifact, cfg.backend, int(cfg.threads), spin, overrides, cpus)
+        precision = str(cfg.get("precision", "fp32"))
+        runner = PolicyRunner.from_artifact(
+            cfg.artifact, cfg.backend, int(cfg.threads), spin, overrides, cpus, precision=precision
+        )
     elif cfg.get("checkpoint"):
         import torch
 

@@ -125,7 +125,8 @@ def runner_parameter(text: str, robot: str) -> dict:
 
 
 def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a ROS 2 installation
-    """Runs the node (parameters: artifact, backend, robot, topics, label, rgb_width, rgb_height, runner)."""
+    """Runs the node (parameters: artifact, backend (onnx, openvino, torchscript), precision (openvino: fp32 or
+    bf16), robot, topics, label, rgb_width, rgb_height, threads, spin, cpus, runner)."""
     import rclpy
     from rclpy.node import Node
 
@@ -139,7 +140,7 @@ def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a R
         for k, v in dict(
             artifact="", backend="onnx", robot="go2", depth="/camera/depth/image_rect_raw", detections="",
             target="", odom="/odom", path="viden/path", cmd_vel="/cmd_vel", label="person", frame_id="base_link",
-            rgb_width=0, rgb_height=0, threads=2, spin=True, cpus="", runner="",
+            rgb_width=0, rgb_height=0, threads=2, spin=True, cpus="", runner="", precision="fp32",
         ).items()
     }  # fmt: skip
     robot = get_robot(p["robot"])
@@ -150,6 +151,7 @@ def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a R
         bool(p["spin"]),
         runner_parameter(p["runner"], robot.name),  # e.g. "{monitor: {enabled: true}}"
         [c for c in str(p["cpus"]).split(",") if c.strip()] or None,  # "0,1" pins; "" does not
+        precision=str(p["precision"]),  # backend openvino: fp32 or bf16
     )
     loop = DeployLoop(runner, robot)
     max_depth = runner.settings.max_depth

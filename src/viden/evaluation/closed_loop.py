@@ -177,6 +177,8 @@ def _init_worker(
     threads: int,
     noise: str = "fresh",
     options: list | None = None,
+    backend: str = "onnx",
+    precision: str = "fp32",
 ) -> None:
     import torch
 
@@ -184,6 +186,8 @@ def _init_worker(
     _WORKER.update(
         checkpoints=checkpoints,
         artifacts=artifacts,
+        backend=backend,
+        precision=precision,
         robot=robot,
         gif_dir=gif_dir,
         detector=detector,
@@ -197,7 +201,12 @@ def _policy(model: int):
     policies = _WORKER["policies"]
     if model not in policies:  # loaded once per worker, on first use
         policies[model] = load_runner(
-            _WORKER["checkpoints"][model], _WORKER["robot"], _WORKER["artifacts"][model], _WORKER["options"][model]
+            _WORKER["checkpoints"][model],
+            _WORKER["robot"],
+            _WORKER["artifacts"][model],
+            _WORKER["options"][model],
+            _WORKER["backend"],
+            _WORKER["precision"],
         )
     return policies[model]
 
@@ -225,6 +234,8 @@ def run_trials(
     detector: DetectorParams | None = None,
     noise: str = "fresh",
     options: list[dict[str, Any] | None] | None = None,
+    backend: str = "onnx",
+    precision: str = "fp32",
 ) -> Iterator[TrialResult]:
     """Runs trials, in ``workers`` processes when more than one, yielding results as they finish.
 
@@ -234,11 +245,13 @@ def run_trials(
         robot: the robot.
         workers: processes; 1 = in this process (torch limited to one thread, like each worker).
         gif_dir: folder for the GIFs of trials with ``record``; None = no GIFs.
-        artifacts: per model, an ONNX artifact folder to run instead of the eager checkpoint (or None).
+        artifacts: per model, an exported artifact folder to run with ``backend`` instead of the eager checkpoint
+            (or None).
         start_method: multiprocessing start method of the workers ("spawn" is safe with torch threads).
         detector: the person detector's parameters (None = the defaults).
         noise: the DDIM start noise of each plan, "fresh" or "episode" (see :func:`run_trial`).
         options: per model, the runner's ``RunnerSettings`` overrides (candidates, selection, monitor) or None.
+        backend: what runs the artifacts, "onnx" or "openvino"; precision: OpenVINO's, "fp32" or "bf16".
 
     Yields:
         :class:`TrialResult` in completion order (sort by (model, level, scene, run) for a stable order).
@@ -253,6 +266,8 @@ def run_trials(
         1,
         noise,
         list(options) if options else None,
+        backend,
+        precision,
     )
     if workers <= 1 or len(trials) <= 1:
         import torch

@@ -1,6 +1,7 @@
 """What the closed loop drives: a ``PolicyRunner`` per checkpoint (or a reference policy by name), and row labels.
 
-With ``backend=onnx`` a checkpoint runs as its exported artifact. :func:`cached_export` keeps those in a cache
+With ``backend=onnx`` (or ``openvino``, which runs the same artifact's ONNX graphs converted to OpenVINO IR) a
+checkpoint runs as its exported artifact. :func:`cached_export` keeps those in a cache
 folder, one per (checkpoint file's sha256, runner options, robot, artifact format), so that evaluating the same
 checkpoint again exports nothing; an already exported folder runs as it is (:func:`artifact_row`).
 """
@@ -27,20 +28,29 @@ log = logging.getLogger(__name__)
 SIM_SETTINGS = {"timeout_ms": 1e9}
 
 
-BACKENDS = ("eager", "onnx")
+BACKENDS = ("eager", "onnx", "openvino")
 
 
-def load_runner(checkpoint: str, robot, artifact: str | Path | None = None, options: dict[str, Any] | None = None):
+def load_runner(
+    checkpoint: str,
+    robot,
+    artifact: str | Path | None = None,
+    options: dict[str, Any] | None = None,
+    backend: str = "onnx",
+    precision: str = "fp32",
+):
     """The deploy runner of ``checkpoint`` for ``robot`` (a ``RobotSpec``), or a reference policy.
 
     Args:
         checkpoint: a checkpoint path, or a reference policy's name (``viden.evaluation.reference.REFERENCES``).
         robot: the robot it drives (sets beta).
-        artifact: an artifact folder exported by :func:`export_for_eval` to run with ONNX Runtime (one
-            thread), or None for the eager PyTorch runner of the checkpoint (ViDEN's caching backend, or the
+        artifact: an artifact folder exported by :func:`export_for_eval` to run with ``backend`` (one thread),
+            or None for the eager PyTorch runner of the checkpoint (ViDEN's caching backend, or the
             observation backend of a policy with only ``predict``: the regression baselines).
         options: ``RunnerSettings`` overrides of the eager runner (``conf/runner``: candidates, selection,
             monitor); an artifact was exported with them (:func:`export_for_eval`). Reference policies ignore them.
+        backend: what runs an artifact: "onnx" or "openvino".
+        precision: OpenVINO's, "fp32" or "bf16" (``viden.deploy.openvino_backend``).
 
     Returns:
         An object with ``settings``, ``reset()`` and ``step(depth, stamp, target=, odom=, noise=)``.
@@ -50,7 +60,7 @@ def load_runner(checkpoint: str, robot, artifact: str | Path | None = None, opti
     from viden.deploy.runner import PolicyRunner
 
     if artifact is not None:
-        return PolicyRunner.from_artifact(artifact, "onnx", threads=1, settings=SIM_SETTINGS)
+        return PolicyRunner.from_artifact(artifact, backend, threads=1, settings=SIM_SETTINGS, precision=precision)
     return PolicyRunner.from_checkpoint(checkpoint, robot=robot, settings={**(options or {}), **SIM_SETTINGS})
 
 

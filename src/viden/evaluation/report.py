@@ -7,8 +7,8 @@
      "levels": [level, ...], "scenes": {level: {"scenes": [scene name, ...], "runs": int}},
      "published": {model name: {"label": str, level: percent}},
      "models": {row label: {"name": str, "checkpoint": str, "minutes": float | null,
-                            "backend": "onnx" | "eager" | "reference" (closed loop: what ran it),
-                            "artifact": str | null (the exported folder that ran it, with "onnx"),
+                            "backend": "onnx" | "openvino" | "eager" | "reference" (closed loop: what ran it),
+                            "artifact": str | null (the exported folder that ran it, with "onnx" or "openvino"),
                             "runner": {RunnerSettings overrides: candidates, selection, monitor} | null,
                             "levels": {level: {"successes", "trials", "rate", "rate_low", "rate_high"
                                                (the rate's 95 % Wilson score interval), "collisions",
@@ -16,7 +16,8 @@
                                                "mean_time_to_goal", "mean_path_length", "mean_min_clearance"}},
                             "offline": {...} (offline suites)}},
      "trials": [per-trial rows, see TrialResult.row], "wall_s": float, "trials_per_s": float,
-     "workers": int, "backend": "eager" | "onnx" (asked for; baselines run eagerly under "onnx")}
+     "workers": int, "backend": "eager" | "onnx" | "openvino" (asked for; baselines run eagerly under "onnx" and
+     "openvino"), "precision": "fp32" | "bf16" (OpenVINO's; the other backends run fp32)}
 
 Cells read "84% (21/25) [65-94]": the rate and the counts as in the paper's Table I, then the 95 % Wilson score
 interval of the rate in percent (:func:`wilson_interval`); rows are models, columns are levels. The interval is

@@ -102,17 +102,25 @@ def evaluate_closed_loop(
     detector: DetectorParams | None = None,
     noise: str = "fresh",
     options: list[dict[str, Any]] | None = None,
+    precision: str = "fp32",
 ) -> tuple[dict[str, dict], list[TrialResult], float]:
     """Runs every trial of ``suite`` for every checkpoint; returns (summary, results, wall seconds).
 
-    ``backend="onnx"`` runs the exported runner of each checkpoint that exports (``artifacts``, default
-    :func:`export_artifacts` into ``out/artifacts/m<i>``) and the eager one of the others. ``detector``: the
-    simulated person detector's parameters (None = defaults). ``noise``: the DDIM start noise per plan,
-    "fresh" or "episode" (``viden.evaluation.closed_loop.run_trial``). ``options``: per model, the runner's
-    ``RunnerSettings`` overrides (candidates, selection, monitor).
+    ``backend="onnx"`` (or ``"openvino"``) runs the exported runner of each checkpoint that exports
+    (``artifacts``, default :func:`export_artifacts` into ``out/artifacts/m<i>``) and the eager one of the others.
+    ``detector``: the simulated person detector's parameters (None = defaults). ``noise``: the DDIM start noise
+    per plan, "fresh" or "episode" (``viden.evaluation.closed_loop.run_trial``). ``options``: per model, the
+    runner's ``RunnerSettings`` overrides (candidates, selection, monitor). ``precision``: OpenVINO's, "fp32" or
+    "bf16".
     """
     if artifacts is None:
         artifacts = export_artifacts(checkpoints, robot, out, backend, options)
+    if backend == "openvino":  # once here, not in every worker at once
+        from viden.deploy.artifact import convert_artifact
+
+        for folder in artifacts:
+            if folder is not None:
+                convert_artifact(folder)
     trials = make_trials(suite, len(checkpoints), seed, gifs)
     log.info(
         "%s: %d trials (%d models x %s) on %s with %d workers",
@@ -128,8 +136,9 @@ def evaluate_closed_loop(
     bar = tqdm(total=len(trials), desc=f"eval {suite.name}", unit="trial", disable=not progress)
     gif_dir = out / "gifs" if gifs else None
     for r in run_trials(
-        trials, checkpoints, robot, workers, gif_dir, artifacts, detector=detector, noise=noise, options=options
-    ):
+        trials, checkpoints, robot, workers, gif_dir, artifacts, detector=detector, noise=noise, options=options,
+        backend=backend, precision=precision,
+    ):  # fmt: skip
         results.append(r)
         bar.update()
         bar.set_postfix(ok=sum(x.outcome == "success" for x in results))
@@ -160,13 +169,14 @@ def export_artifacts(
     options: list[dict[str, Any]] | None = None,
     cache: str | Path | None = None,
 ) -> list[Path | None]:
-    """Per checkpoint, the ONNX artifact the closed loop runs, or None = eager.
+    """Per checkpoint, the artifact the closed loop runs, or None = eager.
 
-    With ``backend="eager"`` all are None; with ``"onnx"`` a checkpoint that cannot be exported (a regression
-    baseline, no split API) gets None too and runs eagerly (a logged note), so that a table mixing ViDEN
-    and the baselines still runs. ``cache``: a folder of exports reused across runs
-    (:func:`viden.evaluation.policies.cached_export`: a checkpoint evaluated again with the same runner options
-    and robot exports nothing); None exports every checkpoint into this run's ``out/artifacts/m<i>``.
+    With ``backend="eager"`` all are None; with ``"onnx"`` or ``"openvino"`` a checkpoint that cannot be exported
+    (a regression baseline, no split API) gets None too and runs eagerly (a logged note), so that a table mixing
+    ViDEN and the baselines still runs (OpenVINO runs the ONNX graphs, converted by :func:`evaluate_closed_loop`).
+    ``cache``: a folder of exports reused across runs (:func:`viden.evaluation.policies.cached_export`: a
+    checkpoint evaluated again with the same runner options and robot exports nothing); None exports every
+    checkpoint into this run's ``out/artifacts/m<i>``.
     """
     if backend not in BACKENDS:
         raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
@@ -174,16 +184,19 @@ def export_artifacts(
         return [None] * len(checkpoints)
     options = options or [{}] * len(checkpoints)
     if cache is not None:
-        return [cached_export(c, robot, cache, o) for c, o in zip(checkpoints, options)]
-    return [
-        export_for_eval(c, robot, out / "artifacts" / f"m{i}", o) for i, (c, o) in enumerate(zip(checkpoints, options))
-    ]
+        folders = [cached_export(c, robot, cache, o) for c, o in zip(checkpoints, options)]
+    else:
+        folders = [
+            export_for_eval(c, robot, out / "artifacts" / f"m{i}", o)
+            for i, (c, o) in enumerate(zip(checkpoints, options))
+        ]
+    return folders
 
 
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Evaluates ``cfg.checkpoint`` / ``cfg.checkpoints``, or the exported ``cfg.artifact`` folder, on ``cfg.suite``
-    (see ``conf/eval.yaml``). With ``backend=onnx`` checkpoints are exported through ``cfg.artifact_cache``
-    (null: into the run folder).
+    (see ``conf/eval.yaml``). With ``backend=onnx`` or ``openvino`` checkpoints are exported through
+    ``cfg.artifact_cache`` (null: into the run folder); ``precision=bf16`` (OpenVINO only) runs bfloat16.
 
     Returns:
         The results dict written to ``results.json``.
@@ -197,6 +210,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         raise ValueError(
             "eval: give checkpoint=<path|straight|reactive|planner>, checkpoints=[a,b,...] or artifact=<folder>"
         )
+    precision = str(cfg.get("precision", "fp32"))
+    if precision not in ("fp32", "bf16") or (precision != "fp32" and str(cfg.backend) != "openvino"):
+        raise ValueError(f"eval: precision={precision}: expected fp32, or bf16 with backend=openvino")
     robot = instantiate(cfg.robot)
     if artifact:  # one row, run with the options it was exported with
         if cfg.get("rows"):
@@ -264,13 +280,14 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             detector,
             str(cfg.get("noise", "fresh")),
             options,
+            precision,
         )
         for i, label in enumerate(labels):
             results["models"][label] = {
                 "name": names[i],
                 "checkpoint": checkpoints[i],
                 "minutes": minutes[i],
-                "backend": _backend(checkpoints[i], artifacts[i]),
+                "backend": _backend(checkpoints[i], artifacts[i], str(cfg.backend)),
                 "artifact": None if artifacts[i] is None else str(artifacts[i]),
                 "runner": None if is_reference(checkpoints[i]) else options[i],
                 "levels": summary[label],
@@ -281,6 +298,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             trials_per_s=round(len(trials) / max(wall, 1e-9), 4),
             workers=workers,
             backend=str(cfg.backend),
+            precision=precision,
         )
     write_results(results, out)
     _figures(results, out)
@@ -319,9 +337,9 @@ def runner_rows(checkpoints: list[str], runner, rows) -> tuple[list[str], list[d
     return [c for c, _ in pairs], [o for _, o in pairs]
 
 
-def _backend(checkpoint: str, artifact: Path | None) -> str:
-    """What ran a model: "onnx" (its artifact), "eager" (PyTorch) or "reference" (a reference policy)."""
-    return "reference" if is_reference(checkpoint) else ("onnx" if artifact is not None else "eager")
+def _backend(checkpoint: str, artifact: Path | None, backend: str) -> str:
+    """What ran a model: ``backend`` ("onnx" / "openvino": its artifact), "eager" (PyTorch) or "reference"."""
+    return "reference" if is_reference(checkpoint) else (backend if artifact is not None else "eager")
 
 
 def _figures(results: dict[str, Any], folder: Path) -> None:
