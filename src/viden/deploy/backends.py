@@ -60,11 +60,27 @@ class Backend(Protocol):
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]: ...
 
 
-def ort_session(path: str | Path, threads: int = 2, spin: bool = True, worker_cpus: tuple[int, ...] = ()):
-    """An ONNX Runtime CPU session with all graph optimisations and ``threads`` intra-op threads.
+ORT_OPTIMIZATION = ("disable", "basic", "extended", "all")
+"""ONNX Runtime's graph optimisation levels (``GraphOptimizationLevel.ORT_ENABLE_<level>``, ``ORT_DISABLE_ALL``)."""
+
+
+def ort_session(
+    path: str | Path,
+    threads: int = 2,
+    spin: bool = True,
+    worker_cpus: tuple[int, ...] = (),
+    optimization: str = "all",
+    parallel: bool = False,
+):
+    """An ONNX Runtime CPU session with ``threads`` intra-op threads.
 
     ``worker_cpus`` (0-based CPU ids, ``threads - 1`` of them) pins ORT's worker threads; the calling
     thread is the caller's to pin (:class:`OnnxBackend` does it with ``cpus``).
+
+    ``optimization`` is the graph optimisation level (:data:`ORT_OPTIMIZATION`; "all", the default, was the
+    fastest: "basic" made the paper-size runner 5 % and its planner 12 % slower in two interleaved runs) and
+    ``parallel`` runs independent nodes side by side (``ExecutionMode.ORT_PARALLEL`` with ``threads`` inter-op
+    threads; 1.5-1.6 x slower). Both are there to be measured (``benchmarks/bench_deploy.py``).
 
     ``spin`` (ONNX Runtime's default) lets the worker threads busy-wait for the next operator instead of
     sleeping. The planner runs ~1,500 small operators per step, and waking a sleeping thread for each
@@ -74,11 +90,14 @@ def ort_session(path: str | Path, threads: int = 2, spin: bool = True, worker_cp
     """
     import onnxruntime as ort
 
+    if optimization not in ORT_OPTIMIZATION:
+        raise ValueError(f"{path}: optimization={optimization!r}, expected one of {list(ORT_OPTIMIZATION)}")
+    level = "ORT_DISABLE_ALL" if optimization == "disable" else f"ORT_ENABLE_{optimization.upper()}"
     opts = ort.SessionOptions()
     opts.intra_op_num_threads = threads
-    opts.inter_op_num_threads = 1
-    opts.execution_mode = ort.ExecutionMode.ORT_SEQUENTIAL
-    opts.graph_optimization_level = ort.GraphOptimizationLevel.ORT_ENABLE_ALL
+    opts.inter_op_num_threads = threads if parallel else 1
+    opts.execution_mode = ort.ExecutionMode.ORT_PARALLEL if parallel else ort.ExecutionMode.ORT_SEQUENTIAL
+    opts.graph_optimization_level = getattr(ort.GraphOptimizationLevel, level)
     opts.add_session_config_entry("session.intra_op.allow_spinning", "1" if spin else "0")
     if worker_cpus:
         if len(worker_cpus) != threads - 1:
@@ -120,6 +139,8 @@ class OnnxBackend:
             ``encode`` / ``plan`` to the first, ORT's workers to the rest. A main thread and a spinning
             worker that the scheduler never puts on one core made the paper-size planner 17 % faster on
             the 2-core development machine. Default: no pinning.
+        optimization, parallel: the planner session's graph optimisation level and execution mode (see
+            :func:`ort_session`; the defaults were the fastest).
     """
 
     name = "onnx"
@@ -133,10 +154,12 @@ class OnnxBackend:
         spin: bool = True,
         encoder_threads: int = 1,
         cpus: tuple[int, ...] | None = None,
+        optimization: str = "all",
+        parallel: bool = False,
     ):
         self.cpus = check_cpus(cpus, threads)
         self.encoder = ort_session(encoder, encoder_threads, spin, self.cpus[1:encoder_threads])
-        self.planner = ort_session(planner, threads, spin, self.cpus[1:])
+        self.planner = ort_session(planner, threads, spin, self.cpus[1:], optimization, parallel)
         self._pinned: set[int] = set()  # ids of the calling threads already pinned to cpus[0]
         names = [i.name for i in self.planner.get_inputs()]
         if tuple(names) != PLANNER_INPUTS:
