@@ -1,10 +1,12 @@
 """Runs the speed and memory benchmarks and prints one flat table of figures.
 
-    python benchmarks/run.py [NAME ...] [--json FILE]
+    python benchmarks/run.py [NAME ...] [--json FILE] [--quick]
 
 NAME is the part after ``bench_`` of a module in this folder (``sim``, ``data``, ``train``, ``deploy`` ...);
 all of them by default. Each module exposes ``run() -> dict[str, float]`` with dotted figure names that
 carry their unit (``sim.depth_fps_96x96``); each figure is a median of several runs after a warm-up.
+``--quick`` calls a module's ``quick()`` instead where it has one (fewer rounds: a check that it runs, on a
+slow or busy machine, rather than figures to quote).
 """
 
 from __future__ import annotations
@@ -37,11 +39,13 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("names", nargs="*", help=f"benchmarks to run (default all: {', '.join(available())})")
     parser.add_argument("--json", type=Path, help="write the figures to this JSON file")
+    parser.add_argument("--quick", action="store_true", help="a module's quick() where it has one")
     args = parser.parse_args(argv)
     figures: dict[str, float] = {}
     for name in args.names or available():
         start = time.perf_counter()
-        figures.update(load(name).run())
+        module = load(name)
+        figures.update(module.quick() if args.quick and hasattr(module, "quick") else module.run())
         print(f"[{name}: {time.perf_counter() - start:.1f} s]", file=sys.stderr)
     width = max((len(k) for k in figures), default=10)
     for key, value in figures.items():
