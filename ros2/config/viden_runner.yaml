@@ -5,7 +5,8 @@ viden_policy:
   ros__parameters:
     # the policy
     artifact: ""                  # the exported folder (python deploy.py checkpoint=<ckpt> robot=<robot> out=<dir>)
-    backend: onnx                 # onnx (no torch needed) | torchscript
+    backend: onnx                 # onnx (no torch needed) | openvino | torchscript
+    precision: fp32               # backend openvino: fp32 | bf16 (bfloat16; native on AMX / AVX-512 BF16 CPUs)
     robot: go2                    # conf/robot/<name>.yaml: go2, turtlebot3, handheld
     # RunnerSettings overrides, a YAML mapping in a string (conf/runner), e.g. "{monitor: {enabled: true}}",
     # "{stream_rate_hz: 15}"; candidates must be the artifact's: export with runner=selection for K = 8

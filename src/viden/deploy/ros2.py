@@ -29,7 +29,8 @@ log = logging.getLogger(__name__)
 NODE_NAME = "viden_policy"
 PARAMETERS: dict[str, str | int | bool] = {  # name -> default; ROS 2 types each parameter by its default
     "artifact": "",  # the exported folder (deploy.py); required
-    "backend": "onnx",  # onnx | torchscript
+    "backend": "onnx",  # onnx | openvino | torchscript
+    "precision": "fp32",  # backend openvino: fp32 | bf16
     "robot": "go2",  # conf/robot/<name>.yaml: speed limits of the tracker and the commands
     "runner": "",  # YAML mapping of RunnerSettings overrides, e.g. "{monitor: {enabled: true}}"
     "threads": 2,
@@ -200,6 +201,7 @@ def main(args: list[str] | None = None) -> None:  # pragma: no cover - needs a R
         bool(p["spin"]),
         runner_parameter(p["runner"], robot.name),  # e.g. "{monitor: {enabled: true}}"
         [c for c in str(p["cpus"]).split(",") if c.strip()] or None,  # "0,1" pins; "" does not
+        precision=str(p["precision"]),  # backend openvino: fp32 or bf16
     )
     loop = DeployLoop(runner, robot)
     max_depth = runner.settings.max_depth

@@ -203,6 +203,8 @@ def _init_worker(
     options: list | None = None,
     video: str = "mp4",
     trace: tuple[bool, bool] = (False, True),
+    backend: str = "onnx",
+    precision: str = "fp32",
 ) -> None:
     import torch
 
@@ -210,6 +212,8 @@ def _init_worker(
     _WORKER.update(
         checkpoints=checkpoints,
         artifacts=artifacts,
+        backend=backend,
+        precision=precision,
         robot=robot,
         video_dir=video_dir,
         detector=detector,
@@ -225,7 +229,12 @@ def _policy(model: int):
     policies = _WORKER["policies"]
     if model not in policies:  # loaded once per worker, on first use
         policies[model] = load_runner(
-            _WORKER["checkpoints"][model], _WORKER["robot"], _WORKER["artifacts"][model], _WORKER["options"][model]
+            _WORKER["checkpoints"][model],
+            _WORKER["robot"],
+            _WORKER["artifacts"][model],
+            _WORKER["options"][model],
+            _WORKER["backend"],
+            _WORKER["precision"],
         )
     return policies[model]
 
@@ -258,6 +267,8 @@ def run_trials(
     video: str = "mp4",
     trace: bool = False,
     trace_depth: bool = True,
+    backend: str = "onnx",
+    precision: str = "fp32",
 ) -> Iterator[TrialResult]:
     """Runs trials, in ``workers`` processes when more than one, yielding results as they finish.
 
@@ -267,7 +278,8 @@ def run_trials(
         robot: the robot.
         workers: processes; 1 = in this process (torch limited to one thread, like each worker).
         video_dir: folder for the rollout videos of trials with ``record``; None = no videos.
-        artifacts: per model, an ONNX artifact folder to run instead of the eager checkpoint (or None).
+        artifacts: per model, an exported artifact folder to run with ``backend`` instead of the eager checkpoint
+            (or None).
         start_method: multiprocessing start method of the workers ("spawn" is safe with torch threads).
         detector: the person detector's parameters (None = the defaults).
         noise: the DDIM start noise of each plan, "fresh" or "episode" (see :func:`run_trial`).
@@ -275,6 +287,7 @@ def run_trials(
         video: the videos' format, "mp4" or "gif".
         trace: every result carries its :class:`~viden.evaluation.viewer.TrialTrace` (for the rerun viewer);
             ``trace_depth`` keeps its depth frames.
+        backend: what runs the artifacts, "onnx" or "openvino"; precision: OpenVINO's, "fp32" or "bf16".
 
     Yields:
         :class:`TrialResult` in completion order (sort by (model, level, scene, run) for a stable order).
@@ -291,6 +304,8 @@ def run_trials(
         list(options) if options else None,
         video,
         (trace, trace_depth),
+        backend,
+        precision,
     )
     if workers <= 1 or len(trials) <= 1:
         import torch
