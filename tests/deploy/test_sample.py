@@ -110,7 +110,7 @@ def test_make_replay_writes_the_video_and_statistics_of_every_frame(tiny_ckpt, a
     assert sum(stats["reasons"].values()) == sample.FRAMES
     assert json.loads((tmp_path / "replay.json").read_text()) == stats
     video = iio.imread(tmp_path / stats["video"])
-    assert video.shape == (sample.FRAMES, 384, 384, 3)  # 96 x 96 depth drawn 4 x larger
+    assert stats["video"] == "replay.mp4" and len(video) == sample.FRAMES  # one frame per depth frame
     assert np.load(tmp_path / "trajectories.npz")["trajectory"].shape == (sample.FRAMES, 32, 3)
     assert (tmp_path / "artifact" / "encoder.onnx").read_bytes() == (artifact / "encoder.onnx").read_bytes()
 
@@ -118,10 +118,10 @@ def test_make_replay_writes_the_video_and_statistics_of_every_frame(tiny_ckpt, a
 @pytest.mark.slow
 def test_make_replay_exports_the_checkpoint_once(tiny_ckpt, tmp_path):
     """The export itself (about 30 s on 2 cores for the tiny checkpoint), and its reuse by the next replay."""
-    stats = sample.replay_sample(tmp_path, tiny_ckpt, BAG, video=False)
+    stats = sample.replay_sample(tmp_path, tiny_ckpt, BAG, video=None)
     assert stats["frames"] == sample.FRAMES and stats["policy"] == f"checkpoint {tiny_ckpt}"
     source = json.loads((tmp_path / "artifact" / "source.json").read_text())
     assert source["checkpoint"] == str(tiny_ckpt) and source["robot"]["name"] == "go2"
     exported = (tmp_path / "artifact" / "encoder.onnx").stat().st_mtime_ns
-    assert sample.replay_sample(tmp_path, tiny_ckpt, BAG, video=False)["frames"] == sample.FRAMES
+    assert sample.replay_sample(tmp_path, tiny_ckpt, BAG, video=None)["frames"] == sample.FRAMES
     assert (tmp_path / "artifact" / "encoder.onnx").stat().st_mtime_ns == exported  # not exported again

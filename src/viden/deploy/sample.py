@@ -271,7 +271,7 @@ def replay_sample(
     bag: str | Path = SAMPLE,
     robot: str = "go2",
     threads: int = 2,
-    video: bool = True,
+    video: str | None = "mp4",
 ) -> dict:
     """``make replay``: replays ``bag`` (the sample) through the ONNX runner of ``checkpoint`` on ``robot``.
 
@@ -282,7 +282,7 @@ def replay_sample(
         bag: a bag with the sample's topics (:data:`TOPICS`).
         robot: ``conf/robot/<robot>.yaml``.
         threads: ONNX Runtime threads.
-        video: write the video.
+        video: "mp4" or "gif" (``replay.<video>``), or None for no video.
 
     Returns:
         The statistics of ``replay.json`` (``viden.deploy.replay.replay_bag``) plus ``policy``: which policy ran.
