@@ -16,8 +16,8 @@ task_name: train
 # The model= choice, stored in every checkpoint's config so eval tables can name their rows.
 model_name: ${hydra:runtime.choices.model}
 seed: 0
-# Resume: ckpt_path=<run>/checkpoints/last.ckpt continues where that run stopped.
-ckpt_path: null
+# Resume: checkpoint=<run>/checkpoints/last.ckpt continues where that run stopped.
+checkpoint: null
 
 # Network size knobs read by conf/model/*.yaml (each model reads the ones it has); paper size here,
 # experiments (quick, tiny) scale every model at once.

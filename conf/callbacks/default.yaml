@@ -12,7 +12,7 @@ last:
   _target_: lightning.pytorch.callbacks.ModelCheckpoint
   dirpath: ${paths.output_dir}/checkpoints
   save_top_k: 0
-  save_last: true            # checkpoints/last.ckpt: resume with ckpt_path=<run>/checkpoints/last.ckpt
+  save_last: true            # checkpoints/last.ckpt: resume with checkpoint=<run>/checkpoints/last.ckpt
   every_n_train_steps: 200   # also mid-epoch, so that a killed run loses little
 on_interrupt:
   _target_: viden.training.callbacks.CheckpointOnInterrupt

@@ -1,7 +1,7 @@
 # @package _global_
 # Fine-tuning on indoor demos (the paper's generalization figure): start from the zero-shot (outdoor)
 # model and train on N synthesized indoor demos (20 % task-agnostic, as in the paper). One job per amount:
-#   python train.py -m experiment=finetune_indoor finetune.init_ckpt=<outdoor run>/checkpoints/last.ckpt \
+#   python train.py -m experiment=finetune_indoor finetune.checkpoint=<outdoor run>/checkpoints/last.ckpt \
 #       data.synth.n_demos=10,20,30
 # then evaluate them together with the zero-shot model (minutes = the duration of each run's demo file):
 #   python eval.py suite=generalization checkpoints=[<outdoor ckpt>,<job0 ckpt>,<job1 ckpt>,<job2 ckpt>]
@@ -18,7 +18,7 @@ data:
     seed: 1                 # not the outdoor dataset's seed stream
 
 finetune:
-  init_ckpt: ???            # the zero-shot checkpoint whose weights are the starting point
+  checkpoint: ???           # the zero-shot checkpoint whose weights are the starting point
   minutes: null             # null: eval measures the duration of data.path's demos
 
 trainer:

@@ -121,7 +121,7 @@ def test_fine_tuning_minutes_from_run_configs(tiny_demo_file):
     from viden.evaluation.run import fine_tuning_minutes
 
     zero = {"config": {"data": {"path": "outdoor.h5"}}}
-    tuned = {"config": {"finetune": {"init_ckpt": "x"}, "data": {"path": str(tiny_demo_file)}}}
+    tuned = {"config": {"finetune": {"checkpoint": "x"}, "data": {"path": str(tiny_demo_file)}}}
     given = {"config": {"finetune": {"minutes": 10}}}
     # the tiny file holds 4 demos of 60 frames at 10 Hz: 24 s = 0.4 min
     assert fine_tuning_minutes(None, [zero, tuned, given], curve=True) == [0.0, 0.4, 10.0]

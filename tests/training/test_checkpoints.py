@@ -20,7 +20,7 @@ def test_resume_continues_from_last_checkpoint(tiny_demo_file, tmp_path, compose
     assert objects["trainer"].global_step == 4
     last = tmp_path / "a" / "run" / "checkpoints" / "last.ckpt"
     assert torch.load(last, weights_only=True)["global_step"] == 4  # stopped in the middle of epoch 2
-    second = compose_train(tmp_path / "b", tiny_overrides(tiny_demo_file, "viden", f"ckpt_path={last}"))
+    second = compose_train(tmp_path / "b", tiny_overrides(tiny_demo_file, "viden", f"checkpoint={last}"))
     _, objects = train(second)
     assert objects["trainer"].global_step == 6  # 2 epochs x 3 steps in all, not 6 more
     assert int(objects["module"].ema.step) == 6  # EMA state restored and still counting
@@ -76,7 +76,7 @@ def test_finetune_starts_from_ema_weights_and_normalizer(tiny_demo_file, tmp_pat
     ckpt = torch.load(source, weights_only=True)
     ckpt["state_dict"].update({f"ema.ema_model.{k}": v for k, v in pretrained.state_dict().items()})
     torch.save(ckpt, tmp_path / "src.ckpt")
-    init = f"+finetune.init_ckpt={tmp_path / 'src.ckpt'}"
+    init = f"+finetune.checkpoint={tmp_path / 'src.ckpt'}"
     more = ["logger=none", "trainer.max_steps=1", "module.optimizer.lr=0.0", init]
     _, objects = train(compose_train(tmp_path / "b", tiny_overrides(tiny_demo_file, "viden", *more)))
     for (k, a), b in zip(objects["policy"].state_dict().items(), pretrained.state_dict().values()):
@@ -94,7 +94,7 @@ def test_a_failed_resume_leaves_the_good_checkpoint_byte_identical(
     before = last.read_bytes()
     assert checkpoint_step(last) == 5
     missing = tmp_path / "moved_away.h5"  # the resume's data fails while it is prepared
-    resume = compose_train(tmp_path, tiny_overrides(missing, "viden", "logger=none", f"ckpt_path={last}"))
+    resume = compose_train(tmp_path, tiny_overrides(missing, "viden", "logger=none", f"checkpoint={last}"))
     with pytest.raises(FileNotFoundError, match=r"moved_away\.h5"):
         train(resume)
     assert last.read_bytes() == before  # not replaced by a step-0 checkpoint
@@ -108,9 +108,9 @@ def test_a_new_run_in_a_folder_with_a_later_checkpoint_is_refused(
     train(compose_train(tmp_path, tiny_overrides(tiny_demo_file, "viden", "trainer.max_steps=2", "logger=none")))
     last = tmp_path / "run" / "checkpoints" / "last.ckpt"
     before = last.read_bytes()
-    with pytest.raises(CheckpointError) as e:  # the same hydra.run.dir, no ckpt_path: it would start at step 0
+    with pytest.raises(CheckpointError) as e:  # the same hydra.run.dir, no checkpoint=: it would start at step 0
         train(compose_train(tmp_path, tiny_overrides(tiny_demo_file, "viden", "logger=none")))
-    assert str(e.value).startswith(f"{last}: holds step 2 and this run starts at step 0") and "ckpt_path=" in str(
+    assert str(e.value).startswith(f"{last}: holds step 2 and this run starts at step 0") and "checkpoint=" in str(
         e.value
     )
     assert last.read_bytes() == before

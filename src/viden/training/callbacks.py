@@ -61,7 +61,7 @@ def last_checkpoints(callbacks: list) -> list[Path]:
 def refuse_rollback(callbacks: list, ckpt_path: str | Path | None) -> None:
     """Raises :class:`CheckpointError` before training when the run would replace a checkpoint with an earlier one.
 
-    A run starts at step 0, or at the step of the checkpoint it resumes (``ckpt_path``); when a ``last``
+    A run starts at step 0, or at the step of the checkpoint it resumes (``checkpoint=``); when a ``last``
     checkpoint it writes already holds a later step (another run's, in the same ``hydra.run.dir``), its first
     save would roll that checkpoint back.
     """
@@ -71,7 +71,7 @@ def refuse_rollback(callbacks: list, ckpt_path: str | Path | None) -> None:
         if on_disk is not None and on_disk > start:
             raise CheckpointError(
                 f"{path}: holds step {on_disk} and this run starts at step {start}, so its checkpoints would replace "
-                f"it with earlier ones; resume with ckpt_path={path}, or give the run another folder (hydra.run.dir)"
+                f"it with earlier ones; resume with checkpoint={path}, or give the run another folder (hydra.run.dir)"
             )
 
 
@@ -79,9 +79,9 @@ class CheckpointOnInterrupt(L.Callback):
     """Writes ``<dirpath>/<filename>.ckpt`` when training stops on an exception (Ctrl-C, OOM, a crash).
 
     Unlike Lightning's ``OnExceptionCheckpoint`` it never deletes the file after a run that ended
-    normally (that one removes its checkpoint at teardown, and it also turns ``ckpt_path=None`` into
+    normally (that one removes its checkpoint at teardown, and it also turns ``checkpoint=None`` into
     an automatic resume), so pointed at ``last`` it leaves ``last.ckpt`` exactly where the run stopped:
-    resume with ``ckpt_path=<run>/checkpoints/last.ckpt``.
+    resume with ``checkpoint=<run>/checkpoints/last.ckpt``.
 
     It writes nothing when training had not started (an error while preparing the data or restoring a
     resumed checkpoint: the trainer's state is not the run's), when the file on disk holds a later step

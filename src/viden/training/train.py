@@ -3,8 +3,8 @@
 The config groups used: ``data`` (a LightningDataModule), ``model`` (the policy), ``module``
 (``PolicyModule`` partial with its optimizer / scheduler partials and EMA settings), ``trainer``,
 ``callbacks`` and ``logger`` (dicts of name -> object config; either may be empty), plus ``seed``,
-``ckpt_path`` (resume a run from its checkpoint, e.g. ``<run>/checkpoints/last.ckpt``: same config,
-continues the step count, optimizer and schedule) and the optional ``finetune.init_ckpt`` (start a
+``checkpoint`` (resume a run from its checkpoint, e.g. ``<run>/checkpoints/last.ckpt``: same config,
+continues the step count, optimizer and schedule) and the optional ``finetune.checkpoint`` (start a
 new run from another run's EMA weights *and its normaliser*, so that the actions keep their scale;
 used by ``experiment=finetune_indoor``). A run never writes a checkpoint behind one already in its
 checkpoint folder (``viden.training.callbacks.refuse_rollback``). A run ends with one summary line, logged and
@@ -23,6 +23,7 @@ from lightning.pytorch.callbacks import LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
 from viden.models.io import load_policy
+from viden.runfolder import removes_empty_run_on_failure
 from viden.training.callbacks import last_checkpoints, refuse_rollback
 from viden.training.config_types import check_types
 
@@ -52,6 +53,7 @@ def run_summary(run: str | Path, best: str | Path | None, last: str | Path | Non
     )
 
 
+@removes_empty_run_on_failure
 def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     """Trains a policy; returns (metrics, objects).
 
@@ -78,7 +80,7 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     policy = instantiate(cfg.model, _convert_="all")
     n_params = sum(p.numel() for p in policy.parameters())
     log.info("policy: %s, %.2f M parameters", type(policy).__name__, n_params / 1e6)
-    init_ckpt = OmegaConf.select(cfg, "finetune.init_ckpt")
+    init_ckpt = OmegaConf.select(cfg, "finetune.checkpoint")
     if init_ckpt:
         pretrained, _ = load_policy(init_ckpt, ema=True)
         policy.load_state_dict(pretrained.state_dict())  # weights and normaliser
@@ -92,9 +94,9 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     if not loggers:  # LearningRateMonitor refuses to run without a logger
         callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
     trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
-    refuse_rollback(callbacks, cfg.get("ckpt_path"))
+    refuse_rollback(callbacks, cfg.get("checkpoint"))
 
-    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("ckpt_path"))
+    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("checkpoint"))
 
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
     objects: dict[str, Any] = dict(
