@@ -9,7 +9,7 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src" / "viden"
 
 LAYERS = [  # bottom first; a module may import its own layer and the ones below
-    {"geometry", "camera", "keys", "detection", "scan", "demofile", "trusted", "video", "viewer"},
+    {"geometry", "camera", "keys", "detection", "scan", "demofile", "trusted", "video", "viewer", "runfolder"},
     {"sim"},
     {"demos"},
     {"data"},

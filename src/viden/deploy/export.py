@@ -33,6 +33,7 @@ from viden.deploy.artifact import FORMAT, RUNNER_YAML, ir_graphs, sha256
 from viden.deploy.backends import ENCODER_INPUTS, ENCODER_OUTPUTS, PLANNER_INPUTS, PLANNER_OUTPUTS
 from viden.deploy.graphs import FrameEncoder, Planner, onnx_friendly
 from viden.deploy.settings import RunnerSettings
+from viden.runfolder import removes_empty_run_on_failure
 
 log = logging.getLogger(__name__)
 
@@ -229,6 +230,7 @@ def bench_runner(runner, steps: int = 50, warmup: int = 5, seed: int = 0, raw: b
     return lat if raw else latency_stats(lat)
 
 
+@removes_empty_run_on_failure
 def deploy(cfg) -> Path:
     """``deploy.py``: export ``cfg.checkpoint`` for ``cfg.robot`` into ``cfg.out`` (default the run folder).
 

@@ -34,6 +34,7 @@ from viden.deploy.export import latency_stats
 from viden.deploy.runner import PolicyRunner
 from viden.deploy.settings import check_stream_rate, runner_overrides
 from viden.deploy.viewer import log_replay_frame
+from viden.runfolder import removes_empty_run_on_failure
 from viden.video import VIDEO_FORMATS, side_by_side, write_video
 from viden.viewer import log_camera, log_walk, recording
 
@@ -198,6 +199,7 @@ def replay_bag(
     return stats
 
 
+@removes_empty_run_on_failure
 def replay(cfg) -> dict:
     """``python deploy.py replay ...``: builds the runner (``checkpoint`` eager or ``artifact``) and replays ``bag``."""
     from hydra.utils import instantiate

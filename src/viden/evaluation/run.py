@@ -38,6 +38,7 @@ from viden.evaluation.reference import is_reference
 from viden.evaluation.report import markdown, merge_results, summarize, write_results
 from viden.evaluation.suites import Suite, load_suite, make_trials
 from viden.evaluation.viewer import log_result, send_layout
+from viden.runfolder import removes_empty_run_on_failure
 from viden.sim.detector import DetectorParams
 from viden.sim.playable import check_starts
 from viden.video import VIDEO_FORMATS
@@ -212,6 +213,7 @@ def export_artifacts(
     return folders
 
 
+@removes_empty_run_on_failure
 def evaluate(cfg: DictConfig) -> dict[str, Any]:
     """Evaluates ``cfg.checkpoint`` / ``cfg.checkpoints``, or the exported ``cfg.artifact`` folder, on ``cfg.suite``
     (see ``conf/eval.yaml``). With ``backend=onnx`` or ``openvino`` checkpoints are exported through

@@ -1,0 +1,54 @@
+"""A failed run leaves no run folder that holds only Hydra's files; one with results of its own is kept."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+from viden.runfolder import holds_only_hydra_files, remove_if_empty
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _hydra_run(folder: Path) -> Path:
+    (folder / ".hydra").mkdir(parents=True)
+    for name in ("config.yaml", "hydra.yaml", "overrides.yaml"):
+        (folder / ".hydra" / name).write_text("a: 1\n")
+    (folder / "eval.log").write_text("[INFO] - starting\n")
+    (folder / "checkpoints").mkdir()  # made by a callback, still empty
+    return folder
+
+
+def test_a_folder_of_hydra_files_and_empty_folders_is_removed(tmp_path):
+    run = _hydra_run(tmp_path / "run")
+    assert holds_only_hydra_files(run)
+    assert remove_if_empty(run) and not run.exists()
+    assert not remove_if_empty(run) and not remove_if_empty(None)
+
+
+def test_a_folder_with_a_file_of_its_own_is_kept(tmp_path):
+    for extra in ("checkpoints/last.ckpt", "results.json", "csv/version_0/metrics.csv"):
+        run = _hydra_run(tmp_path / extra.replace("/", "_"))
+        (run / extra).parent.mkdir(parents=True, exist_ok=True)
+        (run / extra).write_bytes(b"x")
+        assert not holds_only_hydra_files(run)
+        assert not remove_if_empty(run) and (run / extra).is_file()
+    nested_log = _hydra_run(tmp_path / "nested")
+    (nested_log / "sub").mkdir()
+    (nested_log / "sub" / "job.log").write_text("a job's own log in a subfolder is not Hydra's\n")
+    assert not remove_if_empty(nested_log)
+
+
+def test_a_failed_eval_leaves_no_run_folder_and_its_error_names_the_problem(tmp_path):
+    run = tmp_path / "eval_run"
+    proc = subprocess.run(
+        [sys.executable, "eval.py", f"checkpoint={tmp_path / 'missing.ckpt'}", f"hydra.run.dir={run}"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+    assert proc.returncode != 0
+    assert "missing.ckpt" in proc.stderr
+    assert not run.exists()
