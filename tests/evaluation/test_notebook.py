@@ -69,3 +69,17 @@ def test_notebook_shows_sweep_tables_against_the_paper(tmp_path, monkeypatch):
     assert "| zero | 44% (11/25) [27-63] [-11 vs paper] |" in text
     figures = [o for c in nb.cells if c.cell_type == "code" for o in c.outputs if "image/png" in o.get("data", {})]
     assert len(figures) == 2  # success bars (both suites in one figure) and the fine-tuning curve
+
+
+def test_notebook_reads_outputs_by_default_and_says_when_it_finds_no_results(tmp_path, monkeypatch):
+    for k, v in _kernel_env(tmp_path).items():
+        monkeypatch.setenv(k, v)
+    monkeypatch.delenv("VIDEN_RESULTS", raising=False)
+    (tmp_path / "outputs").mkdir()  # the default: outputs/ of the folder the notebook runs in, empty here
+    nb = nbformat.read(NOTEBOOK, as_version=4)
+    client = nbclient.NotebookClient(
+        nb, timeout=120, kernel_name="python3", resources={"metadata": {"path": str(tmp_path)}}
+    )
+    client.execute()
+    text = "\n".join(str(o.get("text", "")) for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+    assert "no results.json found in 'outputs'" in text and "0 results file(s)" in text
