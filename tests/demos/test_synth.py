@@ -134,6 +134,7 @@ def test_explore_demo_has_no_human_in_range():
     assert (world.clearance(gt.walk.pose[:, :2]) > 0.2).all()
 
 
+@pytest.mark.slow
 def test_indoor_demo():
     demo, gt = make_demo(0, 0, "target", SynthSettings(env="indoor", camera=Intrinsics.zed_mini(32, 32)))
     assert demo.environment == "indoor" and gt.scene.environment == "indoor"

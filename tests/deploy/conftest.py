@@ -125,3 +125,18 @@ def compose(config_name: str, overrides: list[str], output_dir: Path):
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module.compose_config(config_name, overrides, output_dir)
+
+
+@pytest.fixture(scope="session")
+def k4(tiny_ckpt, go2, tmp_path_factory):
+    """The tiny checkpoint exported with 4 candidates, ONNX + OpenVINO (converted at export): (policy, settings,
+    folder); the candidates tests of ONNX Runtime and OpenVINO share it."""
+    from viden.deploy.export import export_artifact
+    from viden.deploy.settings import settings_from_config
+    from viden.models.io import load_policy
+
+    policy, config = load_policy(tiny_ckpt)
+    settings = settings_from_config(config, policy.config, go2, candidates=4, timeout_ms=1e6)
+    out = tmp_path_factory.mktemp("k4")
+    export_artifact(policy, settings, out, formats=("onnx", "openvino"), optimize=False)
+    return policy, settings, out

@@ -24,21 +24,6 @@ def folder(artifact, tmp_path):
     return shutil.copytree(artifact, tmp_path / "artifact")
 
 
-@pytest.fixture(scope="module")
-def k4(tiny_ckpt, go2, tmp_path_factory):
-    """The tiny checkpoint exported with 4 candidates, ONNX + OpenVINO (converted at export): (policy, settings,
-    folder)."""
-    from viden.deploy.export import export_artifact
-    from viden.deploy.settings import settings_from_config
-    from viden.models.io import load_policy
-
-    policy, config = load_policy(tiny_ckpt)
-    settings = settings_from_config(config, policy.config, go2, candidates=4, timeout_ms=1e6)
-    out = tmp_path_factory.mktemp("k4")
-    export_artifact(policy, settings, out, formats=("onnx", "openvino"), optimize=False)
-    return policy, settings, out
-
-
 def _no_conversion(monkeypatch):
     """Makes any ONNX -> IR conversion fail the test."""
     import openvino

@@ -162,6 +162,7 @@ def test_the_view_from_above_puts_the_plan_ahead_of_the_robot():
     assert tuple(img[108 - 40, 60 - 30]) == (70, 70, 70)  # the obstacle point 2 m ahead, 1.5 m to the left
 
 
+@pytest.mark.slow
 def test_deploy_and_replay_entry_points(tiny_ckpt, bag, tmp_path):
     from tests.deploy.conftest import compose
     from viden.deploy.export import deploy

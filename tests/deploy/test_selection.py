@@ -230,14 +230,8 @@ def test_k1_without_monitor_is_the_plain_runner():
     np.testing.assert_allclose(out.full, arc(+1, 32), atol=1e-6)  # within the Go2's limits: unchanged
 
 
-def test_exported_candidates_agree_with_eager(tiny_ckpt, go2, tmp_path):
-    from viden.deploy.export import export_artifact
-    from viden.deploy.settings import settings_from_config
-    from viden.models.io import load_policy
-
-    policy, config = load_policy(tiny_ckpt)
-    settings = settings_from_config(config, policy.config, go2, candidates=4, timeout_ms=1e6)
-    folder = export_artifact(policy, settings, tmp_path / "k4", formats=("onnx",), optimize=False)
+def test_exported_candidates_agree_with_eager(k4):
+    policy, settings, folder = k4  # the tiny checkpoint exported with 4 candidates
     onnx = PolicyRunner.from_artifact(folder, "onnx", threads=1, seed=5)
     eager = PolicyRunner.from_policy(policy, settings, seed=5)
     rng = np.random.default_rng(0)

@@ -181,6 +181,7 @@ def test_a_scene_the_robot_starts_stuck_in_is_refused_before_any_trial(tmp_path,
     assert not (tmp_path / "eval" / "results.json").exists()
 
 
+@pytest.mark.slow
 def test_runner_rows_score_one_checkpoint_with_each_option_set(tiny_ckpt, scene_folder, tmp_path, helpers):
     rows = "rows=[{},{candidates:3},{candidates:3,monitor:{enabled:true}}]"
     results, out = _eval(helpers, tmp_path, f"checkpoints=[{tiny_ckpt},straight]", "suite=scenes",
@@ -206,6 +207,7 @@ def test_an_eval_run_ends_with_one_summary_line(scene_folder, tmp_path, helpers,
     assert [r.getMessage() for r in caplog.records].count(line) == 1
 
 
+@pytest.mark.slow
 def test_a_second_eval_of_a_checkpoint_reuses_its_export_and_artifact_runs_a_folder(
     tiny_ckpt, scene_folder, tmp_path, helpers, monkeypatch, caplog
 ):
@@ -245,6 +247,7 @@ def test_a_second_eval_of_a_checkpoint_reuses_its_export_and_artifact_runs_a_fol
         _eval(helpers, tmp_path / "both", f"artifact={folder}", f"checkpoint={tiny_ckpt}", *scenes)
 
 
+@pytest.mark.slow
 def test_backend_openvino_runs_the_export_in_openvino(tiny_ckpt, scene_folder, tmp_path, helpers, monkeypatch):
     import viden.deploy.export as export
 

@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from viden.evaluation.closed_loop import run_trials
 from viden.evaluation.policies import export_for_eval, load_runner
 from viden.evaluation.suites import Trial, trial_seed
 
 
+@pytest.mark.slow
 def test_onnx_runner_drives_like_the_eager_one(tiny_ckpt, go2, scenes, tmp_path):
     folder = export_for_eval(str(tiny_ckpt), go2, tmp_path / "art")
     runner = load_runner(str(tiny_ckpt), go2, folder)
@@ -29,6 +31,7 @@ def test_a_baseline_is_not_exported_and_loads_eagerly(baseline_ckpts, go2, tmp_p
     assert runner.backend.name == "eager" and runner.observes
 
 
+@pytest.mark.slow
 def test_openvino_runner_drives_like_the_eager_one(tiny_ckpt, go2, scenes, tmp_path):
     folder = export_for_eval(str(tiny_ckpt), go2, tmp_path / "art")
     runner = load_runner(str(tiny_ckpt), go2, folder, backend="openvino")

@@ -4,9 +4,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[2]
 
 
+@pytest.mark.slow
 def test_multirun_sweep_writes_one_checkpoint_per_job(tiny_demo_file, tmp_path):
     cmd = [
         sys.executable,
