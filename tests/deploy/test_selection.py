@@ -81,6 +81,15 @@ def test_hysteresis_keeps_the_previous_side_unless_the_other_is_much_better():
     assert select(paths, np.zeros((0, 2)), goal, R, replace(p, hysteresis=0.1), previous_side=+1).index == 1
 
 
+def test_when_all_are_rejected_the_clearest_is_driven_if_its_next_steps_keep_the_radius():
+    paths = np.stack([straight(), arc(+1), arc(-1)])[:, :, :2]
+    far_wall = wall(1.0, half_width=3.0)  # every path reaches it within 16 steps; none within 5 (0.5 m)
+    assert select(paths, far_wall, np.array([2.5, 0.0]), R, SelectionParams()).index is None  # default: stop
+    choice = select(paths, far_wall, np.array([2.5, 0.0]), R, SelectionParams(commit_steps=5))
+    assert choice.rejected.all() and choice.fallback and choice.index == 1  # the left arc only grazes it
+    assert select(paths, far_wall, None, R, SelectionParams(commit_steps=16)).index is None
+
+
 def test_every_candidate_blocked_gives_no_choice():
     paths = np.stack([straight(), arc(+1), arc(-1)])[:, :, :2]
     choice = select(paths, wall(0.6, half_width=2.0), np.array([2.5, 0.0]), R, SelectionParams())
@@ -243,3 +252,12 @@ def test_exported_candidates_agree_with_eager(k4):
         assert not np.allclose(a.candidates[0], a.candidates[1])  # four different samples
     with pytest.raises(ValueError, match=r"export again with runner\.candidates=1"):
         PolicyRunner.from_artifact(folder, "onnx", threads=1, settings={"candidates": 1})
+
+
+def test_row_labels_name_the_runner_options():
+    from viden.deploy.settings import runner_label
+
+    assert runner_label({}) == "" and runner_label({"candidates": 1, "monitor": {"enabled": False}}) == ""
+    assert runner_label({"candidates": 8}) == " + selection (K=8)"
+    assert runner_label({"candidates": 8, "selection": {"commit_steps": 5}}) == " + selection (K=8, fallback 5)"
+    assert runner_label({"candidates": 8, "monitor": {"enabled": True}}) == " + selection (K=8) + monitor"

@@ -16,7 +16,10 @@ sample (K = 1, the default, which skips all of this). No learning is involved:
   policy's "typical" plan). A candidate on the other side of the previous choice (the sign of its mean
   lateral offset from the line to the goal) pays ``hysteresis`` metres, so consecutive plans keep to one
   side instead of hopping between the modes of the distribution.
-- **All rejected:** the runner stops, with the reason.
+- **All rejected:** the runner stops, with the reason. With ``commit_steps`` > 0 (off by default) the candidate
+  with the most clearance is still driven when its first ``commit_steps`` waypoints (what the robot executes
+  before the next plans: 5 = 0.5 s at 10 Hz) keep the bare radius to every point: the margin becomes a
+  preference and the footprint the limit, so that a robot stopped next to an obstacle can move on.
 
 The **collision monitor** (nav2 ``collision_monitor`` semantics) is applied last, to whatever trajectory is
 about to be executed, on the same points: a polygon ``stop`` zone around the footprint and a larger
@@ -54,6 +57,8 @@ class SelectionParams:
         history: past frames whose scans are kept, moved by odometry, besides the current one (0 = current only).
         target_clearance: points this close to the target are its body, not obstacles.
         hysteresis: metres of goal distance a candidate on the other side of the previous choice pays.
+        commit_steps: when every candidate is rejected, the waypoints of the clearest one that must keep the bare
+            radius for it to be driven anyway (0: stop; the default).
     """
 
     margin: float = 0.1
@@ -62,6 +67,7 @@ class SelectionParams:
     history: int = 0
     target_clearance: float = 0.6
     hysteresis: float = 0.3
+    commit_steps: int = 0
 
     def __post_init__(self):
         _check(
@@ -73,6 +79,9 @@ class SelectionParams:
                 "history": isinstance(self.history, int) and 0 <= self.history <= 100,
                 "target_clearance": math.isfinite(self.target_clearance) and self.target_clearance >= 0,
                 "hysteresis": math.isfinite(self.hysteresis) and self.hysteresis >= 0,
+                "commit_steps": isinstance(self.commit_steps, int)
+                and not isinstance(self.commit_steps, bool)
+                and self.commit_steps >= 0,
             },
             self,
         )
@@ -296,12 +305,15 @@ class Choice:
         rejected: (K,) bool, a candidate's executed path comes too close to a point.
         clearance: (K,) metres from each executed path to the nearest point (inf without points).
         side: the chosen candidate's side (+1 left, -1 right, 0 on the line) for the next call's hysteresis.
+        fallback: every candidate was rejected and ``index`` is the clearest one, driven because its first
+            ``commit_steps`` waypoints keep the bare radius.
     """
 
     index: int | None
     rejected: np.ndarray
     clearance: np.ndarray
     side: int
+    fallback: bool = False
 
 
 def sides(paths: np.ndarray, goal: np.ndarray | None) -> np.ndarray:
@@ -332,7 +344,8 @@ def select(
         previous_side: the side of the previous choice (0 = none).
 
     Returns:
-        A :class:`Choice`.
+        A :class:`Choice`: ``index`` None when every candidate is rejected and even the clearest one's first
+        ``commit_steps`` waypoints come within ``radius`` of a point.
     """
     paths = np.asarray(paths, np.float64)
     clearance = path_clearance(paths, points)
@@ -344,6 +357,9 @@ def select(
     if previous_side:
         cost = cost + params.hysteresis * ((side != previous_side) & (side != 0))
     if rejected.all():
+        best = int(np.argmax(clearance))
+        if params.commit_steps and path_clearance(paths[best : best + 1, : params.commit_steps], points)[0] >= radius:
+            return Choice(best, rejected, clearance, int(side[best]) or previous_side, fallback=True)
         return Choice(None, rejected, clearance, 0)
     index = int(np.argmin(np.where(rejected, np.inf, cost)))
     return Choice(index, rejected, clearance, int(side[index]) or previous_side)

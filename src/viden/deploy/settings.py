@@ -251,7 +251,8 @@ def runner_label(options: dict[str, Any]) -> str:
     """A row suffix naming the runner options beyond the paper: "", " + selection (K=8)", " + monitor" ..."""
     parts = []
     if int(options.get("candidates", 1) or 1) > 1:
-        parts.append(f"selection (K={int(options['candidates'])})")
+        steps = int((options.get("selection") or {}).get("commit_steps", 0) or 0)
+        parts.append(f"selection (K={int(options['candidates'])}" + (f", fallback {steps})" if steps else ")"))
     if (options.get("monitor") or {}).get("enabled"):
         parts.append("monitor")
     return "".join(f" + {p}" for p in parts)
