@@ -52,22 +52,21 @@ def decode_rgb(data: bytes, where: str) -> np.ndarray:
     return img[..., ::-1].copy()
 
 
-def read_depth_png(path: Path) -> np.ndarray:
-    """A 16-bit millimetre PNG file -> (H, W) uint16."""
+def _read_bytes(path: Path) -> bytes:
     try:
-        data = Path(path).read_bytes()
+        return Path(path).read_bytes()
     except OSError as e:
         raise ImageFileError(f"{path}: cannot read ({e})") from e
-    return decode_depth_png(data, str(path))
+
+
+def read_depth_png(path: Path) -> np.ndarray:
+    """A 16-bit millimetre PNG file -> (H, W) uint16."""
+    return decode_depth_png(_read_bytes(path), str(path))
 
 
 def read_rgb(path: Path) -> np.ndarray:
     """A PNG or JPEG file -> (H, W, 3) uint8 RGB."""
-    try:
-        data = Path(path).read_bytes()
-    except OSError as e:
-        raise ImageFileError(f"{path}: cannot read ({e})") from e
-    return decode_rgb(data, str(path))
+    return decode_rgb(_read_bytes(path), str(path))
 
 
 def write_image(path: Path, image: np.ndarray) -> None:
