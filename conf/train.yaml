@@ -18,6 +18,10 @@ model_name: ${hydra:runtime.choices.model}
 seed: 0
 # Resume: checkpoint=<run>/checkpoints/last.ckpt continues where that run stopped.
 checkpoint: null
+# resume=true: a run whose folder holds this configuration's finished run does nothing; a killed one continues
+# from its checkpoints/last.ckpt. With a fixed sweep folder a killed sweep started again skips what is done:
+# python train.py -m model=viden,bc_convmlp hydra.sweep.dir=outputs/sweeps/t1 resume=true
+resume: false
 
 # Network size knobs read by conf/model/*.yaml (each model reads the ones it has); paper size here,
 # experiments (quick, tiny) scale every model at once.

@@ -52,3 +52,35 @@ def test_a_failed_eval_leaves_no_run_folder_and_its_error_names_the_problem(tmp_
     assert proc.returncode != 0
     assert "missing.ckpt" in proc.stderr
     assert not run.exists()
+
+
+def test_config_key_names_a_configuration_not_its_key_order():
+    from viden.runfolder import config_key
+
+    a = config_key({"model": {"lr": 1e-3, "layers": [1, 2]}, "seed": 0})
+    assert a == config_key({"seed": 0, "model": {"layers": [1, 2], "lr": 1e-3}}) and len(a) == 64
+    assert a != config_key({"seed": 1, "model": {"layers": [1, 2], "lr": 1e-3}})
+
+
+def test_code_version_names_the_package_and_this_checkout():
+    from viden import __version__
+    from viden.runfolder import code_version
+
+    found = code_version()
+    assert found["viden"] == __version__
+    if (ROOT / ".git").exists():  # a source checkout: the commit git reports
+        head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True, text=True)
+        if head.returncode == 0:
+            assert found["commit"] == head.stdout.strip() and isinstance(found["dirty"], bool)
+
+
+def test_write_json_replaces_a_record_whole(tmp_path):
+    import json
+
+    from viden.runfolder import write_json
+
+    path = tmp_path / "run" / "run.json"
+    write_json(path, {"finished": False})
+    write_json(path, {"finished": True, "metrics": {"val/ade": 0.4}})
+    assert json.loads(path.read_text()) == {"finished": True, "metrics": {"val/ade": 0.4}}
+    assert [p.name for p in path.parent.iterdir()] == ["run.json"]  # no temporary file left beside it

@@ -14,6 +14,7 @@ last:
   save_top_k: 0
   save_last: true            # checkpoints/last.ckpt: resume with checkpoint=<run>/checkpoints/last.ckpt
   every_n_train_steps: 200   # also mid-epoch, so that a killed run loses little
+  enable_version_counter: false  # a resumed run writes last.ckpt again, never a last-v1.ckpt beside it
 on_interrupt:
   _target_: viden.training.callbacks.CheckpointOnInterrupt
   dirpath: ${paths.output_dir}/checkpoints

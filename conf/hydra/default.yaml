@@ -13,4 +13,4 @@ job:
       # Paths stay out of job folder names (a '/' in a name would nest folders).
       exclude_keys: [experiment, hydra.launcher, trainer.max_epochs, paths.log_dir, paths.data_dir, paths.root_dir,
                      data.path, finetune.checkpoint, checkpoint, checkpoints, suite.path, offline.path,
-                     artifact, artifact_cache]
+                     artifact, artifact_cache, resume]

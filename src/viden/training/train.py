@@ -9,11 +9,19 @@ new run from another run's EMA weights *and its normaliser*, so that the actions
 used by ``experiment=finetune_indoor``). A run never writes a checkpoint behind one already in its
 checkpoint folder (``viden.training.callbacks.refuse_rollback``). A run ends with one summary line, logged and
 printed: its folder, its best and last checkpoints and the best ``val/ade`` (:func:`run_summary`).
+
+Every run keeps ``run.json`` in its folder: the key of its configuration (``viden.runfolder.config_key``), the
+code that ran it, and, once it has ended, its metrics and checkpoints. With ``resume=true`` a run whose folder
+already holds the finished run of the same configuration does nothing, and one that was killed continues from its
+``checkpoints/last.ckpt``: a sweep with a fixed folder (``hydra.sweep.dir``) started again with the same command
+skips the trainings that are done (``docs/training.md#resumable-sweeps``).
 """
 
 from __future__ import annotations
 
+import json
 import logging
+import time
 from pathlib import Path
 from typing import Any
 
@@ -23,11 +31,49 @@ from lightning.pytorch.callbacks import LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
 from viden.models.io import load_policy
-from viden.runfolder import removes_empty_run_on_failure
+from viden.runfolder import code_version, config_key, removes_empty_run_on_failure, write_json
 from viden.training.callbacks import last_checkpoints, refuse_rollback
 from viden.training.config_types import check_types
 
 log = logging.getLogger(__name__)
+
+RUN_RECORD = "run.json"
+_NOT_KEYED = ("hydra", "checkpoint", "resume", "callbacks", "logger")  # how a run is started and watched
+
+
+def run_key(config: dict[str, Any]) -> str:
+    """The key of a training configuration: the resolved config without what starts and watches a run
+    (``hydra``, ``checkpoint``, ``resume``, ``callbacks``, ``logger``)."""
+    return config_key({k: v for k, v in config.items() if k not in _NOT_KEYED})
+
+
+def resume_point(folder: Path, key: str) -> tuple[str | None, dict[str, Any] | None]:
+    """What ``resume=true`` does in a run folder: (checkpoint to continue from or None, finished record or None).
+
+    Raises:
+        ValueError: the folder's ``run.json`` belongs to another configuration, or the folder holds a
+            ``last.ckpt`` without a ``run.json`` (its configuration is unknown).
+    """
+    record_path, last = folder / RUN_RECORD, folder / "checkpoints" / "last.ckpt"
+    if record_path.is_file():
+        try:
+            record = json.loads(record_path.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            raise ValueError(f"{record_path}: not a run record ({e}); remove it or give the run another folder") from e
+        if record.get("key") != key:
+            raise ValueError(
+                f"{record_path}: field 'key' is {record.get('key')!r}, but this run's configuration has key {key!r}: "
+                "the folder holds another run, and resume=true continues only the same one; give this run another "
+                "folder (hydra.run.dir, hydra.sweep.dir) or remove that one"
+            )
+        if record.get("finished"):
+            return None, record
+    elif last.is_file():
+        raise ValueError(
+            f"{folder}: holds {last.name} but no {RUN_RECORD}, so what it was trained with is unknown; "
+            f"continue it with checkpoint={last} (without resume=true) or give this run another folder"
+        )
+    return (str(last) if last.is_file() else None), None
 
 
 def _instantiate_dict(cfg: DictConfig | None) -> list[Any]:
@@ -67,10 +113,28 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
             "last_ckpt", "summary"}: the checkpoints' paths as strings (None when not written) and the run's
             summary line (:func:`run_summary`), which is also logged and printed.
     """
-    if cfg.get("seed") is not None:
-        L.seed_everything(cfg.seed, workers=True)
     config = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
     config.pop("hydra", None)
+    key = run_key(config)
+    out = OmegaConf.select(cfg, "paths.output_dir", throw_on_resolution_failure=False)
+    resume_from = cfg.get("checkpoint")
+    if cfg.get("resume"):
+        if resume_from:
+            raise ValueError("train: give checkpoint=<ckpt> or resume=true, not both (resume=true finds last.ckpt)")
+        if not out:
+            raise ValueError("train: resume=true needs paths.output_dir, the run folder to continue")
+        resume_from, finished = resume_point(Path(out), key)
+        if finished is not None:
+            summary = f"train: {out} already holds this run, finished: nothing to do. {finished.get('summary', '')}"
+            log.info("%s", summary)
+            print(summary)
+            metrics = {k: float(v) for k, v in (finished.get("metrics") or {}).items()}
+            objects = {k: finished.get(k) for k in ("best_ckpt", "last_ckpt", "summary")}
+            return metrics, dict(objects, cfg=cfg, skipped=True)
+        if resume_from:
+            log.info("resume=true: continuing the run in %s from %s", out, resume_from)
+    if cfg.get("seed") is not None:
+        L.seed_everything(cfg.seed, workers=True)
     for group in ("data", "model", "module", "trainer"):  # a bad override names its key before anything runs
         check_types(config.get(group), group)
     model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
@@ -94,9 +158,12 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     if not loggers:  # LearningRateMonitor refuses to run without a logger
         callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
     trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
-    refuse_rollback(callbacks, cfg.get("checkpoint"))
+    refuse_rollback(callbacks, resume_from)
+    record = {"key": key, "code": code_version(), "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "finished": False}
+    if out:
+        write_json(Path(out) / RUN_RECORD, record)
 
-    trainer.fit(module, datamodule=datamodule, ckpt_path=cfg.get("checkpoint"))
+    trainer.fit(module, datamodule=datamodule, ckpt_path=resume_from)
 
     metrics = {k: float(v) for k, v in trainer.callback_metrics.items() if v.numel() == 1}
     objects: dict[str, Any] = dict(
@@ -111,6 +178,12 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     objects["last_ckpt"] = str(last[0]) if last else None
     run = OmegaConf.select(cfg, "paths.output_dir", throw_on_resolution_failure=False) or trainer.default_root_dir
     objects["summary"] = run_summary(run, objects["best_ckpt"], objects["last_ckpt"], metrics.get("best_val_ade"))
+    if out and not trainer.interrupted:
+        record.update(
+            finished=True, metrics=metrics, best_ckpt=objects["best_ckpt"], last_ckpt=objects["last_ckpt"],
+            summary=objects["summary"],
+        )  # fmt: skip
+        write_json(Path(out) / RUN_RECORD, record)
     log.info("%s", objects["summary"])
     print(objects["summary"])  # the run's outcome, for people at the terminal
     return metrics, objects
