@@ -46,6 +46,10 @@ gifs: 3               # rollout videos per model, in gifs/: the first run of the
 video: mp4            # their format: mp4 (H.264) | gif
 trajectory_plots: true  # top-down trajectories per scene (PNG)
 progress: true        # tqdm bar over trials
+# resume=true: run only the trials this run folder's trials.jsonl lacks (a killed evaluation started again with
+# the same command and folder, e.g. hydra.run.dir=outputs/t1 or a sweep's hydra.sweep.dir), nothing when its
+# results.json holds this evaluation already.
+resume: false
 # Generalization: fine-tuning minutes of each checkpoint, aligned with checkpoints; null = from each run's
 # config (finetune.minutes, else the duration of its fine-tuning demo file; no finetune block = 0 min).
 minutes: null

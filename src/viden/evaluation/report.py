@@ -227,4 +227,6 @@ def merge_results(paths: Iterable[str | Path]) -> dict[str, Any]:
     if merged is None:
         raise FileNotFoundError("merge_results: no results.json given")
     merged.pop("trials_per_s", None)
+    merged.pop("resumed_trials", None)
+    merged.pop("key", None)  # each source's key stays in its own results.json
     return merged

@@ -6,11 +6,16 @@ Writes into the Hydra run folder: ``results.json``, ``results.md``, ``success.pn
 ``results.json``. With ``viewer=rerun`` every closed-loop trial is logged into one rerun recording
 (``viden.evaluation.viewer``), saved to ``viewer.save`` or streamed to a spawned viewer.
 In a ``-m`` sweep every job also refreshes ``results.json`` / ``results.md`` in the sweep folder with all
-jobs finished so far, so several models end up in one table.
+jobs finished so far, so several models end up in one table. ``trials.jsonl`` gets every trial as it finishes
+(``viden.evaluation.journal``): with ``resume=true`` a killed evaluation started again with the same command runs
+only the trials it lacks, and a finished one (its ``results.json`` has the same ``key``) runs nothing.
+``results.json`` names what made it: the ``key`` of the evaluation, each checkpoint's path and sha256, the suite,
+its seed, the runner options of each row and the ``code`` (package version, git commit).
 """
 
 from __future__ import annotations
 
+import json
 import logging
 import time
 from dataclasses import asdict
@@ -23,6 +28,7 @@ from tqdm import tqdm
 
 from viden.deploy.settings import runner_label, runner_overrides
 from viden.evaluation.closed_loop import TrialResult, default_workers, run_trials
+from viden.evaluation.journal import JOURNAL, Journal, evaluation_key, file_sha256, read_journal, trial_id
 from viden.evaluation.plots import finetune_curve, scene_trajectories, success_bars
 from viden.evaluation.policies import (
     BACKENDS,
@@ -38,7 +44,7 @@ from viden.evaluation.reference import is_reference
 from viden.evaluation.report import markdown, merge_results, summarize, write_results
 from viden.evaluation.suites import Suite, load_suite, make_trials
 from viden.evaluation.viewer import log_result, send_layout
-from viden.runfolder import removes_empty_run_on_failure
+from viden.runfolder import code_version, removes_empty_run_on_failure
 from viden.sim.detector import DetectorParams
 from viden.sim.playable import check_starts
 from viden.video import VIDEO_FORMATS
@@ -115,6 +121,8 @@ def evaluate_closed_loop(
     viewer: rr.RecordingStream | None = None,
     viewer_depth: bool = True,
     precision: str = "fp32",
+    journal: Journal | None = None,
+    done: dict[tuple[int, str, str, int], TrialResult] | None = None,
 ) -> tuple[dict[str, dict], list[TrialResult], float]:
     """Runs every trial of ``suite`` for every checkpoint; returns (summary, results, wall seconds).
 
@@ -125,7 +133,9 @@ def evaluate_closed_loop(
     runner's ``RunnerSettings`` overrides (candidates, selection, monitor). ``video``: the rollout videos' format
     ("mp4" or "gif"). ``viewer``: a rerun recording that gets every trial as it finishes
     (``viden.evaluation.viewer``; with their depth frames unless ``viewer_depth`` is False), or None.
-    ``precision``: OpenVINO's, "fp32" or "bf16".
+    ``precision``: OpenVINO's, "fp32" or "bf16". ``journal``: gets every trial as it finishes
+    (``viden.evaluation.journal``); ``done``: trials already run (read back from a journal), which are not run
+    again.
     """
     if artifacts is None:
         artifacts = export_artifacts(checkpoints, robot, out, backend, options)
@@ -136,6 +146,13 @@ def evaluate_closed_loop(
             if folder is not None:
                 convert_artifact(folder)
     trials = make_trials(suite, len(checkpoints), seed, gifs)
+    ids = {trial_id(t.model, t.level, t.scene.name, t.run) for t in trials}
+    kept = [r for i, r in (done or {}).items() if i in ids]
+    if kept:
+        log.info("%d of %d trials are in the journal already: running the other %d", len(kept), len(trials),
+                 len(trials) - len(kept))  # fmt: skip
+        held = {trial_id(r.model, r.level, r.scene, r.run) for r in kept}
+        trials = [t for t in trials if trial_id(t.model, t.level, t.scene.name, t.run) not in held]
     log.info(
         "%s: %d trials (%d models x %s) on %s with %d workers",
         suite.name,
@@ -146,8 +163,10 @@ def evaluate_closed_loop(
         workers,
     )
     start = time.perf_counter()
-    results = []
-    bar = tqdm(total=len(trials), desc=f"eval {suite.name}", unit="trial", disable=not progress)
+    results = list(kept)
+    bar = tqdm(
+        total=len(trials) + len(kept), initial=len(kept), desc=f"eval {suite.name}", unit="trial", disable=not progress
+    )
     video_dir = out / "gifs" if gifs else None
     scenes = {(lv.name, sc.name): sc for lv in suite.levels for sc in lv.scenes}
     for r in run_trials(
@@ -157,6 +176,8 @@ def evaluate_closed_loop(
         if r.trace is not None:  # logged here, where the recording is, and dropped
             log_result(viewer, r, scenes[(r.level, r.scene)], robot)
             r.trace = None
+        if journal is not None:
+            journal.add(r)
         results.append(r)
         bar.update()
         bar.set_postfix(ok=sum(x.outcome == "success" for x in results))
@@ -256,7 +277,32 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     minutes = fine_tuning_minutes(None if cfg.minutes is None else list(cfg.minutes), metas, suite.curve)
     shown = [n if m is None else f"{n} ({m:g} min)" for n, m in zip(names, minutes)]
     labels = row_labels(checkpoints, shown)
+    key = evaluation_key(
+        {
+            "suite": suite.name, "seed": int(cfg.seed),
+            "levels": [(lv.name, lv.runs, [asdict(sc) for sc in lv.scenes]) for lv in suite.levels],  # what runs
+            "robot": asdict(robot), "detector": asdict(detector), "noise": str(cfg.get("noise", "fresh")),
+            "options": options, "labels": labels, "backend": str(cfg.backend), "precision": precision,
+            "offline": OmegaConf.to_container(cfg.offline, resolve=True) if suite.kind == "offline" else None,
+        },
+        checkpoints,
+    )  # fmt: skip
+    resume = bool(cfg.get("resume", False))
+    if resume and (out / "results.json").is_file():
+        try:
+            previous = json.loads((out / "results.json").read_text())
+        except (OSError, json.JSONDecodeError):
+            previous = {}
+        if previous.get("key") == key:
+            print(markdown(previous))
+            _sweep_summary(out)
+            summary = f"eval: {out / 'results.json'} holds this evaluation, finished: nothing to do"
+            log.info("%s", summary)
+            print(summary)
+            return previous
     results: dict[str, Any] = {
+        "key": key,
+        "code": code_version(),
         "suite": suite.name,
         "kind": suite.kind,
         "seed": int(cfg.seed),
@@ -289,7 +335,11 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             else export_artifacts(checkpoints, robot, out, str(cfg.backend), options, str(cache) if cache else None)
         )
         view = cfg.get("viewer")  # conf/viewer, when chosen
-        with recording("viden-eval", view is not None, view.get("save") if view else None) as rec:
+        done = read_journal(out / JOURNAL, key) if resume else {}
+        with (
+            recording("viden-eval", view is not None, view.get("save") if view else None) as rec,
+            Journal(out, key, keep=resume) as journal,
+        ):
             summary, trials, wall = evaluate_closed_loop(
                 suite,
                 checkpoints,
@@ -310,11 +360,14 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 rec,
                 bool(view.get("depth", True)) if view else True,
                 precision,
+                journal,
+                done,
             )
         for i, label in enumerate(labels):
             results["models"][label] = {
                 "name": names[i],
                 "checkpoint": checkpoints[i],
+                "checkpoint_sha256": file_sha256(checkpoints[i]) if Path(checkpoints[i]).is_file() else None,
                 "minutes": minutes[i],
                 "backend": _backend(checkpoints[i], artifacts[i], str(cfg.backend)),
                 "artifact": None if artifacts[i] is None else str(artifacts[i]),
@@ -322,9 +375,11 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 "levels": summary[label],
             }
         results["trials"] = [r.row() for r in trials]
+        ran = len(trials) - sum(trial_id(r.model, r.level, r.scene, r.run) in done for r in trials)
         results.update(
+            resumed_trials=len(trials) - ran,
             wall_s=round(wall, 3),
-            trials_per_s=round(len(trials) / max(wall, 1e-9), 4),
+            trials_per_s=round(ran / max(wall, 1e-9), 4),
             workers=workers,
             backend=str(cfg.backend),
             precision=precision,
