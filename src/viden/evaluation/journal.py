@@ -10,7 +10,6 @@ is refused, never mixed in. A last line cut short by the kill is dropped.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 from collections.abc import Iterable
@@ -19,6 +18,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
+from viden.deploy.artifact import sha256
 from viden.evaluation.closed_loop import TrialResult
 from viden.runfolder import config_key
 
@@ -28,19 +28,10 @@ JOURNAL = "trials.jsonl"
 _VERSION = 1
 
 
-def file_sha256(path: str | Path) -> str:
-    """The sha256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def evaluation_key(spec: dict[str, Any], checkpoints: Iterable[str]) -> str:
     """The key of an evaluation: ``spec`` (suite, seed, robot, detector, runner options, backend, ...) and each
     checkpoint by its content (a file's sha256; a reference policy's name), not by its path."""
-    named = [file_sha256(c) if Path(c).is_file() else str(c) for c in checkpoints]
+    named = [sha256(c) if Path(c).is_file() else str(c) for c in checkpoints]
     return config_key(dict(spec, checkpoints=named))
 
 

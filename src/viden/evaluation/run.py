@@ -26,9 +26,10 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from tqdm import tqdm
 
+from viden.deploy.artifact import sha256
 from viden.deploy.settings import runner_label, runner_overrides
 from viden.evaluation.closed_loop import TrialResult, default_workers, run_trials
-from viden.evaluation.journal import JOURNAL, Journal, evaluation_key, file_sha256, read_journal, trial_id
+from viden.evaluation.journal import JOURNAL, Journal, evaluation_key, read_journal, trial_id
 from viden.evaluation.plots import finetune_curve, scene_trajectories, success_bars
 from viden.evaluation.policies import (
     BACKENDS,
@@ -367,7 +368,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             results["models"][label] = {
                 "name": names[i],
                 "checkpoint": checkpoints[i],
-                "checkpoint_sha256": file_sha256(checkpoints[i]) if Path(checkpoints[i]).is_file() else None,
+                "checkpoint_sha256": sha256(checkpoints[i]) if Path(checkpoints[i]).is_file() else None,
                 "minutes": minutes[i],
                 "backend": _backend(checkpoints[i], artifacts[i], str(cfg.backend)),
                 "artifact": None if artifacts[i] is None else str(artifacts[i]),
