@@ -51,3 +51,21 @@ def test_episode_videos(tmp_path):
     assert count_frames(mp4) == 4
     first = imageio.mimread(mp4)[0]  # padded with white to the 16-pixel macro blocks, never resampled
     assert first.shape[0] % 16 == 0 and first.shape[1] % 16 == 0 and first.shape[0] >= frames[0].shape[0]
+
+
+def test_a_moving_obstacles_arrow_ends_where_the_world_moves_it_not_at_the_fence():
+    import numpy as np
+
+    from viden.sim.render import moving_ends
+    from viden.sim.scene import Cylinder, MovingObstacle, Scene, Target
+    from viden.sim.world import World
+
+    walker = MovingObstacle(Cylinder(1.5, -1.3, 0.25, 1.7), t=1.0, velocity=(-0.6, 0.1), duration=5.0)
+    scene = Scene("crossing", (0.0, -4.0, 1.57), Target((0.0, 2.0)), moving_obstacles=(walker,))
+    assert scene.fence  # the fence's four boxes come first among the world's boxes
+    start, end = moving_ends(walker)
+    np.testing.assert_allclose(start, [1.5, -1.3])
+    np.testing.assert_allclose(end, [1.5 - 3.0, -1.3 + 0.5])  # 5 s at (-0.6, 0.1) m/s
+    world = World(scene)
+    world.step(10.0)  # long after it stopped
+    np.testing.assert_allclose(world.circles[0, :2], end, atol=1e-9)

@@ -18,7 +18,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib import patches
 
-from viden.sim.scene import Box, Cylinder, Obstacle, Scene, Wall
+from viden.sim.scene import Box, Cylinder, MovingObstacle, Obstacle, Scene, Wall
 from viden.sim.world import FENCE_THICKNESS, World
 from viden.video import side_by_side
 
@@ -35,6 +35,13 @@ def _patch(o: Obstacle, **style) -> patches.Patch:
     c, s = math.cos(yaw), math.sin(yaw)
     corners = [(cx + c * a - s * b, cy + s * a + c * b) for a, b in ((-hl, -hw), (hl, -hw), (hl, hw), (-hl, hw))]
     return patches.Polygon(corners, closed=True, **style)
+
+
+def moving_ends(m: MovingObstacle) -> tuple[np.ndarray, np.ndarray]:
+    """Where a moving obstacle's centre starts and where it ends, after its ``duration`` at ``velocity``."""
+    o = m.obstacle
+    start = np.array((o.x, o.y) if isinstance(o, (Box, Cylinder)) else np.mean([o.start, o.end], axis=0), float)
+    return start, start + np.asarray(m.velocity, dtype=np.float64) * m.duration
 
 
 def plot_scene(
@@ -63,11 +70,7 @@ def plot_scene(
         ax.add_patch(_patch(o, fc="tab:brown" if isinstance(o, Cylinder) else "dimgrey", ec="k", alpha=0.8))
     for m in scene.moving_obstacles:
         ax.add_patch(_patch(m.obstacle, fc="orange", ec="k", alpha=0.8))
-        w = World(Scene("m", scene.robot_start, scene.target, moving_obstacles=(m,)))
-        w.step(m.t + m.duration)
-        ex, ey = w.boxes[0, :2] if len(w.boxes) else w.circles[0, :2]
-        o = m.obstacle
-        sx, sy = (o.x, o.y) if isinstance(o, (Box, Cylinder)) else np.mean([o.start, o.end], axis=0)
+        (sx, sy), (ex, ey) = moving_ends(m)
         ax.annotate("", (ex, ey), (sx, sy), arrowprops={"arrowstyle": "->", "color": "orange"})
         ax.text(ex, ey, f"t={m.t:g}s", fontsize=7, color="darkorange")
     tg = scene.target
