@@ -28,10 +28,16 @@ JOURNAL = "trials.jsonl"
 _VERSION = 1
 
 
-def evaluation_key(spec: dict[str, Any], checkpoints: Iterable[str]) -> str:
+def content_ids(checkpoints: Iterable[str]) -> list[str | None]:
+    """Each checkpoint's sha256 when it is a file, else None (a reference policy's name, an artifact folder)."""
+    return [sha256(c) if Path(c).is_file() else None for c in checkpoints]
+
+
+def evaluation_key(spec: dict[str, Any], checkpoints: Iterable[str], shas: Iterable[str | None]) -> str:
     """The key of an evaluation: ``spec`` (suite, seed, robot, detector, runner options, backend, ...) and each
-    checkpoint by its content (a file's sha256; a reference policy's name), not by its path."""
-    named = [sha256(c) if Path(c).is_file() else str(c) for c in checkpoints]
+    checkpoint by its content (``shas``, from :func:`content_ids`; a reference policy or folder by its name), not
+    by its path."""
+    named = [s if s is not None else str(c) for c, s in zip(checkpoints, shas, strict=True)]
     return config_key(dict(spec, checkpoints=named))
 
 

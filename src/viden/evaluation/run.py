@@ -26,10 +26,9 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, ListConfig, OmegaConf
 from tqdm import tqdm
 
-from viden.deploy.artifact import sha256
 from viden.deploy.settings import runner_label, runner_overrides
 from viden.evaluation.closed_loop import TrialResult, default_workers, run_trials
-from viden.evaluation.journal import JOURNAL, Journal, evaluation_key, read_journal, trial_id
+from viden.evaluation.journal import JOURNAL, Journal, content_ids, evaluation_key, read_journal, trial_id
 from viden.evaluation.plots import finetune_curve, scene_trajectories, success_bars
 from viden.evaluation.policies import (
     BACKENDS,
@@ -278,6 +277,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     minutes = fine_tuning_minutes(None if cfg.minutes is None else list(cfg.minutes), metas, suite.curve)
     shown = [n if m is None else f"{n} ({m:g} min)" for n, m in zip(names, minutes)]
     labels = row_labels(checkpoints, shown)
+    shas = content_ids(checkpoints)
     key = evaluation_key(
         {
             "suite": suite.name, "seed": int(cfg.seed),
@@ -287,6 +287,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             "offline": OmegaConf.to_container(cfg.offline, resolve=True) if suite.kind == "offline" else None,
         },
         checkpoints,
+        shas,
     )  # fmt: skip
     resume = bool(cfg.get("resume", False))
     if resume and (out / "results.json").is_file():
@@ -368,7 +369,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
             results["models"][label] = {
                 "name": names[i],
                 "checkpoint": checkpoints[i],
-                "checkpoint_sha256": sha256(checkpoints[i]) if Path(checkpoints[i]).is_file() else None,
+                "checkpoint_sha256": shas[i],
                 "minutes": minutes[i],
                 "backend": _backend(checkpoints[i], artifacts[i], str(cfg.backend)),
                 "artifact": None if artifacts[i] is None else str(artifacts[i]),
