@@ -146,12 +146,11 @@ def evaluate_closed_loop(
             if folder is not None:
                 convert_artifact(folder)
     trials = make_trials(suite, len(checkpoints), seed, gifs)
-    ids = {trial_id(t.model, t.level, t.scene.name, t.run) for t in trials}
-    kept = [r for i, r in (done or {}).items() if i in ids]
+    held = {trial_id(t.model, t.level, t.scene.name, t.run) for t in trials} & (done or {}).keys()
+    kept = [done[i] for i in held]
     if kept:
         log.info("%d of %d trials are in the journal already: running the other %d", len(kept), len(trials),
                  len(trials) - len(kept))  # fmt: skip
-        held = {trial_id(r.model, r.level, r.scene, r.run) for r in kept}
         trials = [t for t in trials if trial_id(t.model, t.level, t.scene.name, t.run) not in held]
     log.info(
         "%s: %d trials (%d models x %s) on %s with %d workers",
@@ -377,11 +376,11 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 "levels": summary[label],
             }
         results["trials"] = [r.row() for r in trials]
-        ran = len(trials) - sum(trial_id(r.model, r.level, r.scene, r.run) in done for r in trials)
+        resumed = sum(trial_id(r.model, r.level, r.scene, r.run) in done for r in trials)
         results.update(
-            resumed_trials=len(trials) - ran,
+            resumed_trials=resumed,
             wall_s=round(wall, 3),
-            trials_per_s=round(ran / max(wall, 1e-9), 4),
+            trials_per_s=round((len(trials) - resumed) / max(wall, 1e-9), 4),
             workers=workers,
             backend=str(cfg.backend),
             precision=precision,
