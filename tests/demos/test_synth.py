@@ -61,6 +61,8 @@ def test_the_source_names_a_detector_other_than_the_default():
     assert other.startswith('sim (viden synth v5; {"detector": {') and '"miss_prob": 0.2' in other
     assert '"scene_start_prob": 0.5' in other and other.endswith("})")
     assert synth_source(look_s=4.0) == SYNTH_SOURCE and synth_source(look_s=0.0).endswith('{"look_s": 0.0})')
+    assert synth_source(hedge_prob=0.35) == SYNTH_SOURCE
+    assert synth_source(hedge_prob=0.7).endswith('{"hedge_prob": 0.7})')
 
 
 @pytest.mark.slow

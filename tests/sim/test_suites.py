@@ -7,7 +7,7 @@ import pytest
 
 from viden.sim.planning import plan_path, segment_free
 from viden.sim.playable import load_scene
-from viden.sim.scene import Wall
+from viden.sim.scene import Box, Wall
 from viden.sim.suites import make_suite, outdoor, write_suite
 from viden.sim.world import World
 
@@ -106,6 +106,20 @@ def test_indoor_is_walled_and_out_of_distribution(suites):
     for s in suites["indoor"]:
         assert s.environment == "indoor" and sum(isinstance(o, Wall) for o in s.obstacles) >= 6
     assert all(not isinstance(o, Wall) for s in outdoor(seed=0, n=10) for o in s.obstacles)
+
+
+def _hedges(scene) -> int:
+    """Hedge-row boxes of a scene: 1.0-1.3 m high and longer than the 2.5 m that other boxes never reach."""
+    return sum(isinstance(o, Box) and max(o.length, o.width) > 2.5 and o.height >= 1.0 for o in scene.obstacles)
+
+
+def test_hedge_prob_sets_how_many_outdoor_scenes_have_a_hedge_row():
+    counts = {p: sum(_hedges(s) > 0 for s in outdoor(seed=0, n=40, hedge_prob=p)) for p in (0.0, 0.35, 1.0)}
+    assert counts[0.0] == 0
+    assert 0 < counts[0.35] < counts[1.0] < 40  # only where the human is 4 m beyond the start along x
+    assert outdoor(seed=0, n=5) == outdoor(seed=0, n=5, hedge_prob=0.35)  # the default
+    with pytest.raises(ValueError, match="hedge_prob must be in"):
+        outdoor(seed=0, n=1, hedge_prob=1.5)
 
 
 def test_seeding():

@@ -207,6 +207,7 @@ class DemoDataModule(L.LightningDataModule):
             from viden.demos.operator import OperatorParams
             from viden.demos.synth import synth_source
             from viden.sim.detector import DetectorParams
+            from viden.sim.suites import OUTDOOR_HEDGE_PROB
         except ImportError:
             return False
         synth = self.synth
@@ -216,6 +217,7 @@ class DemoDataModule(L.LightningDataModule):
             synth.get("scene_start_prob", 0.0),
             synth.get("operator", "reactive"),
             synth.get("look_s", OperatorParams.look_s),
+            synth.get("hedge_prob", OUTDOOR_HEDGE_PROB),
         )
         with DemoFile(path, validate=False) as f:
             source = f.source

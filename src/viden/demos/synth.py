@@ -38,7 +38,7 @@ from viden.sim.camera import DepthCamera, DepthNoise
 from viden.sim.detector import DetectorParams, SimDetector
 from viden.sim.robots import Odometry, OdometryNoise
 from viden.sim.scene import Scene, Target
-from viden.sim.suites import indoor, outdoor
+from viden.sim.suites import OUTDOOR_HEDGE_PROB, indoor, outdoor
 from viden.sim.world import World
 
 log = logging.getLogger(__name__)
@@ -61,12 +61,15 @@ def synth_source(
     scene_start_prob: float = 0.0,
     operator: str = "reactive",
     look_s: float = OperatorParams.look_s,
+    hedge_prob: float = OUTDOOR_HEDGE_PROB,
 ) -> str:
     """The ``source`` attribute of a synthesized file: the synthesizer's version, and the synthesis options that
     are not the defaults (so that a cached file made with other options is recognised as stale)."""
     extra: dict = {}
     if float(look_s) != OperatorParams.look_s:
         extra["look_s"] = float(look_s)
+    if float(hedge_prob) != OUTDOOR_HEDGE_PROB:
+        extra["hedge_prob"] = float(hedge_prob)
     if detector is not None and detector != DetectorParams():
         extra["detector"] = dataclasses.asdict(detector)
     if scene_start_prob:
@@ -93,6 +96,8 @@ class SynthSettings:
         scene_start_prob: probability that a walk to the human starts at its scene's robot start, facing the
             human, as the robot starts its trials (the scene generators put an obstacle across that direct way
             in about a third of the scenes); otherwise the demonstrator chooses a start (about 8-20 s away).
+        hedge_prob: the ``outdoor`` generator's chance of a hedge row with a narrow gap
+            (``viden.sim.suites.outdoor``; the default gives one in about 18 % of the scenes).
     """
 
     env: str = "outdoor"
@@ -104,6 +109,7 @@ class SynthSettings:
     detector: DetectorParams = dataclasses.field(default_factory=DetectorParams)
     odometry: OdometryNoise = VIO_DRIFT
     scene_start_prob: float = 0.0
+    hedge_prob: float = OUTDOOR_HEDGE_PROB
 
     def __post_init__(self) -> None:
         if self.env not in ENVIRONMENTS:
@@ -112,6 +118,8 @@ class SynthSettings:
             raise ValueError(f"synth operator must be one of {OPERATORS}, got {self.operator!r}")
         if not 0.0 <= self.scene_start_prob <= 1.0:
             raise ValueError(f"synth scene_start_prob must be in [0, 1], got {self.scene_start_prob}")
+        if not 0.0 <= self.hedge_prob <= 1.0:
+            raise ValueError(f"synth hedge_prob must be in [0, 1], got {self.hedge_prob}")
 
 
 @dataclass
@@ -148,10 +156,12 @@ def without_human(scene: Scene) -> Scene:
     return dataclasses.replace(scene, target=Target(start=far, radius=scene.target.radius, height=scene.target.height))
 
 
-def demo_scene(env: str, seed: int, index: int, attempt: int, explore: bool) -> tuple[Scene, int]:
+def demo_scene(
+    env: str, seed: int, index: int, attempt: int, explore: bool, hedge_prob: float = OUTDOOR_HEDGE_PROB
+) -> tuple[Scene, int]:
     """The scene of one demo attempt and its generator seed (disjoint from the evaluation suites' seeds)."""
     scene_seed = SCENE_SEED_BASE + int(np.random.SeedSequence([seed, index, attempt]).generate_state(1)[0] >> 1)
-    scene = (outdoor if env == "outdoor" else indoor)(scene_seed, 1)[0]
+    scene = outdoor(scene_seed, 1, hedge_prob)[0] if env == "outdoor" else indoor(scene_seed, 1)[0]
     # demos are walked in a static scene: no pushes (they act on robots), no moving obstacles
     scene = dataclasses.replace(scene, pushes=(), moving_obstacles=())
     return (without_human(scene) if explore else scene), scene_seed
@@ -262,7 +272,7 @@ def make_demo(seed: int, index: int, task: str, settings: SynthSettings) -> tupl
     explore = task == "explore"
     for attempt in range(MAX_ATTEMPTS):
         rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([seed, index, attempt, 1]).spawn(4)]
-        scene, scene_seed = demo_scene(settings.env, seed, index, attempt, explore)
+        scene, scene_seed = demo_scene(settings.env, seed, index, attempt, explore, settings.hedge_prob)
         world = World(scene)
         start = None
         if not explore and settings.scene_start_prob > 0 and rngs[0].random() < settings.scene_start_prob:
@@ -326,6 +336,7 @@ def synthesize(
     scene_start_prob: float = 0.0,
     operator: str = "reactive",
     look_s: float = OperatorParams.look_s,
+    hedge_prob: float = OUTDOOR_HEDGE_PROB,
     progress: bool = True,
     overwrite: bool = True,
 ) -> Path:
@@ -346,6 +357,7 @@ def synthesize(
         operator: "reactive" (the realisable operator) or "planner" (the privileged planner walks).
         look_s: seconds the reactive operator turns on the spot to look around where a search leads nowhere
             (``OperatorParams.look_s``; 0: it walks on).
+        hedge_prob: how often an ``outdoor`` scene has a hedge row with a narrow gap (``SynthSettings.hedge_prob``).
         progress: show a progress bar.
         overwrite: replace an existing ``path`` (the default: a synthesized file is remade from its seed);
             False refuses one (``viden synth`` without ``--force``).
@@ -367,6 +379,7 @@ def synthesize(
         scene_start_prob=float(scene_start_prob),
         operator=str(operator),
         operator_params=OperatorParams(look_s=float(look_s)),
+        hedge_prob=float(hedge_prob),
     )
     jobs = [(seed, i, task, settings) for i, task in enumerate(demo_tasks(n_demos, explore_fraction, seed))]
     log.info(
@@ -379,7 +392,7 @@ def synthesize(
         workers,
     )
     frames = 0
-    source = synth_source(detector, scene_start_prob, operator, look_s)
+    source = synth_source(detector, scene_start_prob, operator, look_s, hedge_prob)
     writer = DemoWriter(path, settings.camera, settings.rate_hz, source, overwrite=overwrite)
     with writer:
         bar = tqdm(total=n_demos, desc="synth", unit="demo", disable=not progress)

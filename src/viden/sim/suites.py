@@ -143,16 +143,26 @@ def robustness(seed: int = 0) -> list[Scene]:
     return [rot90(s, int(rng.integers(4))) for s in out]
 
 
-def outdoor(seed: int = 0, n: int = 100) -> list[Scene]:
+OUTDOOR_HEDGE_PROB = 0.35
+"""How often :func:`outdoor` draws a hedge row (where the human is at least 4 m beyond the start along x)."""
+
+
+def outdoor(seed: int = 0, n: int = 100, hedge_prob: float = OUTDOOR_HEDGE_PROB) -> list[Scene]:
     """The training distribution: park scenes with 0-10 obstacles, sometimes a hedge row with a narrow gap,
-    and in half of the others an obstacle across the direct way to the human (as in the moderate level)."""
+    and in half of the others an obstacle across the direct way to the human (as in the moderate level).
+
+    ``hedge_prob``: the chance of a hedge row, drawn where the human is at least 4 m beyond the start along x
+    (about half of the scenes), so that the default 0.35 gives a hedge in about 18 % of the scenes.
+    """
+    if not 0.0 <= hedge_prob <= 1.0:
+        raise ValueError(f"outdoor hedge_prob must be in [0, 1], got {hedge_prob!r}")
     rng = family_rng("outdoor", seed)
 
     def make(rng, i):
         start, human = start_and_human(rng, (3.0, 8.0), 50.0)
         obstacles: list[Obstacle] = []
         clear = [(start[0], start[1], 1.2), (human[0], human[1], 1.3)]
-        if rng.random() < 0.35 and human[0] > start[0] + 4.0:
+        if rng.random() < hedge_prob and human[0] > start[0] + 4.0:
             fence_x = rng.uniform(start[0] + 1.5, human[0] - 2.0)
             gap_y = rng.uniform(-4.5, 4.5)
             corridor = float(rng.choice([0.0, rng.uniform(1.0, 2.5)]))
