@@ -77,6 +77,17 @@ def test_with_look_s_zero_a_search_point_reached_leads_on_to_the_next_one_ahead(
     np.testing.assert_allclose(plan.goal, [6.0, 0.0], atol=1e-9)
 
 
+def test_a_forward_search_keeps_no_search_point_it_is_always_ahead_of_the_heading():
+    kept, forward = _controller(search_distance=6.0), _controller(search_distance=6.0, forward_search=True)
+    for c in (kept, forward):
+        c.step(_depth([]), 0.0, target=None, pose=np.zeros(3))  # the search point is set 6 m ahead: (6, 0)
+    turned = np.array([1.0, 0.0, math.pi / 2])  # 1 m on, now facing +y
+    np.testing.assert_allclose(kept.step(_depth([]), 1.0, None, turned).goal, [0.0, -5.0], atol=1e-9)
+    np.testing.assert_allclose(forward.step(_depth([]), 1.0, None, turned).goal, [6.0, 0.0], atol=1e-9)
+    with pytest.raises(ValueError, match="forward_search must be a bool"):
+        _controller(forward_search=1)
+
+
 def test_params_are_validated_by_name():
     with pytest.raises(ValueError, match="margin"):
         ReactiveParams(margin=-0.1)

@@ -97,6 +97,14 @@ def test_a_baseline_drives_through_the_runner_deterministically(name, baseline_c
     assert a.row() == b.row()
 
 
+def test_reactive_forward_is_the_reactive_controller_searching_ahead_of_its_heading(go2):
+    from viden.evaluation.reference import is_reference, reference_policy
+
+    assert is_reference("reactive_forward")
+    assert reference_policy("reactive_forward", go2).controller.p.forward_search
+    assert not reference_policy("reactive", go2).controller.p.forward_search
+
+
 @pytest.mark.parametrize("name", ["reactive", "planner"])
 def test_reactive_and_planner_reach_the_human_behind_the_crate(go2, scenes, name):
     """Where ``straight`` collides (the crate 2.7 m ahead), the classical row and the privileged planner go round."""

@@ -61,6 +61,9 @@ class ReactiveParams:
             what box + depth measure).
         search_distance: how far ahead a search point lies (m); look_s: how long the walker turns on the spot to
             look around at a search point (0: it never turns on the spot to look, it walks on to the next one).
+        forward_search: the search point is set ``search_distance`` ahead of the current heading every frame
+            instead of being kept where it was set: a search with no memory of where it started or which way it
+            was going, the most a policy that sees only its last frames can imitate (off: the operator's way).
         scan_memory_s: how long obstacle points are remembered; target_memory_s: the last seen target.
         min_height, max_height: the band above the floor that is an obstacle.
         grid_ahead, grid_behind, grid_side, grid_res: the local raster (m ahead, behind, to each side; cell).
@@ -79,6 +82,7 @@ class ReactiveParams:
     stop_distance: float = 0.5
     search_distance: float = 6.0
     look_s: float = 4.0
+    forward_search: bool = False
     scan_memory_s: float = 6.0
     target_memory_s: float = 10.0
     min_height: float = 0.05
@@ -91,8 +95,12 @@ class ReactiveParams:
     dt: float = 0.1
 
     def __post_init__(self) -> None:
+        if not isinstance(self.forward_search, bool):
+            raise ValueError(f"ReactiveParams.forward_search must be a bool, got {self.forward_search!r}")
         for f in fields(self):
             v = getattr(self, f.name)
+            if f.name == "forward_search":
+                continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"ReactiveParams.{f.name} must be a finite number >= 0, got {v!r}")
         for name in ("radius", "max_speed", "dt", "grid_res", "carrot"):
@@ -181,7 +189,7 @@ class ReactiveController:
         self._target = None
         if stamp < self._look_until:
             return np.zeros(2), "look"
-        if self._search is None:
+        if self._search is None or p.forward_search:
             self._search = to_world(pose, np.array([p.search_distance, 0.0]))
         goal = to_body(pose, self._search)
         if float(np.hypot(*goal)) < 1.0:  # there: look around (for look_s), then search on ahead

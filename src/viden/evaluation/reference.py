@@ -6,6 +6,9 @@
   projected to a scan, the free heading nearest the detected person, moving on along the freest way while no
   one is seen. It sees what a policy sees (the depth frame, the detector's box located in the depth, odometry)
   and calibrates the benchmark: what the observation alone allows.
+- ``reactive_forward``: the same controller searching with no memory of its way: the search point is set ahead of
+  the current heading every frame (``ReactiveParams.forward_search``). It measures what a search that a policy
+  seeing only its last frames could imitate achieves.
 - ``planner``: privileged: it knows the map and the human's true position and follows the simulator's
   shortest path (``viden.sim.planning``), replanned every half second. The ceiling a scene allows.
 
@@ -26,8 +29,8 @@ from viden.deploy.settings import RunnerSettings
 from viden.geometry import to_body
 from viden.sim.planning import plan_path, resample_path, smooth_path
 
-STRAIGHT, REACTIVE, PLANNER = "straight", "reactive", "planner"
-REFERENCES = (STRAIGHT, REACTIVE, PLANNER)
+STRAIGHT, REACTIVE, REACTIVE_FORWARD, PLANNER = "straight", "reactive", "reactive_forward", "planner"
+REFERENCES = (STRAIGHT, REACTIVE, REACTIVE_FORWARD, PLANNER)
 
 
 def is_reference(checkpoint: str) -> bool:
@@ -53,6 +56,8 @@ def reference_settings(robot, rate_hz: float = 10.0, image_size: tuple[int, int]
 def reference_policy(name: str, robot):
     """The reference policy ``name`` (one of :data:`REFERENCES`) for ``robot``."""
     makers = {STRAIGHT: StraightPolicy, REACTIVE: ReactivePolicy, PLANNER: PlannerPolicy}
+    if name == REACTIVE_FORWARD:
+        return ReactivePolicy.for_robot(robot, forward_search=True)
     if name not in makers:
         raise ValueError(f"unknown reference policy {name!r}; known: {list(REFERENCES)}")
     return makers[name].for_robot(robot)
@@ -119,8 +124,11 @@ class ReactivePolicy:
         self.controller = ReactiveController(params, settings.camera, camera_height, camera_pitch)
 
     @classmethod
-    def for_robot(cls, robot, rate_hz: float = 10.0, image_size: tuple[int, int] = (96, 96)) -> ReactivePolicy:
-        """The controller sized for ``robot``: its footprint, maximum speed and yaw rate, its camera mounting."""
+    def for_robot(
+        cls, robot, rate_hz: float = 10.0, image_size: tuple[int, int] = (96, 96), forward_search: bool = False
+    ) -> ReactivePolicy:
+        """The controller sized for ``robot``: its footprint, maximum speed and yaw rate, its camera mounting
+        (``forward_search``: ``ReactiveParams.forward_search``, the ``reactive_forward`` row)."""
         settings = reference_settings(robot, rate_hz, image_size)
         params = ReactiveParams(
             radius=float(robot.radius),
@@ -128,6 +136,7 @@ class ReactivePolicy:
             max_yaw_rate=float(robot.max_ang),
             horizon=settings.horizon,
             dt=settings.frame_dt,
+            forward_search=forward_search,
         )
         return cls(settings, params, float(robot.camera_height), float(robot.camera_pitch))
 
