@@ -19,6 +19,8 @@ which the closed loop calls after each reset.
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
 from viden.camera import Intrinsics
@@ -55,12 +57,15 @@ def reference_settings(robot, rate_hz: float = 10.0, image_size: tuple[int, int]
 
 def reference_policy(name: str, robot):
     """The reference policy ``name`` (one of :data:`REFERENCES`) for ``robot``."""
-    makers = {STRAIGHT: StraightPolicy, REACTIVE: ReactivePolicy, PLANNER: PlannerPolicy}
-    if name == REACTIVE_FORWARD:
-        return ReactivePolicy.for_robot(robot, forward_search=True)
+    makers = {
+        STRAIGHT: StraightPolicy.for_robot,
+        REACTIVE: ReactivePolicy.for_robot,
+        REACTIVE_FORWARD: partial(ReactivePolicy.for_robot, forward_search=True),
+        PLANNER: PlannerPolicy.for_robot,
+    }
     if name not in makers:
         raise ValueError(f"unknown reference policy {name!r}; known: {list(REFERENCES)}")
-    return makers[name].for_robot(robot)
+    return makers[name](robot)
 
 
 def _output(full: np.ndarray, settings: RunnerSettings, target: np.ndarray | None = None) -> RunnerOutput:
