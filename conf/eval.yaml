@@ -14,10 +14,14 @@ task_name: eval
 seed: 0
 # One checkpoint, or several in one table with checkpoints=[a.ckpt,b.ckpt]. Reference policies by name
 # (viden.evaluation.reference): "straight" drives straight ahead at the robot's max speed (a sanity check of
-# the scorer), "reactive" is the classical depth-only controller (what the observation alone allows),
+# the scorer), "reactive" is the classical depth-only controller (what the observation alone allows;
+# "reactive_forward" and "reactive_farthest" search without memory of where they began),
 # "planner" the privileged shortest path (knows the map: the ceiling).
 checkpoint: null
 checkpoints: []
+# The reactive reference rows' own parameters (viden.demos.reactive.ReactiveParams overrides), e.g.
+# 'reference={scan_memory_s:1.0}': how long the controller remembers what it saw.
+reference: {}
 # The suite is the config group conf/suite (levels -> scene generators or paths; see viden.evaluation.suites).
 runs: null            # runs per scene of every level (null = the suite's)
 max_scenes: null      # at most this many scenes per level (null = all)

@@ -19,3 +19,4 @@ synth:
   operator: reactive        # who walks: reactive (by what the camera sees) | planner (privileged, whole map)
   look_s: 4.0               # s the reactive operator turns on the spot where a search leads nowhere (0: walks on)
   hedge_prob: 0.35          # chance of a hedge row with a narrow gap in an outdoor scene (0.35: ~18 % of them)
+  search: kept              # where the reactive operator searches: kept (a point set ahead, kept) | ahead | farthest

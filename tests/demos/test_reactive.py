@@ -78,14 +78,32 @@ def test_with_look_s_zero_a_search_point_reached_leads_on_to_the_next_one_ahead(
 
 
 def test_a_forward_search_keeps_no_search_point_it_is_always_ahead_of_the_heading():
-    kept, forward = _controller(search_distance=6.0), _controller(search_distance=6.0, forward_search=True)
+    kept, forward = _controller(search_distance=6.0), _controller(search_distance=6.0, search="ahead")
     for c in (kept, forward):
         c.step(_depth([]), 0.0, target=None, pose=np.zeros(3))  # the search point is set 6 m ahead: (6, 0)
     turned = np.array([1.0, 0.0, math.pi / 2])  # 1 m on, now facing +y
     np.testing.assert_allclose(kept.step(_depth([]), 1.0, None, turned).goal, [0.0, -5.0], atol=1e-9)
     np.testing.assert_allclose(forward.step(_depth([]), 1.0, None, turned).goal, [6.0, 0.0], atol=1e-9)
-    with pytest.raises(ValueError, match="forward_search must be a bool"):
-        _controller(forward_search=1)
+    with pytest.raises(ValueError, match="search must be one of"):
+        _controller(search="forward")
+
+
+def test_a_farthest_search_heads_through_the_opening_of_a_wall_ahead():
+    """A wall 3 m ahead with an opening from 0.4 to 2.0 m to the left: the opening spans the bearings 7.6-33.7 deg.
+    The freest bearing is the first one, from straight ahead, whose whole window (7 columns of 1/32 rad here)
+    looks through it: within the opening, inset by about half the window. The search point lies 6 m along it;
+    with the opening on the right it is mirrored; with no wall it is straight ahead."""
+    inset = 2.5 / K.fx  # half the window, less a column for the raster
+    for side in (1.0, -1.0):
+        c = _controller(search_distance=6.0, search="farthest")
+        lo, hi = (0.4, 2.0) if side > 0 else (-2.0, -0.4)  # the opening's edges (y)
+        wall = [Box(3.2, (lo - 10) / 2, 0.4, lo + 10, 0.0, 1.0), Box(3.2, (hi + 10) / 2, 0.4, 10 - hi, 0.0, 1.0)]
+        goal = c.step(_depth(wall), 0.0, target=None, pose=np.zeros(3)).goal
+        assert float(np.hypot(*goal)) == pytest.approx(6.0)
+        bearing = side * math.atan2(goal[1], goal[0])
+        assert math.atan2(0.4, 3.0) + inset < bearing < math.atan2(2.0, 3.0) - inset
+    goal = _controller(search_distance=6.0, search="farthest").step(_depth([]), 0.0, None, np.zeros(3)).goal
+    np.testing.assert_allclose(goal, [6.0, 0.0], atol=0.1)
 
 
 def test_params_are_validated_by_name():

@@ -12,6 +12,7 @@ import yaml
 
 from viden.camera import Intrinsics
 from viden.demofile.file import DemoFile
+from viden.demos.operator import OperatorParams
 from viden.demos.synth import (
     SCENE_SEED_BASE,
     SYNTH_SOURCE,
@@ -63,6 +64,10 @@ def test_the_source_names_a_detector_other_than_the_default():
     assert synth_source(look_s=4.0) == SYNTH_SOURCE and synth_source(look_s=0.0).endswith('{"look_s": 0.0})')
     assert synth_source(hedge_prob=0.35) == SYNTH_SOURCE
     assert synth_source(hedge_prob=0.7).endswith('{"hedge_prob": 0.7})')
+    assert synth_source(search="kept") == SYNTH_SOURCE
+    assert synth_source(search="farthest").endswith('{"search": "farthest"})')
+    with pytest.raises(ValueError, match=r"OperatorParams\.search must be one of"):
+        OperatorParams(search="memory")
 
 
 @pytest.mark.slow

@@ -100,9 +100,27 @@ def test_a_baseline_drives_through_the_runner_deterministically(name, baseline_c
 def test_reactive_forward_is_the_reactive_controller_searching_ahead_of_its_heading(go2):
     from viden.evaluation.reference import is_reference, reference_policy
 
-    assert is_reference("reactive_forward")
-    assert reference_policy("reactive_forward", go2).controller.p.forward_search
-    assert not reference_policy("reactive", go2).controller.p.forward_search
+    assert is_reference("reactive_forward") and is_reference("reactive_farthest")
+    assert reference_policy("reactive_forward", go2).controller.p.search == "ahead"
+    assert reference_policy("reactive_farthest", go2).controller.p.search == "farthest"
+    assert reference_policy("reactive", go2).controller.p.search == "kept"
+
+
+def test_a_reactive_reference_row_takes_its_own_parameters_and_refuses_unknown_ones(go2):
+    from viden.evaluation.reference import reference_policy
+    from viden.evaluation.run import reference_label, runner_rows
+
+    p = reference_policy("reactive_forward", go2, {"scan_memory_s": 1.0}).controller.p
+    assert p.scan_memory_s == 1.0 and p.search == "ahead" and p.radius == pytest.approx(go2.radius)
+    with pytest.raises(ValueError, match=r"unknown parameters \['scan_memory'\]"):
+        reference_policy("reactive", go2, {"scan_memory": 1.0})
+    with pytest.raises(ValueError, match="'planner' has no parameters"):
+        reference_policy("planner", go2, {"scan_memory_s": 1.0})
+    # a reference row gets the reference options (one row), a checkpoint every runner row
+    ckpts, options = runner_rows(["reactive", "a.ckpt"], None, [{}, {"candidates": 8}], {"scan_memory_s": 1.0})
+    assert ckpts == ["reactive", "a.ckpt", "a.ckpt"] and options[0] == {"scan_memory_s": 1.0}
+    assert options[2]["candidates"] == 8 and "scan_memory_s" not in options[1]
+    assert reference_label(options[0]) == " (scan_memory_s=1.0)" and reference_label({}) == ""
 
 
 @pytest.mark.parametrize("name", ["reactive", "planner"])

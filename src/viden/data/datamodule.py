@@ -218,6 +218,7 @@ class DemoDataModule(L.LightningDataModule):
             synth.get("operator", "reactive"),
             synth.get("look_s", OperatorParams.look_s),
             synth.get("hedge_prob", OUTDOOR_HEDGE_PROB),
+            synth.get("search", OperatorParams.search),
         )
         with DemoFile(path, validate=False) as f:
             source = f.source

@@ -26,7 +26,7 @@ import numpy as np
 
 from viden.camera import Intrinsics
 from viden.demos.demonstrator import Demonstrator, Walk, WalkerParams
-from viden.demos.reactive import ReactiveController, ReactiveParams
+from viden.demos.reactive import SEARCHES, ReactiveController, ReactiveParams
 from viden.demos.walking import SmoothNoise
 from viden.geometry import se2_compose, wrap_angle
 from viden.sim.world import World
@@ -49,6 +49,8 @@ class OperatorParams:
         max_time: a walk to the human that has not ended by then fails (s).
         look_s: how long the operator turns on the spot to look around where a search leads nowhere
             (``ReactiveParams.look_s``; 0: walks on to the next search point instead).
+        search: how the operator chooses where to search while it has not seen the human (``ReactiveParams.search``:
+            "kept", "ahead" or "farthest").
     """
 
     radius: float = 0.35
@@ -61,6 +63,7 @@ class OperatorParams:
     drift_s: tuple[float, float] = (0.5, 1.2)
     max_time: float = 60.0
     look_s: float = 4.0
+    search: str = "kept"
 
     def __post_init__(self) -> None:
         for name in ("radius", "max_yaw_rate", "accel", "stop_distance", "max_time"):
@@ -71,6 +74,8 @@ class OperatorParams:
                 "OperatorParams: drift_rate, margin and look_s must be >= 0, got "
                 f"{self.drift_rate}, {self.margin}, {self.look_s}"
             )
+        if self.search not in SEARCHES:
+            raise ValueError(f"OperatorParams.search must be one of {SEARCHES}, got {self.search!r}")
 
 
 class Operator:
@@ -121,6 +126,7 @@ class Operator:
             max_yaw_rate=p.max_yaw_rate,
             stop_distance=p.stop_distance,
             look_s=p.look_s,
+            search=p.search,
             dt=dt,
         )
         controller = ReactiveController(params, self.intrinsics, float(np.mean(w.height_range)))

@@ -11,6 +11,9 @@ along. No map of the scene. Per frame:
    started facing its target, roughly), or on from where the target was lost. Searching walks there around
    obstacles (looking behind what hid the target), then looks around, turning on the spot for ``look_s``,
    and sets the next search point ahead along its heading; the same on arrival at a remembered target.
+   ``search`` says how the search point is chosen: ``kept`` (as above), or anew every frame from what the
+   walker has now, with no memory of where the search began: ``ahead`` (along the current heading) or
+   ``farthest`` (along the bearing of the current depth frame that is free farthest).
 3. **Way**: a shortest route on a local raster around the walker (``grid_*``), where the remembered points
    inflated by ``radius + margin`` are blocked, cells near them cost more (``room``) and everything unseen is
    free; to the goal, or to the reachable
@@ -32,7 +35,7 @@ import math
 from dataclasses import dataclass, fields
 
 import numpy as np
-from scipy.ndimage import distance_transform_edt
+from scipy.ndimage import distance_transform_edt, minimum_filter1d
 from scipy.sparse.csgraph import dijkstra
 
 from viden.camera import Intrinsics
@@ -42,6 +45,9 @@ from viden.sim.planning import GridGraph
 
 _BODY = 0.5  # scan points this near the target (m) are the person's body, not obstacles
 _COS_STILL = math.cos(math.radians(110.0))  # a way ahead more than 110 deg off: the walker turns on the spot
+_FAR = 8.0  # m: a depth column with nothing nearer is this far (the ``farthest`` search's cap)
+SEARCHES = ("kept", "ahead", "farthest")
+"""How a search point is chosen (``ReactiveParams.search``)."""
 
 
 @dataclass(frozen=True)
@@ -61,9 +67,13 @@ class ReactiveParams:
             what box + depth measure).
         search_distance: how far ahead a search point lies (m); look_s: how long the walker turns on the spot to
             look around at a search point (0: it never turns on the spot to look, it walks on to the next one).
-        forward_search: the search point is set ``search_distance`` ahead of the current heading every frame
-            instead of being kept where it was set: a search with no memory of where it started or which way it
-            was going, the most a policy that sees only its last frames can imitate (off: the operator's way).
+        search: how the search point is chosen. "kept" (the operator's way): set ``search_distance`` ahead when
+            the search begins and kept until reached. "ahead": set ``search_distance`` ahead of the current
+            heading every frame. "farthest": set every frame ``search_distance`` along the bearing of the current
+            depth frame whose column range, the minimum over ``search_window`` rad around it and capped at 8 m,
+            is the largest (less 0.5 m per rad off straight ahead, so that ties go straight on). "ahead" and
+            "farthest" keep no memory of where the search began: a policy that sees only its last frames can
+            imitate them.
         scan_memory_s: how long obstacle points are remembered; target_memory_s: the last seen target.
         min_height, max_height: the band above the floor that is an obstacle.
         grid_ahead, grid_behind, grid_side, grid_res: the local raster (m ahead, behind, to each side; cell).
@@ -82,7 +92,8 @@ class ReactiveParams:
     stop_distance: float = 0.5
     search_distance: float = 6.0
     look_s: float = 4.0
-    forward_search: bool = False
+    search: str = "kept"
+    search_window: float = 0.19
     scan_memory_s: float = 6.0
     target_memory_s: float = 10.0
     min_height: float = 0.05
@@ -95,11 +106,11 @@ class ReactiveParams:
     dt: float = 0.1
 
     def __post_init__(self) -> None:
-        if not isinstance(self.forward_search, bool):
-            raise ValueError(f"ReactiveParams.forward_search must be a bool, got {self.forward_search!r}")
+        if self.search not in SEARCHES:
+            raise ValueError(f"ReactiveParams.search must be one of {SEARCHES}, got {self.search!r}")
         for f in fields(self):
             v = getattr(self, f.name)
-            if f.name == "forward_search":
+            if f.name == "search":
                 continue
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise ValueError(f"ReactiveParams.{f.name} must be a finite number >= 0, got {v!r}")
@@ -158,6 +169,7 @@ class ReactiveController:
         self._scans: list[tuple[float, np.ndarray]] = []  # (stamp, (N, 2) odometry-frame points)
         self._target: tuple[float, np.ndarray] | None = None  # (stamp, (2,) odometry-frame position)
         self._search: np.ndarray | None = None  # the search point (odometry frame)
+        self._frame = np.zeros((0, 2))  # this frame's own scan points (body frame)
         self._look_until = -math.inf  # turning on the spot to look around until this stamp
         self._route: np.ndarray | None = None  # the last route (odometry frame), kept while still good
         self._route_mode = ""
@@ -171,6 +183,7 @@ class ReactiveController:
         pts = depth_scan(
             depth, self.intrinsics, self.camera_height, self.camera_pitch, self.p.min_height, self.p.max_height
         )
+        self._frame = pts
         self._scans.append((stamp, to_world(pose, pts) if len(pts) else np.zeros((0, 2))))
         self._scans = [(t, q) for t, q in self._scans if stamp - t <= self.p.scan_memory_s]
         world = np.concatenate([q for _, q in self._scans])
@@ -189,8 +202,8 @@ class ReactiveController:
         self._target = None
         if stamp < self._look_until:
             return np.zeros(2), "look"
-        if self._search is None or p.forward_search:
-            self._search = to_world(pose, np.array([p.search_distance, 0.0]))
+        if self._search is None or p.search != "kept":
+            self._search = to_world(pose, self._search_offset())
         goal = to_body(pose, self._search)
         if float(np.hypot(*goal)) < 1.0:  # there: look around (for look_s), then search on ahead
             self._search = None
@@ -200,6 +213,24 @@ class ReactiveController:
             self._search = to_world(pose, np.array([p.search_distance, 0.0]))
             goal = to_body(pose, self._search)
         return goal, "search"
+
+    def _search_offset(self) -> np.ndarray:
+        """Where a new search point lies in the body frame: ``search_distance`` straight ahead, or for the
+        ``farthest`` search along the freest bearing of this frame's scan (see ``ReactiveParams.search``)."""
+        p, k = self.p, self.intrinsics
+        bearing = 0.0
+        if p.search == "farthest":
+            col = np.arange(k.width) + 0.5
+            far = np.full(k.width, _FAR)
+            pts = self._frame
+            if len(pts):  # the scan's points back to their image columns (a point on the optical axis is cx)
+                j = np.clip(np.floor(k.cx - pts[:, 1] / np.maximum(pts[:, 0], 1e-6) * k.fx), 0, k.width - 1)
+                np.minimum.at(far, j.astype(int), np.minimum(np.hypot(pts[:, 0], pts[:, 1]), _FAR))
+            window = max(1, round(p.search_window * k.fx)) | 1  # odd, in columns
+            far = minimum_filter1d(far, window, mode="nearest")
+            bearings = np.arctan2(k.cx - col, k.fx)
+            bearing = float(bearings[int(np.argmax(far - 0.5 * np.abs(bearings)))])
+        return p.search_distance * np.array([math.cos(bearing), math.sin(bearing)])
 
     # ---- the way ----
 

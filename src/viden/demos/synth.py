@@ -62,6 +62,7 @@ def synth_source(
     operator: str = "reactive",
     look_s: float = OperatorParams.look_s,
     hedge_prob: float = OUTDOOR_HEDGE_PROB,
+    search: str = OperatorParams.search,
 ) -> str:
     """The ``source`` attribute of a synthesized file: the synthesizer's version, and the synthesis options that
     are not the defaults (so that a cached file made with other options is recognised as stale)."""
@@ -70,6 +71,8 @@ def synth_source(
         extra["look_s"] = float(look_s)
     if float(hedge_prob) != OUTDOOR_HEDGE_PROB:
         extra["hedge_prob"] = float(hedge_prob)
+    if search != OperatorParams.search:
+        extra["search"] = str(search)
     if detector is not None and detector != DetectorParams():
         extra["detector"] = dataclasses.asdict(detector)
     if scene_start_prob:
@@ -337,6 +340,7 @@ def synthesize(
     operator: str = "reactive",
     look_s: float = OperatorParams.look_s,
     hedge_prob: float = OUTDOOR_HEDGE_PROB,
+    search: str = OperatorParams.search,
     progress: bool = True,
     overwrite: bool = True,
 ) -> Path:
@@ -358,6 +362,8 @@ def synthesize(
         look_s: seconds the reactive operator turns on the spot to look around where a search leads nowhere
             (``OperatorParams.look_s``; 0: it walks on).
         hedge_prob: how often an ``outdoor`` scene has a hedge row with a narrow gap (``SynthSettings.hedge_prob``).
+        search: how the reactive operator chooses where to search while it has not seen the human
+            (``OperatorParams.search``: "kept", "ahead" or "farthest").
         progress: show a progress bar.
         overwrite: replace an existing ``path`` (the default: a synthesized file is remade from its seed);
             False refuses one (``viden synth`` without ``--force``).
@@ -378,7 +384,7 @@ def synthesize(
         detector=detector,
         scene_start_prob=float(scene_start_prob),
         operator=str(operator),
-        operator_params=OperatorParams(look_s=float(look_s)),
+        operator_params=OperatorParams(look_s=float(look_s), search=str(search)),
         hedge_prob=float(hedge_prob),
     )
     jobs = [(seed, i, task, settings) for i, task in enumerate(demo_tasks(n_demos, explore_fraction, seed))]
@@ -392,7 +398,7 @@ def synthesize(
         workers,
     )
     frames = 0
-    source = synth_source(detector, scene_start_prob, operator, look_s, hedge_prob)
+    source = synth_source(detector, scene_start_prob, operator, look_s, hedge_prob, search)
     writer = DemoWriter(path, settings.camera, settings.rate_hz, source, overwrite=overwrite)
     with writer:
         bar = tqdm(total=n_demos, desc="synth", unit="demo", disable=not progress)

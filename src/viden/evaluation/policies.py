@@ -48,7 +48,8 @@ def load_runner(
             or None for the eager PyTorch runner of the checkpoint (ViDEN's caching backend, or the
             observation backend of a policy with only ``predict``: the regression baselines).
         options: ``RunnerSettings`` overrides of the eager runner (``conf/runner``: candidates, selection,
-            monitor); an artifact was exported with them (:func:`export_for_eval`). Reference policies ignore them.
+            monitor); an artifact was exported with them (:func:`export_for_eval`). A reference policy's are its
+            own parameters (:func:`~viden.evaluation.reference.reference_policy`).
         backend: what runs an artifact: "onnx" or "openvino".
         precision: OpenVINO's, "fp32" or "bf16" (``viden.deploy.openvino_backend``).
 
@@ -56,7 +57,7 @@ def load_runner(
         An object with ``settings``, ``reset()`` and ``step(depth, stamp, target=, odom=, noise=)``.
     """
     if is_reference(checkpoint):
-        return reference_policy(str(checkpoint), robot)
+        return reference_policy(str(checkpoint), robot, options)
     from viden.deploy.runner import PolicyRunner
 
     if artifact is not None:

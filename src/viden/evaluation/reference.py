@@ -7,8 +7,10 @@
   one is seen. It sees what a policy sees (the depth frame, the detector's box located in the depth, odometry)
   and calibrates the benchmark: what the observation alone allows.
 - ``reactive_forward``: the same controller searching with no memory of its way: the search point is set ahead of
-  the current heading every frame (``ReactiveParams.forward_search``). It measures what a search that a policy
+  the current heading every frame (``ReactiveParams.search`` = "ahead"). It measures what a search that a policy
   seeing only its last frames could imitate achieves.
+- ``reactive_farthest``: the same, the search point set every frame along the bearing that the current depth
+  frame shows free farthest (``ReactiveParams.search`` = "farthest"): another memoryless search.
 - ``planner``: privileged: it knows the map and the human's true position and follows the simulator's
   shortest path (``viden.sim.planning``), replanned every half second. The ceiling a scene allows.
 
@@ -19,6 +21,7 @@ which the closed loop calls after each reset.
 
 from __future__ import annotations
 
+import dataclasses
 from functools import partial
 
 import numpy as np
@@ -31,8 +34,9 @@ from viden.deploy.settings import RunnerSettings
 from viden.geometry import to_body
 from viden.sim.planning import plan_path, resample_path, smooth_path
 
-STRAIGHT, REACTIVE, REACTIVE_FORWARD, PLANNER = "straight", "reactive", "reactive_forward", "planner"
-REFERENCES = (STRAIGHT, REACTIVE, REACTIVE_FORWARD, PLANNER)
+STRAIGHT, REACTIVE, PLANNER = "straight", "reactive", "planner"
+REACTIVE_FORWARD, REACTIVE_FARTHEST = "reactive_forward", "reactive_farthest"
+REFERENCES = (STRAIGHT, REACTIVE, REACTIVE_FORWARD, REACTIVE_FARTHEST, PLANNER)
 
 
 def is_reference(checkpoint: str) -> bool:
@@ -55,17 +59,23 @@ def reference_settings(robot, rate_hz: float = 10.0, image_size: tuple[int, int]
     )
 
 
-def reference_policy(name: str, robot):
-    """The reference policy ``name`` (one of :data:`REFERENCES`) for ``robot``."""
+def reference_policy(name: str, robot, params: dict | None = None):
+    """The reference policy ``name`` (one of :data:`REFERENCES`) for ``robot``; ``params``: ``ReactiveParams``
+    overrides of a reactive one (``eval.py checkpoint=reactive 'reference={scan_memory_s:1.0}'``)."""
     makers = {
         STRAIGHT: StraightPolicy.for_robot,
         REACTIVE: ReactivePolicy.for_robot,
-        REACTIVE_FORWARD: partial(ReactivePolicy.for_robot, forward_search=True),
+        REACTIVE_FORWARD: partial(ReactivePolicy.for_robot, search="ahead"),
+        REACTIVE_FARTHEST: partial(ReactivePolicy.for_robot, search="farthest"),
         PLANNER: PlannerPolicy.for_robot,
     }
     if name not in makers:
         raise ValueError(f"unknown reference policy {name!r}; known: {list(REFERENCES)}")
-    return makers[name](robot)
+    if not params:
+        return makers[name](robot)
+    if name not in (REACTIVE, REACTIVE_FORWARD, REACTIVE_FARTHEST):
+        raise ValueError(f"reference policy {name!r} has no parameters; got {params!r}")
+    return makers[name](robot, overrides=dict(params))
 
 
 def _output(full: np.ndarray, settings: RunnerSettings, target: np.ndarray | None = None) -> RunnerOutput:
@@ -130,19 +140,30 @@ class ReactivePolicy:
 
     @classmethod
     def for_robot(
-        cls, robot, rate_hz: float = 10.0, image_size: tuple[int, int] = (96, 96), forward_search: bool = False
+        cls,
+        robot,
+        rate_hz: float = 10.0,
+        image_size: tuple[int, int] = (96, 96),
+        search: str = "kept",
+        overrides: dict | None = None,
     ) -> ReactivePolicy:
         """The controller sized for ``robot``: its footprint, maximum speed and yaw rate, its camera mounting
-        (``forward_search``: ``ReactiveParams.forward_search``, the ``reactive_forward`` row)."""
+        (``search``: ``ReactiveParams.search``; "ahead" is the ``reactive_forward`` row, "farthest" the
+        ``reactive_farthest`` one; ``overrides``: other ``ReactiveParams`` fields, e.g. ``scan_memory_s``)."""
         settings = reference_settings(robot, rate_hz, image_size)
-        params = ReactiveParams(
-            radius=float(robot.radius),
-            max_speed=float(robot.max_lin),
-            max_yaw_rate=float(robot.max_ang),
-            horizon=settings.horizon,
-            dt=settings.frame_dt,
-            forward_search=forward_search,
-        )
+        fields = {
+            "radius": float(robot.radius),
+            "max_speed": float(robot.max_lin),
+            "max_yaw_rate": float(robot.max_ang),
+            "horizon": settings.horizon,
+            "dt": settings.frame_dt,
+            "search": search,
+        }
+        known = {f.name for f in dataclasses.fields(ReactiveParams)} - {"horizon", "dt"}
+        unknown = sorted(set(overrides or {}) - known)
+        if unknown:
+            raise ValueError(f"reactive reference: unknown parameters {unknown}; known: {sorted(known)}")
+        params = ReactiveParams(**{**fields, **(overrides or {})})
         return cls(settings, params, float(robot.camera_height), float(robot.camera_pitch))
 
     def reset(self) -> None:

@@ -264,10 +264,10 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         name, exported = artifact_row(artifact, robot)
         checkpoints, options, metas, names = [artifact], [exported], [{}], [name]
     else:
-        checkpoints, options = runner_rows(checkpoints, cfg.get("runner"), cfg.get("rows"))
+        checkpoints, options = runner_rows(checkpoints, cfg.get("runner"), cfg.get("rows"), cfg.get("reference"))
         metas = [checkpoint_config(c) for c in checkpoints]
         names = [
-            model_name(c, m) + ("" if is_reference(c) else runner_label(o))
+            model_name(c, m) + (reference_label(o) if is_reference(c) else runner_label(o))
             for c, m, o in zip(checkpoints, metas, options)
         ]
     detector = DetectorParams.from_dict(OmegaConf.to_container(cfg.detector) if cfg.get("detector") else None)
@@ -402,7 +402,7 @@ def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def runner_rows(checkpoints: list[str], runner, rows) -> tuple[list[str], list[dict[str, Any]]]:
+def runner_rows(checkpoints: list[str], runner, rows, reference=None) -> tuple[list[str], list[dict[str, Any]]]:
     """Every checkpoint once per runner option set: (checkpoints, options), aligned.
 
     Args:
@@ -410,7 +410,13 @@ def runner_rows(checkpoints: list[str], runner, rows) -> tuple[list[str], list[d
         runner: the ``runner`` config (``conf/runner``), applied to every row.
         rows: a list of option dicts merged over ``runner``, one row each per checkpoint (a reference policy,
             which has no runner, gets one row); empty = one row.
+        reference: the options of the reference policies' rows instead (``ReactiveParams`` overrides of the
+            reactive ones, ``viden.evaluation.reference.reference_policy``); None = none.
     """
+    if isinstance(reference, DictConfig):
+        reference = OmegaConf.to_container(reference, resolve=True)
+    if reference is not None and not isinstance(reference, dict):
+        raise ValueError(f"eval: reference must be a mapping of controller parameters, got {reference!r}")
     base = runner_overrides(runner)
     rows = OmegaConf.to_container(rows, resolve=True) if isinstance(rows, (DictConfig, ListConfig)) else rows
     rows = list(rows or [{}])
@@ -418,8 +424,13 @@ def runner_rows(checkpoints: list[str], runner, rows) -> tuple[list[str], list[d
         if not isinstance(r, dict):
             raise ValueError(f"eval: rows[{i}] must be a mapping of runner options, got {r!r}")
     sets = [_merge(base, r) for r in rows]
-    pairs = [(c, o) for c in checkpoints for o in (sets[:1] if is_reference(c) else sets)]  # references: one row
+    pairs = [(c, o) for c in checkpoints for o in ([dict(reference or {})] if is_reference(c) else sets)]
     return [c for c, _ in pairs], [o for _, o in pairs]
+
+
+def reference_label(options: dict[str, Any]) -> str:
+    """What a reference row's name adds for its options: " (scan_memory_s=1.0)"; "" without any."""
+    return f" ({', '.join(f'{k}={v}' for k, v in sorted(options.items()))})" if options else ""
 
 
 def _backend(checkpoint: str, artifact: Path | None, backend: str) -> str:
