@@ -21,7 +21,7 @@ checkpoint: null
 checkpoints: []
 # The reactive reference rows' own parameters (viden.demos.reactive.ReactiveParams overrides), e.g.
 # 'reference={scan_memory_s:1.0}': how long the controller remembers what it saw.
-reference: {}
+reference: null
 # The suite is the config group conf/suite (levels -> scene generators or paths; see viden.evaluation.suites).
 runs: null            # runs per scene of every level (null = the suite's)
 max_scenes: null      # at most this many scenes per level (null = all)

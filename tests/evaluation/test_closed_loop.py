@@ -106,9 +106,13 @@ def test_reactive_forward_is_the_reactive_controller_searching_ahead_of_its_head
     assert reference_policy("reactive", go2).controller.p.search == "kept"
 
 
-def test_a_reactive_reference_row_takes_its_own_parameters_and_refuses_unknown_ones(go2):
+def test_a_reactive_reference_row_takes_its_own_parameters_and_refuses_unknown_ones(go2, tmp_path):
+    from tests.conftest import compose_config
     from viden.evaluation.reference import reference_policy
     from viden.evaluation.run import reference_label, runner_rows
+
+    cfg = compose_config("eval", ["checkpoint=reactive", "reference={scan_memory_s:1.0}"], tmp_path)
+    assert dict(cfg.reference) == {"scan_memory_s": 1.0}  # the documented command line composes
 
     p = reference_policy("reactive_forward", go2, {"scan_memory_s": 1.0}).controller.p
     assert p.scan_memory_s == 1.0 and p.search == "ahead" and p.radius == pytest.approx(go2.radius)
