@@ -117,6 +117,15 @@ def test_generalization_rows_are_keyed_by_minutes(tiny_ckpt, scene_folder, tmp_p
     assert (out / "finetune.png").stat().st_size > 0
 
 
+def test_the_fine_tuning_curve_takes_rows_with_the_same_minutes(tmp_path):
+    """Two rows at 0 min (two zero-shot models) once made sorting compare their dicts and fail."""
+    from viden.evaluation.plots import finetune_curve
+
+    row = lambda m, r: {"minutes": m, "levels": {"indoor": {"rate": r}}}  # noqa: E731
+    results = {"levels": ["indoor"], "models": {"a": row(0.0, 0.2), "b": row(0.0, 0.6), "c": row(5.0, 0.4)}}
+    assert finetune_curve(results, tmp_path / "f.png").stat().st_size > 0
+
+
 def test_fine_tuning_minutes_from_run_configs(tiny_demo_file):
     from viden.evaluation.run import fine_tuning_minutes
 
@@ -127,6 +136,8 @@ def test_fine_tuning_minutes_from_run_configs(tiny_demo_file):
     assert fine_tuning_minutes(None, [zero, tuned, given], curve=True) == [0.0, 0.4, 10.0]
     assert fine_tuning_minutes(None, [zero], curve=False) == [None]
     assert fine_tuning_minutes([5, None], [zero, tuned], curve=True) == [5.0, None]
+    # a reference policy (reactive) beside them is no point of the curve
+    assert fine_tuning_minutes(None, [zero, {}], curve=True, references=[False, True]) == [0.0, None]
     with pytest.raises(ValueError, match="one entry per checkpoint"):
         fine_tuning_minutes([5], [zero, tuned], curve=True)
 

@@ -53,7 +53,8 @@ def finetune_curve(results: dict[str, Any], path: str | Path) -> Path | None:
 
     Returns None (no figure) when no model has minutes.
     """
-    pts = sorted((m["minutes"], m) for m in results["models"].values() if m.get("minutes") is not None)
+    pts = [(m["minutes"], m) for m in results["models"].values() if m.get("minutes") is not None]
+    pts.sort(key=lambda p: p[0])  # by minutes alone: two rows may share them
     if not pts:
         return None
     levels = results["levels"]

@@ -67,28 +67,34 @@ def demo_minutes(paths: str | list[str]) -> float:
     return round(total / 60.0, 2)
 
 
-def fine_tuning_minutes(minutes: list | None, metas: list[dict], curve: bool) -> list[float | None]:
+def fine_tuning_minutes(
+    minutes: list | None, metas: list[dict], curve: bool, references: list[bool] | None = None
+) -> list[float | None]:
     """Fine-tuning minutes per checkpoint.
 
     Args:
         minutes: given on the command line (one per checkpoint), or None.
         metas: ``checkpoint_config`` of each checkpoint.
         curve: the suite plots a fine-tuning curve (generalization).
+        references: per checkpoint, whether it is a reference policy (none when None).
 
     Returns:
-        Per checkpoint: the given value; else ``finetune.minutes`` of its run config; else, for a run with
-        a ``finetune`` block, the duration of its demo file (``data.path``); else 0 in a curve suite
-        (the zero-shot model) and None otherwise.
+        Per checkpoint: the given value; else None for a reference policy (it was never fine-tuned and is
+        no point of the curve); else ``finetune.minutes`` of its run config; else, for a run with a
+        ``finetune`` block, the duration of its demo file (``data.path``); else 0 in a curve suite (the
+        zero-shot model) and None otherwise.
     """
     if minutes is not None:
         if len(minutes) != len(metas):
             raise ValueError(f"minutes={list(minutes)} must have one entry per checkpoint ({len(metas)})")
         return [None if m is None else float(m) for m in minutes]
     out: list[float | None] = []
-    for meta in metas:
+    for meta, reference in zip(metas, references or [False] * len(metas)):
         config = meta.get("config") or {}
         ft = config.get("finetune")
-        if isinstance(ft, dict) and ft.get("minutes") is not None:
+        if reference:
+            out.append(None)
+        elif isinstance(ft, dict) and ft.get("minutes") is not None:
             out.append(float(ft["minutes"]))
         elif isinstance(ft, dict) and (config.get("data") or {}).get("path"):
             try:
@@ -273,7 +279,8 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     detector = DetectorParams.from_dict(OmegaConf.to_container(cfg.detector) if cfg.get("detector") else None)
     spec = OmegaConf.to_container(cfg.suite, resolve=True) if isinstance(cfg.suite, DictConfig) else str(cfg.suite)
     suite = load_suite(spec, cfg.runs, cfg.max_scenes)
-    minutes = fine_tuning_minutes(None if cfg.minutes is None else list(cfg.minutes), metas, suite.curve)
+    given = None if cfg.minutes is None else list(cfg.minutes)
+    minutes = fine_tuning_minutes(given, metas, suite.curve, [is_reference(c) for c in checkpoints])
     shown = [n if m is None else f"{n} ({m:g} min)" for n, m in zip(names, minutes)]
     labels = row_labels(checkpoints, shown)
     shas = content_ids(checkpoints)
