@@ -162,6 +162,19 @@ def test_a_file_from_another_synthesizer_version_is_made_again(tmp_path, monkeyp
     assert calls == [old] and DemoFile(imported).source == "rosbag: run1.bag"
 
 
+def test_synthesize_with_several_files_is_refused_before_any_file_is_touched(tmp_path):
+    """One data.synth makes one file: with two synthesized files in data.path (an outdoor and an indoor one, as a
+    fine-tuning with replay lists them) it would remake the one made with other options."""
+    outdoor, indoor = tmp_path / "outdoor.h5", tmp_path / "indoor.h5"
+    for path, n in ((outdoor, 3), (indoor, 2)):
+        write_demos(path, [demo(k, "target") for k in range(n)], CAMERA, 10.0, "sim (viden synth v5)")
+    synth = {"n_demos": 2, "seed": 1, "explore_fraction": 0.0, "env": "indoor", "workers": 1}
+    with pytest.raises(ValueError, match=r"data\.synthesize=false"):
+        module([outdoor, indoor], synth=synth, synthesize=True)
+    assert len(DemoFile(outdoor)) == 3 and len(DemoFile(indoor)) == 2  # untouched
+    module([outdoor, indoor], synth=synth, synthesize=False).prepare_data()  # both are read as they are
+
+
 @pytest.fixture
 def fake_synth(monkeypatch):
     """A stand-in synthesizer that records its calls (and would write 8 demos, as experiment=tiny asks)."""

@@ -170,6 +170,12 @@ class DemoDataModule(L.LightningDataModule):
         if synthesize and self.synth is None:
             raise ValueError("data.synthesize is true but data.synth is null: expected the synthesizer's arguments")
         self.synthesize = bool(synthesize)
+        if self.synthesize and len(self.paths) > 1:  # one synth config makes one file; it would remake the others
+            raise ValueError(
+                f"data.synthesize is true with {len(self.paths)} files in data.path "
+                f"({[str(p) for p in self.paths]}): the synthesizer makes one file from data.synth and would remake "
+                "a file of the list that other options made; set data.synthesize=false to train on several files"
+            )
         self.normalizer = Normalizer()
         self.train_set: WindowDataset | None = None
         self.val_set: WindowDataset | None = None
