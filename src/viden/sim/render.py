@@ -90,8 +90,8 @@ def plot_scene(
     for i, tr in enumerate(trajectories or []):
         tr = np.asarray(tr)
         ax.plot(tr[:, 0], tr[:, 1], lw=1.5, label=labels[i] if labels else None)
-    if labels:
-        ax.legend(fontsize=7, loc="upper right")
+    if labels:  # beside the arena, not over it (an evaluation of several models draws 25 paths or more)
+        ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1.0), borderaxespad=0.0)
     ax.set_xlim(x0 - 0.3, x1 + 0.3)
     ax.set_ylim(y0 - 0.3, y1 + 0.3)
     ax.set_aspect("equal")
