@@ -125,6 +125,8 @@ def test_a_reactive_reference_row_takes_its_own_parameters_and_refuses_unknown_o
     assert ckpts == ["reactive", "a.ckpt", "a.ckpt"] and options[0] == {"scan_memory_s": 1.0}
     assert options[2]["candidates"] == 8 and "scan_memory_s" not in options[1]
     assert reference_label(options[0]) == " (scan_memory_s=1.0)" and reference_label({}) == ""
+    with pytest.raises(ValueError, match="no checkpoint is one"):  # would be ignored: refused instead
+        runner_rows(["a.ckpt"], None, [], {"scan_memory_s": 1.0})
 
 
 @pytest.mark.parametrize("name", ["reactive", "planner"])

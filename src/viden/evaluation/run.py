@@ -40,7 +40,7 @@ from viden.evaluation.policies import (
     model_name,
     row_labels,
 )
-from viden.evaluation.reference import is_reference
+from viden.evaluation.reference import is_reference, reference_policy
 from viden.evaluation.report import markdown, merge_results, summarize, write_results
 from viden.evaluation.suites import Suite, load_suite, make_trials
 from viden.evaluation.viewer import log_result, send_layout
@@ -271,6 +271,9 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         checkpoints, options, metas, names = [artifact], [exported], [{}], [name]
     else:
         checkpoints, options = runner_rows(checkpoints, cfg.get("runner"), cfg.get("rows"), cfg.get("reference"))
+        for c, o in zip(checkpoints, options):
+            if is_reference(c) and o:
+                reference_policy(c, robot, o)  # unknown or bad parameters fail here, before any trial
         metas = [checkpoint_config(c) for c in checkpoints]
         names = [
             model_name(c, m) + (reference_label(o) if is_reference(c) else runner_label(o))
@@ -424,6 +427,8 @@ def runner_rows(checkpoints: list[str], runner, rows, reference=None) -> tuple[l
         reference = OmegaConf.to_container(reference, resolve=True)
     if reference is not None and not isinstance(reference, dict):
         raise ValueError(f"eval: reference must be a mapping of controller parameters, got {reference!r}")
+    if reference and not any(is_reference(c) for c in checkpoints):
+        raise ValueError(f"eval: reference={reference} sets a reference policy's parameters, but no checkpoint is one")
     base = runner_overrides(runner)
     rows = OmegaConf.to_container(rows, resolve=True) if isinstance(rows, (DictConfig, ListConfig)) else rows
     rows = list(rows or [{}])
