@@ -5,10 +5,12 @@ z up), turned by the camera's pitch (REP-103: positive = nose down) into the bod
 camera's height above the floor. Pixels whose point lies between ``min_height`` and ``max_height`` above the
 floor are obstacles (the floor itself and overhangs above the robot are not); per image column the nearest
 one is kept, like one beam of a laser scan. :func:`free_distance` then tells how far a circular footprint can
-move along each heading before it touches a scan point.
+move along each heading before it touches a scan point, and :func:`path_clearance` how near a path passes to one.
 
-Used by the reactive controller (``viden.demos.reactive``: the demonstrator and the classical baseline) and
-free of any simulator or network code, so that a robot can run it on its own depth stream.
+Used by the reactive controller (``viden.demos.reactive``: the demonstrator and the classical baseline), the
+runner's candidate selection (``viden.deploy.selection``) and the training sampler that draws windows passing near
+an obstacle more often (``viden.data.datamodule``), and free of any simulator or network code, so that a robot
+can run it on its own depth stream.
 """
 
 from __future__ import annotations
@@ -87,3 +89,26 @@ def free_distance(points: np.ndarray, headings: np.ndarray, radius: float, max_r
     reach = along - np.sqrt(np.maximum(radius * radius - side * side, 0.0))
     dist = np.where(hit, np.maximum(reach, 0.0), max_range).min(axis=1)
     return np.minimum(dist, max_range)
+
+
+def path_clearance(paths: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(K,) the smallest distance from each path (the polyline origin -> its (n, 2) waypoints) to any point.
+
+    Args:
+        paths: (K, n, 2) body-frame positions.
+        points: (N, 2) obstacle points.
+
+    Returns:
+        (K,) metres; inf without points.
+    """
+    paths = np.asarray(paths, np.float64)
+    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    if not len(pts):
+        return np.full(paths.shape[0], np.inf)
+    start = np.concatenate([np.zeros((paths.shape[0], 1, 2)), paths[:, :-1]], axis=1)  # (K, n, 2)
+    seg = paths - start
+    rel = pts[None, None] - start[:, :, None]  # (K, n, N, 2)
+    length2 = np.maximum((seg**2).sum(-1), 1e-12)[..., None]  # (K, n, 1)
+    t = np.clip((rel * seg[:, :, None]).sum(-1) / length2, 0.0, 1.0)
+    nearest = start[:, :, None] + t[..., None] * seg[:, :, None]
+    return np.sqrt(((pts[None, None] - nearest) ** 2).sum(-1)).min(axis=(1, 2))

@@ -234,3 +234,28 @@ def test_turning_windows_are_drawn_more_often(tmp_path):
     assert len(drawn) == len(w)  # an epoch still has one draw per window
     with pytest.raises(ValueError, match="turn_weight"):
         module(path, turn_weight=-1.0)
+
+
+def test_windows_passing_near_an_obstacle_are_drawn_more_often(tmp_path):
+    """A demo walking at 0.05 m per frame towards a wall 1 m ahead (constant depth: a fronto-parallel plane) and
+    one walking at 0.09 m per frame with the wall 5 m ahead. The label path of the window at t ends n = min(8,
+    23 - t) steps on; its clearance is the distance from that end to the nearest scan point, the wall point of the
+    column nearest the axis: (d - n v) ahead and 0.5 d / fx = d / 8 aside."""
+    path = tmp_path / "walls.h5"
+    write_demos(path, [demo(0, "target"), demo(4, "target")], CAMERA, 10.0, "test")
+    dm = module(path, val_fraction=0.0, explore_fraction=None, near_weight=2.0, near_clearance=0.7)
+    dm.setup("fit")
+    refs = [dm.train_set.sample_ref(i) for i in range(len(dm.train_set))]
+    t = np.array([r[1] for r in refs])
+    wall = np.array([1.0 if r[0][1] == "target00" else 5.0 for r in refs])
+    speed = np.where(wall == 1.0, 0.05, 0.09)
+    n = np.minimum(8, 23 - t)
+    expected = np.hypot(wall - n * speed, wall / 8)
+    np.testing.assert_allclose(dm.train_set.clearances(camera_height=0.4), expected, atol=1e-6)
+    weights = dm.sample_weights().numpy()
+    np.testing.assert_allclose(weights, np.where(expected < 0.7, 3.0, 1.0))
+    assert 0 < (weights > 1).sum() < (wall == 1.0).sum()  # the near wall's late windows stop short of 0.7 m
+    drawn = sum(len(b[keys.WAYPOINTS]) for b in dm.train_dataloader())
+    assert drawn == len(weights)  # an epoch still has one draw per window
+    with pytest.raises(ValueError, match="near_clearance"):
+        module(path, near_clearance=-0.1)

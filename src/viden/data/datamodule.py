@@ -114,6 +114,12 @@ class DemoDataModule(L.LightningDataModule):
             step 16) are drawn ``1 + turn_weight`` times as often (sampling with replacement; 0 = plain
             shuffling). The windows that go around something are a minority of every walk.
         turn_threshold: metres.
+        near_weight: beyond the paper, NavDP-style: training windows whose label passes within ``near_clearance``
+            metres of an obstacle point of the window's current depth frame (:meth:`WindowDataset.clearances`
+            over 16 steps) are drawn ``near_weight`` more times as often (added to the turning weight; 0 = off).
+            Where an obstacle is close, the label's exact line matters most, and such windows are a minority.
+        near_clearance: metres.
+        near_camera_height: metres above the floor of demos without a ``camera_height`` attribute.
         synthesize: ``path`` is the synthesizer's cache (``data=sim``): make it with ``synth`` when missing or
             written by another synthesizer version. False (``data=h5``): the file is the user's, never written.
     """
@@ -144,6 +150,9 @@ class DemoDataModule(L.LightningDataModule):
         synthesize: bool = False,
         turn_weight: float = 0.0,
         turn_threshold: float = 0.3,
+        near_weight: float = 0.0,
+        near_clearance: float = 0.6,
+        near_camera_height: float = 0.4,
     ):
         super().__init__()
         self.paths = [Path(p) for p in ([path] if isinstance(path, (str, Path)) else path)]
@@ -167,6 +176,13 @@ class DemoDataModule(L.LightningDataModule):
         if turn_weight < 0 or turn_threshold < 0:
             raise ValueError(f"turn_weight and turn_threshold must be >= 0, got {turn_weight}, {turn_threshold}")
         self.turn_weight, self.turn_threshold = float(turn_weight), float(turn_threshold)
+        for name, value in (("near_weight", near_weight), ("near_clearance", near_clearance)):
+            if not value >= 0:
+                raise ValueError(f"data.{name} must be >= 0, got {value}")
+        if not near_camera_height > 0:
+            raise ValueError(f"data.near_camera_height must be > 0 (metres), got {near_camera_height}")
+        self.near_weight, self.near_clearance = float(near_weight), float(near_clearance)
+        self.near_camera_height = float(near_camera_height)
         if synthesize and self.synth is None:
             raise ValueError("data.synthesize is true but data.synth is null: expected the synthesizer's arguments")
         self.synthesize = bool(synthesize)
@@ -179,6 +195,7 @@ class DemoDataModule(L.LightningDataModule):
         self.normalizer = Normalizer()
         self.train_set: WindowDataset | None = None
         self.val_set: WindowDataset | None = None
+        self._weights: torch.Tensor | None = None
 
     def prepare_data(self) -> None:
         """Makes missing (or stale) files of the synthesizer's cache; a missing file the user named is an error."""
@@ -301,15 +318,31 @@ class DemoDataModule(L.LightningDataModule):
         turning = waypoints[:, step, 1].abs() > self.turn_threshold
         return 1.0 + self.turn_weight * turning.double()
 
-    def train_dataloader(self) -> DataLoader:
-        sampler = None
+    def sample_weights(self) -> torch.Tensor:
+        """(N,) sampling weight of every training window: :meth:`turn_weights` plus ``near_weight`` where the label
+        passes within ``near_clearance`` of what the window's depth shows."""
+        weights = self.turn_weights()
         if self.turn_weight > 0:
-            weights = self.turn_weights()
             share = float((weights > 1).double().mean())
             msg = "turning windows (%.0f %% of %d) drawn %.1fx as often"
             log.info(msg, 100 * share, len(weights), 1 + self.turn_weight)
+        if self.near_weight > 0:
+            clearance = self.train_set.clearances(camera_height=self.near_camera_height)
+            near = torch.from_numpy(clearance < self.near_clearance)
+            log.info(
+                "windows passing within %.2f m of an obstacle (%.0f %% of %d): sampling weight + %.1f",
+                self.near_clearance, 100 * float(near.double().mean()), len(near), self.near_weight,
+            )  # fmt: skip
+            weights = weights + self.near_weight * near.double()
+        return weights
+
+    def train_dataloader(self) -> DataLoader:
+        sampler = None
+        if self.turn_weight > 0 or self.near_weight > 0:
+            if self._weights is None:  # the clearances read every frame once: kept for the following epochs
+                self._weights = self.sample_weights()
             generator = torch.Generator().manual_seed(self.seed)
-            sampler = WeightedRandomSampler(weights, len(weights), replacement=True, generator=generator)
+            sampler = WeightedRandomSampler(self._weights, len(self._weights), replacement=True, generator=generator)
         return self._loader(self.train_set, shuffle=True, sampler=sampler)
 
     def val_dataloader(self) -> DataLoader | list:

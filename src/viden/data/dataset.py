@@ -26,6 +26,7 @@ from viden.data.depth import normalize_depth, resize_depth
 from viden.data.track import DemoTrack
 from viden.data.windows import WindowConfig, default_gaps, label_waypoints, make_window, window_starts
 from viden.demofile.file import DemoFile
+from viden.scan import depth_scan, path_clearance
 
 log = logging.getLogger(__name__)
 
@@ -210,3 +211,41 @@ class WindowDataset(Dataset):
         if not wps:
             return torch.zeros(0, h, 3), torch.zeros(0, h)
         return torch.from_numpy(np.concatenate(wps)), torch.from_numpy(np.concatenate(masks))
+
+    def clearances(
+        self,
+        steps: int = 16,
+        camera_height: float = 0.4,
+        min_height: float = 0.1,
+        max_height: float = 1.5,
+    ) -> np.ndarray:
+        """How near each window's label passes to what its current depth frame shows (NavDP's proximity).
+
+        The current frame (at the file's resolution) becomes a floor-plan scan (:func:`viden.scan.depth_scan`,
+        camera pitch 0 as hand-held demos are walked); the label's first ``steps`` real waypoints are a polyline
+        from the camera, and the result is its smallest distance to a scan point (:func:`viden.scan.path_clearance`).
+
+        Args:
+            steps: label steps of the path (16 = 1.6 s at 10 Hz).
+            camera_height: metres above the floor, for demos without a ``camera_height`` attribute (the
+                synthesizer writes each demo's mean height; imported recordings have none).
+            min_height, max_height: the band above the floor that counts as an obstacle (m).
+
+        Returns:
+            (N,) float64 metres in dataset order; inf where the frame shows nothing in the band.
+        """
+        waypoints, mask = self.labels()
+        waypoints, mask = waypoints.numpy(), mask.numpy()
+        out = np.full(len(self), np.inf)
+        for k, (i, did) in enumerate(self.demos):
+            rows = np.flatnonzero(self._demo == k)
+            if not len(rows):
+                continue
+            f = self._files()[i]
+            height = float(f.meta(did).get("camera_height", camera_height))
+            depth = f.depth_frames(did, self._t[rows])
+            for r, frame in zip(rows, depth):
+                n = max(1, int(mask[r, :steps].sum()))
+                points = depth_scan(frame, f.camera, height, 0.0, min_height, max_height)
+                out[r] = path_clearance(waypoints[r : r + 1, :n, :2], points)[0]
+        return out

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from viden.geometry import to_body, to_world
-from viden.scan import depth_scan
+from viden.scan import depth_scan, path_clearance
 
 
 def _check(name: str, values: dict[str, bool], obj) -> None:
@@ -201,29 +201,6 @@ def points_in_polygon(points: np.ndarray, polygon: np.ndarray) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         at = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
     return ((crosses & (x < at)).sum(axis=1) % 2) == 1
-
-
-def path_clearance(paths: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(K,) the smallest distance from each path (the polyline origin -> its (n, 2) waypoints) to any point.
-
-    Args:
-        paths: (K, n, 2) body-frame positions.
-        points: (N, 2) obstacle points.
-
-    Returns:
-        (K,) metres; inf without points.
-    """
-    paths = np.asarray(paths, np.float64)
-    pts = np.asarray(points, np.float64).reshape(-1, 2)
-    if not len(pts):
-        return np.full(paths.shape[0], np.inf)
-    start = np.concatenate([np.zeros((paths.shape[0], 1, 2)), paths[:, :-1]], axis=1)  # (K, n, 2)
-    seg = paths - start
-    rel = pts[None, None] - start[:, :, None]  # (K, n, N, 2)
-    length2 = np.maximum((seg**2).sum(-1), 1e-12)[..., None]  # (K, n, 1)
-    t = np.clip((rel * seg[:, :, None]).sum(-1) / length2, 0.0, 1.0)
-    nearest = start[:, :, None] + t[..., None] * seg[:, :, None]
-    return np.sqrt(((pts[None, None] - nearest) ** 2).sum(-1)).min(axis=(1, 2))
 
 
 def retime(waypoints: np.ndarray, ratio: float) -> np.ndarray:
