@@ -24,7 +24,7 @@ normalizer_windows: 20000
 turn_weight: 0.0            # windows whose label turns away (> turn_threshold m at step 16) drawn 1 + this as often
 turn_threshold: 0.3
 near_weight: 0.0            # beyond the paper: windows whose label passes within near_clearance m of the depth's
-near_clearance: 0.6         #   obstacle points get this much more sampling weight (NavDP's proximity; 0 = off)
+near_clearance: 1.0         #   obstacle points get this much more sampling weight (NavDP's proximity; 0 = off)
 near_camera_height: 0.4     # m above the floor, for demos without a camera_height attribute (imported recordings)
 augment:
   _target_: viden.data.augment.Augment

@@ -259,3 +259,18 @@ def test_windows_passing_near_an_obstacle_are_drawn_more_often(tmp_path):
     assert drawn == len(weights)  # an epoch still has one draw per window
     with pytest.raises(ValueError, match="near_clearance"):
         module(path, near_clearance=-0.1)
+
+
+def test_the_persons_own_body_is_not_an_obstacle_of_the_clearance(tmp_path):
+    """The same 1 m wall, now with the person detected on it at (1, 0): the scan points within 0.6 m of the person
+    (the four middle columns, |y| = 0.125 and 0.375) are its body, and the nearest obstacle left is at |y| = 0.625."""
+    walk = demo(0, "target")
+    on_wall = Demo("person", walk.depth, walk.pose, np.tile(np.float32([[1.0, 0.0]]), (24, 1)), walk.target_visible,
+                   walk.stamp)  # fmt: skip
+    path = tmp_path / "person.h5"
+    write_demos(path, [on_wall], CAMERA, 10.0, "test")
+    dm = module(path, val_fraction=0.0, explore_fraction=None)
+    dm.setup("fit")
+    t = np.array([dm.train_set.sample_ref(i)[1] for i in range(len(dm.train_set))])
+    n = np.minimum(8, 23 - t)
+    np.testing.assert_allclose(dm.train_set.clearances(), np.hypot(1.0 - 0.05 * n, 0.625), atol=1e-6)

@@ -116,8 +116,9 @@ class DemoDataModule(L.LightningDataModule):
         turn_threshold: metres.
         near_weight: beyond the paper, NavDP-style: training windows whose label passes within ``near_clearance``
             metres of an obstacle point of the window's current depth frame (:meth:`WindowDataset.clearances`
-            over 16 steps) are drawn ``near_weight`` more times as often (added to the turning weight; 0 = off).
-            Where an obstacle is close, the label's exact line matters most, and such windows are a minority.
+            over 16 steps, the person's own body left out) get ``near_weight`` added to their sampling weight (0 =
+            off). Where an obstacle is close the label's exact line matters most, and such windows are a minority:
+            15 % of the default synthesized demos' windows pass within 1 m, 2 % within 0.6 m.
         near_clearance: metres.
         near_camera_height: metres above the floor of demos without a ``camera_height`` attribute.
         synthesize: ``path`` is the synthesizer's cache (``data=sim``): make it with ``synth`` when missing or
@@ -151,7 +152,7 @@ class DemoDataModule(L.LightningDataModule):
         turn_weight: float = 0.0,
         turn_threshold: float = 0.3,
         near_weight: float = 0.0,
-        near_clearance: float = 0.6,
+        near_clearance: float = 1.0,
         near_camera_height: float = 0.4,
     ):
         super().__init__()

@@ -218,18 +218,22 @@ class WindowDataset(Dataset):
         camera_height: float = 0.4,
         min_height: float = 0.1,
         max_height: float = 1.5,
+        target_clearance: float = 0.6,
     ) -> np.ndarray:
         """How near each window's label passes to what its current depth frame shows (NavDP's proximity).
 
         The current frame (at the file's resolution) becomes a floor-plan scan (:func:`viden.scan.depth_scan`,
-        camera pitch 0 as hand-held demos are walked); the label's first ``steps`` real waypoints are a polyline
-        from the camera, and the result is its smallest distance to a scan point (:func:`viden.scan.path_clearance`).
+        camera pitch 0 as hand-held demos are walked); points within ``target_clearance`` of the frame's detected
+        target are the person's body and are dropped (a walk ends next to the person), as the runner's candidate
+        selection does. The label's first ``steps`` real waypoints are a polyline from the camera, and the result
+        is its smallest distance to a scan point (:func:`viden.scan.path_clearance`).
 
         Args:
             steps: label steps of the path (16 = 1.6 s at 10 Hz).
             camera_height: metres above the floor, for demos without a ``camera_height`` attribute (the
                 synthesizer writes each demo's mean height; imported recordings have none).
             min_height, max_height: the band above the floor that counts as an obstacle (m).
+            target_clearance: metres.
 
         Returns:
             (N,) float64 metres in dataset order; inf where the frame shows nothing in the band.
@@ -244,8 +248,11 @@ class WindowDataset(Dataset):
             f = self._files()[i]
             height = float(f.meta(did).get("camera_height", camera_height))
             depth = f.depth_frames(did, self._t[rows])
-            for r, frame in zip(rows, depth):
+            track = self.tracks[k]
+            for r, t, frame in zip(rows, self._t[rows], depth):
                 n = max(1, int(mask[r, :steps].sum()))
                 points = depth_scan(frame, f.camera, height, 0.0, min_height, max_height)
+                if track.seen[t] and len(points):
+                    points = points[np.hypot(*(points - track.target[t]).T) > target_clearance]
                 out[r] = path_clearance(waypoints[r : r + 1, :n, :2], points)[0]
         return out
