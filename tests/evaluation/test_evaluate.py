@@ -105,6 +105,8 @@ def test_offline_ablations_score_the_same_windows(run_ckpt, tmp_path, helpers):
     assert m["ablations"]["no_targets"]["ade"] != m["ade"]  # the same noise: only the inputs differ
     text = (out / "results.md").read_text()
     assert "Input ablations" in text and "| depth_mirrored | no_targets |" in text
+    ceiling = m["ade_plan_mirrored"]
+    assert f"| {m['ablations']['depth_mirrored']['ade']:.3f} (" in text and f"| {ceiling:.3f} (" in text
     with pytest.raises(ValueError, match=r"offline\.ablations: unknown \['depth'\]"):
         _eval(helpers, tmp_path / "bad", f"checkpoint={run_ckpt}", "suite=offline", "offline.ablations=[depth]")
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from types import SimpleNamespace
 
+import numpy as np
 import pytest
 import torch
 from torch import nn
@@ -109,3 +110,21 @@ def test_ablations_take_away_exactly_one_input_and_leave_the_batch_alone():
     assert ablate(obs, None) == obs
     with pytest.raises(ValueError, match="unknown ablation 'depth'"):
         ablate(obs, "depth")
+
+
+def test_a_straight_label_leaves_no_room_for_the_mirror(tiny_demo_file):
+    """Standing 0.3 m to the left of a straight walk: the plan mirrored stands 0.3 m to the right, as far from the
+    label, so the ceiling of ``depth_mirrored`` is the real ADE itself: mean over k = 1..8 of hypot(0.08 k, 0.3)."""
+
+    class StandAside(StandStill):
+        def predict(self, obs, num_steps=None, noise=None):
+            action = super().predict(obs)
+            action[..., 0, 1] = 0.3  # per-step displacements: one 0.3 m step aside, then none
+            return action
+
+    m = offline_metrics(StandAside(), {}, [tiny_demo_file], [(0, "demo_001")], steps=8, max_windows=None)
+    expected = float(np.mean(np.hypot(0.08 * np.arange(1, 9), 0.3)))
+    assert m["ade"] == pytest.approx(expected, abs=1e-5)
+    assert m["ade_plan_mirrored"] == pytest.approx(expected, abs=1e-5)
+    assert "ade_plan_mirrored" not in offline_metrics(StandAside(), {}, [tiny_demo_file], [(0, "demo_001")],
+                                                      steps=8, ablation="goal_masked")  # fmt: skip

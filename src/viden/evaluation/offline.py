@@ -14,6 +14,11 @@ the target unseen and the goal masked, as it would on the robot.
 Input ablations (``ablation=``, :data:`ABLATIONS`) score the same windows with one part of the observation
 taken away, which shows what a policy relies on: a policy whose ADE does not change when its depth is
 swapped for another window's, or mirrored, does not read the depth.
+
+How far mirroring the depth *can* move the ADE depends on the labels: a window that goes straight has the same
+label mirrored. The real-input run also scores its own plans mirrored left-right (``ade_plan_mirrored``): what
+``depth_mirrored`` would give for a policy whose plan mirrors with its depth and ignores the (unmirrored) targets
+and goal, the most that the depth's laterality can move this policy's ADE on these windows.
 """
 
 from __future__ import annotations
@@ -163,7 +168,8 @@ def offline_metrics(
         ablation: score with this part of the observation taken away (:func:`ablate`); None = the real inputs.
 
     Returns:
-        ``{"windows", "demos", "ade", "fde", "heading_deg", "steps"}`` (means over windows).
+        ``{"windows", "demos", "ade", "fde", "heading_deg", "steps"}`` (means over windows), and with the real
+        inputs ``ade_plan_mirrored``: the ADE of the same plans mirrored left-right (see the module's docstring).
     """
     if ablation is not None and ablation not in ABLATIONS:
         raise ValueError(f"offline: unknown ablation {ablation!r}; expected one of {list(ABLATIONS)}")
@@ -193,21 +199,24 @@ def offline_metrics(
         idx = np.unique(np.linspace(0, len(ds) - 1, max_windows).round().astype(int))
     steps = int(pc.horizon) if steps is None else min(int(steps), int(pc.horizon))
     gen = torch.Generator().manual_seed(seed)
-    errs: dict[str, list[torch.Tensor]] = {"ade": [], "fde": [], "heading": []}
+    errs: dict[str, list[torch.Tensor]] = {"ade": [], "fde": [], "heading": [], "ade_plan_mirrored": []}
+    mirror = torch.tensor([1.0, -1.0, -1.0])  # (x, y, yaw) -> (x, -y, -yaw)
     for start in range(0, len(idx), batch_size):
         items = [ds[int(i)] for i in idx[start : start + batch_size]]
         batch = {k: torch.stack([it[k] for it in items]) for k in items[0]}
         obs = ablate({k: batch[k] for k in keys.OBSERVATION_KEYS}, ablation)
         noise = torch.randn(len(items), int(pc.horizon), 4, generator=gen)
         pred = policy.normalizer.unnormalize(policy.predict(obs, num_steps=num_steps, noise=noise))
-        e = trajectory_errors(pred[:, :steps], batch[keys.WAYPOINTS][:, :steps], batch[keys.WAYPOINTS_MASK][:, :steps])
+        true, mask = batch[keys.WAYPOINTS][:, :steps], batch[keys.WAYPOINTS_MASK][:, :steps]
+        e = trajectory_errors(pred[:, :steps], true, mask)
+        e["ade_plan_mirrored"] = trajectory_errors(pred[:, :steps] * mirror, true, mask)["ade"]
         for k, v in e.items():
             errs[k].append(v)
     cat = {k: torch.cat(v) for k, v in errs.items()}
     mean = {k: float(torch.nanmean(v)) for k, v in cat.items()}
     n_demos = len({ds.sample_ref(int(i))[0] for i in idx})
     log.info("offline: %d windows of %d demos: ADE %.3f m, FDE %.3f m", len(idx), n_demos, mean["ade"], mean["fde"])
-    return {
+    out = {
         "windows": len(idx),
         "demos": n_demos,
         "steps": steps,
@@ -215,3 +224,6 @@ def offline_metrics(
         "fde": mean["fde"],
         "heading_deg": math.degrees(mean["heading"]),
     }
+    if ablation is None:
+        out["ade_plan_mirrored"] = mean["ade_plan_mirrored"]
+    return out

@@ -139,6 +139,17 @@ def markdown(results: dict[str, Any]) -> str:
 
             rows = [[lab, pair(o), *(pair(o["ablations"][a]) for a in names)] for lab, o in ablated]
             lines += _table(["Model", "real inputs", *names], rows)
+            if "depth_mirrored" in names and all("ade_plan_mirrored" in o for _, o in ablated):
+
+                def rise(a: float, o: dict) -> str:
+                    return f"{a:.3f} ({100 * (a / o['ade'] - 1):+.1f} %)"
+
+                rows = [
+                    [lab, rise(o["ablations"]["depth_mirrored"]["ade"], o), rise(o["ade_plan_mirrored"], o)]
+                    for lab, o in ablated
+                ]
+                lines += ["", "Mirrored depth against its ceiling: the real plans mirrored (ADE in m):", ""]
+                lines += _table(["Model", "depth_mirrored", "plans mirrored"], rows)
         return "\n".join(lines) + "\n"
     curve = any(m.get("minutes") is not None for m in models.values())
     head = ["Model", *(["fine-tuning (min)"] if curve else []), *levels]
