@@ -112,3 +112,11 @@ def path_clearance(paths: np.ndarray, points: np.ndarray) -> np.ndarray:
     t = np.clip((rel * seg[:, :, None]).sum(-1) / length2, 0.0, 1.0)
     nearest = start[:, :, None] + t[..., None] * seg[:, :, None]
     return np.sqrt(((pts[None, None] - nearest) ** 2).sum(-1)).min(axis=(1, 2))
+
+
+def without_target(points: np.ndarray, target: np.ndarray | None, clearance: float) -> np.ndarray:
+    """``points`` (N, 2) without those within ``clearance`` of ``target`` (x, y): the person's own body, which
+    the depth shows as an obstacle where a walk ends next to it. ``target`` None returns the points as they are."""
+    if target is None or not len(points):
+        return points
+    return points[np.hypot(*(points - np.asarray(target, np.float64)[:2]).T) > clearance]

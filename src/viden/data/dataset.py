@@ -26,7 +26,7 @@ from viden.data.depth import normalize_depth, resize_depth
 from viden.data.track import DemoTrack
 from viden.data.windows import WindowConfig, default_gaps, label_waypoints, make_window, window_starts
 from viden.demofile.file import DemoFile
-from viden.scan import depth_scan, path_clearance
+from viden.scan import depth_scan, path_clearance, without_target
 
 log = logging.getLogger(__name__)
 
@@ -252,7 +252,6 @@ class WindowDataset(Dataset):
             for r, t, frame in zip(rows, self._t[rows], depth):
                 n = max(1, int(mask[r, :steps].sum()))
                 points = depth_scan(frame, f.camera, height, 0.0, min_height, max_height)
-                if track.seen[t] and len(points):
-                    points = points[np.hypot(*(points - track.target[t]).T) > target_clearance]
+                points = without_target(points, track.target[t] if track.seen[t] else None, target_clearance)
                 out[r] = path_clearance(waypoints[r : r + 1, :n, :2], points)[0]
         return out

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from viden.geometry import to_body, to_world
-from viden.scan import depth_scan, path_clearance
+from viden.scan import depth_scan, path_clearance, without_target
 
 
 def _check(name: str, values: dict[str, bool], obj) -> None:
@@ -265,9 +265,7 @@ def obstacle_points(
     """(N, 2) body-frame obstacle points of one depth frame (metres at the camera's resolution), the target's body
     (points within ``params.target_clearance`` of ``target``) removed."""
     pts = depth_scan(depth_m, camera, camera_height, camera_pitch, params.min_height, params.max_height)
-    if target is not None and len(pts):
-        pts = pts[np.hypot(*(pts - np.asarray(target, np.float64)[:2]).T) > params.target_clearance]
-    return pts
+    return without_target(pts, target, params.target_clearance)
 
 
 # ---- choosing -----------------------------------------------------------------------------------------------------
