@@ -118,7 +118,7 @@ class DemoDataModule(L.LightningDataModule):
             metres of an obstacle point of the window's current depth frame (:meth:`WindowDataset.clearances`
             over 16 steps, the person's own body left out) get ``near_weight`` added to their sampling weight (0 =
             off). Where an obstacle is close the label's exact line matters most, and such windows are a minority:
-            15 % of the default synthesized demos' windows pass within 1 m, 2 % within 0.6 m.
+            11-13 % of the training windows of the default 300 synthesized demos pass within 1 m.
         near_clearance: metres.
         near_camera_height: metres above the floor of demos without a ``camera_height`` attribute.
         synthesize: ``path`` is the synthesizer's cache (``data=sim``): make it with ``synth`` when missing or
