@@ -11,7 +11,10 @@ import torch
 from torch import nn
 
 from viden import keys
+from viden.camera import Intrinsics
 from viden.data.normalize import Normalizer
+from viden.demofile.demo import Demo
+from viden.demofile.file import write_demos
 from viden.evaluation.offline import ABLATIONS, ablate, held_out_demos, offline_metrics, trajectory_errors
 from viden.models.io import load_policy
 
@@ -128,3 +131,25 @@ def test_a_straight_label_leaves_no_room_for_the_mirror(tiny_demo_file):
     assert m["ade_plan_mirrored"] == pytest.approx(expected, abs=1e-5)
     assert "ade_plan_mirrored" not in offline_metrics(StandAside(), {}, [tiny_demo_file], [(0, "demo_001")],
                                                       steps=8, ablation="goal_masked")  # fmt: skip
+
+
+def test_a_label_that_drifts_left_is_farther_from_the_mirrored_plan(tmp_path):
+    """A walk drifting left at 0.06 m per frame both ways (yaw 0): label step k is (0.06 k, 0.06 k). Standing 0.3 m to
+    the left scores mean hypot(0.06 k, 0.06 k - 0.3); the plan mirrored, 0.3 m to the right, mean
+    hypot(0.06 k, 0.06 k + 0.3) over k = 1..8."""
+    T = 30
+    pose = np.stack([0.06 * np.arange(T), 0.06 * np.arange(T), np.zeros(T)], -1)
+    drift = Demo("drift", np.full((T, 32, 32), 3.0, np.float32), pose, np.full((T, 2), np.nan, np.float32),
+                 np.zeros(T, bool), np.arange(T) / 10.0)  # fmt: skip
+    write_demos(tmp_path / "drift.h5", [drift], Intrinsics.zed_mini(32, 32), 10.0, "test")
+
+    class StandAside(StandStill):
+        def predict(self, obs, num_steps=None, noise=None):
+            action = super().predict(obs)
+            action[..., 0, 1] = 0.3
+            return action
+
+    m = offline_metrics(StandAside(), {}, [tmp_path / "drift.h5"], None, steps=8, max_windows=None)
+    k = 0.06 * np.arange(1, 9)
+    assert m["ade"] == pytest.approx(float(np.mean(np.hypot(k, k - 0.3))), abs=1e-5)
+    assert m["ade_plan_mirrored"] == pytest.approx(float(np.mean(np.hypot(k, k + 0.3))), abs=1e-5)
