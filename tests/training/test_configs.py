@@ -30,6 +30,25 @@ def test_variants_are_overrides_of_viden(compose_train, tmp_path):
     assert base.token_dim == simple.token_dim == 256
 
 
+def test_experiment_cpu_trains_the_viden_with_three_simplified_settings(compose_train, tmp_path):
+    """experiment=cpu picks model=viden_cpu (memory kept; kappa 0, p_m 0.5, no target dropout); a model= choice
+    on the command line still wins, so the Table I sweep under experiment=cpu trains the paper's ViDEN settings."""
+
+    def cfg(*extra):
+        return compose_train(tmp_path, ["experiment=cpu", "data=h5", "data.path=x.h5", *extra])
+
+    ours, paper, simple = cfg(), cfg("model=viden"), cfg("model=viden_simplified")
+    for c, want in [(ours, (True, 0.5, 0.0, 0.0)), (paper, (True, 0.7, 0.5, 0.2)), (simple, (False, 0.5, 0.0, 0.0))]:
+        m = c.model.config
+        assert (m.use_memory, m.goal_mask_prob, m.target_dropout, c.data.explore_fraction) == want
+    assert ours.model.config.token_dim == paper.model.config.token_dim == 128  # experiment=quick's network
+    # the measured run (simplified ViDEN with the memory token back) is experiment=cpu's configuration
+    again = cfg("model=viden_simplified", "model.config.use_memory=true")
+    assert again.model == ours.model and again.data == ours.data
+    baseline = cfg("model=bc_convmlp")
+    assert instantiate(baseline.model, _convert_="all").config.context == baseline.data.context
+
+
 def test_trainer_configs(compose_train, tmp_path):
     ddp = compose_train(tmp_path, ["trainer=ddp", "data=h5", "data.path=x.h5"]).trainer
     assert ddp.strategy._target_ == "lightning.pytorch.strategies.DDPStrategy" and ddp.sync_batchnorm
