@@ -16,7 +16,8 @@ Side by side in one run, each ``PolicyRunner.step`` on the same random frames wi
   instead of back to back: threads asleep and caches cooled between steps, as on a robot;
 - ``deploy.torchscript_p50_ms``: the exported TorchScript graphs (cached features);
 - ``deploy.openvino_p50/p95/p99_ms`` / ``deploy.openvino_bf16_p50/p95/p99_ms``: the same artifact's ONNX graphs in
-  OpenVINO's CPU plugin (``backend="openvino"``, 2 threads), fp32 and with the bf16 inference precision hint;
+  OpenVINO's CPU plugin (``backend="openvino"``, 2 threads), fp32 and with the bf16 inference precision hint
+  (the bf16 figures only on a CPU whose plugin runs bfloat16: AVX-512 or AMX);
 - ``deploy.openvino_1thread_p50_ms``: OpenVINO fp32 on one thread (what an evaluation worker runs);
 - ``deploy.onnx_encoder_ms`` / ``deploy.onnx_planner_ms``, ``deploy.openvino_encoder_ms`` /
   ``deploy.openvino_planner_ms``: the two graphs alone (where the time goes);
@@ -128,10 +129,15 @@ def run(quick: bool = False) -> dict[str, float]:
             "runner_parallel": PolicyRunner(OnnxBackend(*graphs, THREADS, parallel=True), onnx.settings),
             "runner_k8": PolicyRunner.from_artifact(k8, "onnx", THREADS, settings=SLOW_OK),
             "openvino": openvino,
-            "openvino_bf16": PolicyRunner.from_artifact(tmp, "openvino", THREADS, settings=SLOW_OK, precision="bf16"),
             "openvino_1thread": PolicyRunner.from_artifact(tmp, "openvino", 1, settings=SLOW_OK),
             "openvino_k8": PolicyRunner.from_artifact(k8, "openvino", THREADS, settings=SLOW_OK),
         }
+        try:  # refused on a CPU without bfloat16 (AVX2 only), where OpenVINO would run float32
+            runners["openvino_bf16"] = PolicyRunner.from_artifact(
+                tmp, "openvino", THREADS, settings=SLOW_OK, precision="bf16"
+            )
+        except ValueError as e:
+            print(f"bench_deploy: no openvino_bf16 figures: {e}")
         samples: dict[str, list[float]] = {name: [] for name in runners}
         for _ in range(rounds):  # interleaved, so that a machine that slows down mid-run slows every runner
             for name, runner in runners.items():
@@ -145,7 +151,7 @@ def run(quick: bool = False) -> dict[str, float]:
                 figures[f"deploy.{name}_p99_ms"] = stats["p99_ms"]
         figures["deploy.onnx_encoder_ms"], figures["deploy.onnx_planner_ms"] = _graph_ms(onnx)
         figures["deploy.openvino_encoder_ms"], figures["deploy.openvino_planner_ms"] = _graph_ms(openvino)
-        for name in ("runner", "openvino", "openvino_bf16"):
+        for name in [n for n in ("runner", "openvino", "openvino_bf16") if n in runners]:  # bf16 where it runs
             diffs = _differences(runners[name], runners["eager_cached"])
             figures[f"deploy.{name}_action_diff"], figures[f"deploy.{name}_plan_diff_m"] = diffs
         paced = bench_runner(onnx, steps=40, warmup=3, period_s=0.1)  # a 10 Hz camera's pace
@@ -163,7 +169,8 @@ def run(quick: bool = False) -> dict[str, float]:
     f = figures
     f["deploy.speedup_x"] = f["deploy.eager_p50_ms"] / f["deploy.runner_p50_ms"]
     f["deploy.openvino_speedup_x"] = f["deploy.eager_p50_ms"] / f["deploy.openvino_p50_ms"]
-    f["deploy.openvino_bf16_speedup_x"] = f["deploy.eager_p50_ms"] / f["deploy.openvino_bf16_p50_ms"]
+    if "deploy.openvino_bf16_p50_ms" in f:
+        f["deploy.openvino_bf16_speedup_x"] = f["deploy.eager_p50_ms"] / f["deploy.openvino_bf16_p50_ms"]
     f["deploy.speedup_1thread_x"] = f["deploy.eager_1thread_p50_ms"] / f["deploy.runner_1thread_p50_ms"]
     f["deploy.openvino_speedup_1thread_x"] = f["deploy.eager_1thread_p50_ms"] / f["deploy.openvino_1thread_p50_ms"]
     f["deploy.runner_k8_ratio_x"] = f["deploy.runner_k8_p50_ms"] / f["deploy.runner_p50_ms"]

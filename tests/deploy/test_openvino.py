@@ -112,7 +112,17 @@ def test_a_folder_that_cannot_be_written_converts_in_memory(folder, monkeypatch,
     assert "cannot cache OpenVINO IR" in caplog.text and not (folder / IR_RECORD).exists()
 
 
+def _cpu_has_bf16() -> bool:
+    from viden.deploy.openvino_backend import import_openvino
+
+    return "BF16" in import_openvino().Core().get_property("CPU", "OPTIMIZATION_CAPABILITIES")
+
+
 def test_bf16_is_an_explicit_option(folder, record_property):
+    if not _cpu_has_bf16():  # an AVX2 CPU: the plugin would compile float32, and the runner says so
+        with pytest.raises(ValueError, match=r"precision='bf16': OpenVINO's CPU plugin compiled f32 on this CPU"):
+            PolicyRunner.from_artifact(folder, "openvino", 1, settings=SLOW_OK, precision="bf16")
+        return
     fp32 = drive(PolicyRunner.from_artifact(folder, "openvino", 1, seed=3, settings=SLOW_OK))
     runner = PolicyRunner.from_artifact(folder, "openvino", 1, seed=3, settings=SLOW_OK, precision="bf16")
     compiled = runner.backend.planner.get_compiled_model()

@@ -254,6 +254,58 @@ def test_exported_candidates_agree_with_eager(k4):
         PolicyRunner.from_artifact(folder, "onnx", threads=1, settings={"candidates": 1})
 
 
+def _planner_inputs(settings, d: int, k: int, seed: int = 0) -> dict[str, np.ndarray]:
+    """One observation (batch 1) and K noise samples, as the runner feeds the planner."""
+    rng = np.random.default_rng(seed)
+    f32 = np.float32
+    return {
+        "frame_tokens": rng.normal(size=(1, settings.context + 1, d)).astype(f32),
+        "goal": np.array([[2.5, 0.4]], f32),
+        "goal_mask": np.zeros(1, f32),
+        "memory_features": rng.normal(size=(1, d)).astype(f32),
+        "memory_target": np.array([[3.0, -0.5]], f32),
+        "memory_age": np.array([0.4], f32),
+        "memory_valid": np.ones(1, f32),
+        "noise": rng.normal(size=(k, settings.horizon, 4)).astype(f32),
+        "beta": np.array([settings.beta], f32),
+    }
+
+
+def test_each_of_k_candidates_is_the_plan_of_its_own_noise(k4):
+    """The planner conditions once on the observation and broadcasts it: candidate i of a batch is what a batch-1
+    planner gives for noise i (eager, and the ONNX graph exported for K = 4)."""
+    from viden.deploy.backends import OnnxBackend
+    from viden.deploy.torch_backends import TorchBackend
+
+    policy, settings, folder = k4
+    inputs = _planner_inputs(settings, policy.config.token_dim, 4)
+    eager = TorchBackend.from_policy(policy, settings.num_steps)
+    batch_action, batch_plan = eager.plan(inputs)
+    assert batch_action.shape == (4, settings.horizon, 4) and batch_plan.shape == (4, settings.horizon, 3)
+    for i in range(4):
+        one_action, one_plan = eager.plan({**inputs, "noise": inputs["noise"][i : i + 1]})
+        np.testing.assert_allclose(batch_action[i], one_action[0], atol=1e-5)
+        np.testing.assert_allclose(batch_plan[i], one_plan[0], atol=1e-5)
+    onnx = OnnxBackend(folder / "encoder.onnx", folder / "planner.onnx", threads=1)
+    np.testing.assert_allclose(onnx.plan(inputs)[0], batch_action, atol=1e-4)
+
+
+def test_the_runner_feeds_the_planner_one_observation_and_k_noises():
+    class Shapes(FixedPlans):
+        def plan(self, inputs):
+            self.shapes = {name: v.shape for name, v in inputs.items()}
+            return super().plan(inputs)
+
+    r = runner(3)
+    r.backend = Shapes(r.backend.plans)
+    r.step(wall_image(3.0, 0.5, r.settings.camera), 0.0)
+    assert r.backend.shapes["noise"] == (3, 32, 4)
+    assert {name: shape[0] for name, shape in r.backend.shapes.items() if name != "noise"} == dict.fromkeys(
+        ("frame_tokens", "goal", "goal_mask", "memory_features", "memory_target", "memory_age", "memory_valid", "beta"),
+        1,
+    )
+
+
 def test_row_labels_name_the_runner_options():
     from viden.deploy.settings import runner_label
 

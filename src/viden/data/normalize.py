@@ -74,16 +74,17 @@ class Normalizer(nn.Module):
         yaw = waypoints[..., 2:3]
         return torch.cat([d, torch.cos(yaw), torch.sin(yaw)], dim=-1)
 
-    def unnormalize(self, action: Tensor, beta: float | None = None) -> Tensor:
+    def unnormalize(self, action: Tensor, beta: float | None = None, atan2=torch.atan2) -> Tensor:
         """(..., h, 4) normalised actions -> (..., h, 3) waypoints (x, y, yaw) in the body frame.
 
         Args:
             action: normalised trajectory, e.g. the policy's output.
             beta: the robot's maximum motion per frame (metres); ``None`` keeps the dataset's scale.
+            atan2: ``(sin, cos) -> yaw``; the exported planner passes :func:`viden.deploy.graphs.graph_atan2`.
         """
         d = (action[..., :2] + 1.0) / 2.0 * (self.beta_max - self.beta_min) + self.beta_min
         if beta is not None:
             d = d * (beta / self.speed)
         xy = torch.cumsum(d, dim=-2)
-        yaw = torch.atan2(action[..., 3:4], action[..., 2:3])
+        yaw = atan2(action[..., 3:4], action[..., 2:3])
         return torch.cat([xy, yaw], dim=-1)

@@ -37,7 +37,8 @@ from viden.deploy.settings import RunnerSettings
 
 log = logging.getLogger(__name__)
 
-FORMAT = 2  # 2: the encoder also returns depth features; the planner takes memory_features
+FORMAT = 3  # 2: the encoder also returns depth features; the planner takes memory_features. 3: the planner takes
+# the observation at batch 1 and the noise at batch K (conditions once for the K candidates)
 RUNNER_YAML = "runner.yaml"
 IR_RECORD = "openvino.yaml"
 BACKENDS = ("onnx", "openvino", "torchscript")

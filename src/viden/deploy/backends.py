@@ -7,8 +7,9 @@ A backend of a policy with ViDEN's split API runs the two halves of the policy (
   caching runner;
 - ``plan(inputs) -> (action (K, h, 4), waypoints (K, h, 3))``: transformer condition, the fixed-step DDIM
   loop from the given noise, and the normaliser with the robot's beta. ``inputs`` holds
-  :data:`PLANNER_INPUTS` with batch K: the runner's candidates (1 = the paper), the same observation with K
-  noise samples. An exported planner graph has the batch it was exported for (``RunnerSettings.candidates``).
+  :data:`PLANNER_INPUTS`: the observation at batch 1 and the noise at batch K, the runner's candidates (1 = the
+  paper); the condition is computed once and broadcast to the K samples. An exported planner graph has the K it
+  was exported for (``RunnerSettings.candidates``).
 
 A backend of any other policy (the plain policy API ``predict(obs)``: the regression baselines) has no
 ``encode``; its ``plan`` takes :data:`OBSERVATION_INPUTS` (the observation of :mod:`viden.keys` assembled
@@ -31,15 +32,15 @@ ENCODER_INPUTS = ("depth", "target", "target_seen")
 ENCODER_OUTPUTS = ("frame_tokens", "depth_features")
 """(1, 1, D) float32 each."""
 PLANNER_INPUTS = (
-    "frame_tokens",  # (K, C+1, D) oldest first
-    "goal",  # (K, 2) metres, body frame
-    "goal_mask",  # (K,) 1 = hidden
-    "memory_features",  # (K, D) depth-CNN features of the last detection's frame
-    "memory_target",  # (K, 2) its target in the current body frame
-    "memory_age",  # (K,) seconds
-    "memory_valid",  # (K,) 1 = a memory exists
+    "frame_tokens",  # (1, C+1, D) oldest first
+    "goal",  # (1, 2) metres, body frame
+    "goal_mask",  # (1,) 1 = hidden
+    "memory_features",  # (1, D) depth-CNN features of the last detection's frame
+    "memory_target",  # (1, 2) its target in the current body frame
+    "memory_age",  # (1,) seconds
+    "memory_valid",  # (1,) 1 = a memory exists
     "noise",  # (K, h, 4) initial DDIM samples, one per candidate
-    "beta",  # (K,) the robot's metres per waypoint step
+    "beta",  # (1,) the robot's metres per waypoint step
 )
 OBSERVATION_INPUTS = (*keys.OBSERVATION_KEYS, "noise", "beta")
 """Batch K, shapes of :mod:`viden.keys` (DEPTH (K, C+1, 1, H, W) ... MEMORY_VALID (K,)), noise (K, h, 4), beta (K,)."""

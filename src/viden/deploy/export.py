@@ -1,6 +1,6 @@
 """Export a policy into a self-contained artifact folder, and ``deploy.py``'s entry point.
 
-The encoder graph is exported for one frame (1, 1, 1, H, W); the planner graph for a batch of
+The encoder graph is exported for one frame (1, 1, 1, H, W); the planner graph for one observation and a batch of
 ``RunnerSettings.candidates`` noise samples (1, the paper's, unless candidate selection is on) with the DDIM
 loop unrolled over its fixed timesteps. ONNX uses torch's dynamo exporter (onnxscript); the
 TorchScript-based ONNX exporter mis-converts the transformer's key-padding mask, so it is not used.
@@ -86,7 +86,8 @@ def _no_fastpath():
 
 
 def example_inputs(policy: nn.Module, settings: RunnerSettings) -> tuple[tuple, tuple]:
-    """Example (encoder, planner) inputs with the artifact's shapes (encoder batch 1, planner batch K)."""
+    """Example (encoder, planner) inputs with the artifact's shapes: encoder batch 1; planner observation batch 1
+    and noise batch K (``settings.candidates``)."""
     h, w = settings.image_size
     d = policy.config.token_dim
     k = settings.candidates
@@ -103,9 +104,7 @@ def example_inputs(policy: nn.Module, settings: RunnerSettings) -> tuple[tuple, 
         torch.randn(k, settings.horizon, 4, generator=g),
         torch.tensor([settings.beta]),
     )
-    if k > 1:  # the same observation for every candidate, as the runner feeds it
-        plan = tuple(t if i == 7 else t.expand(k, *t.shape[1:]).contiguous() for i, t in enumerate(plan))
-    return enc, plan
+    return enc, plan  # the observation once (batch 1), the noise for each of the K candidates
 
 
 def _shapes(names: tuple[str, ...], tensors: tuple) -> dict[str, list[int]]:

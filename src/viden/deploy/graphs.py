@@ -16,9 +16,24 @@ compare against ``ViDEN.predict`` on raw depth).
 from __future__ import annotations
 
 import copy
+import math
 
 import torch
 from torch import Tensor, nn
+
+
+def graph_atan2(y: Tensor, x: Tensor) -> Tensor:
+    """``torch.atan2`` as Atan, Sign and Where nodes, for the exported planner's yaw.
+
+    torch's exporter writes atan2 as Atan(y / x) with quadrant corrections and a last ``Where(IsNaN(a), 0, a)``
+    for y = x = 0. OpenVINO 2026.5's CPU plugin returns zeros for that last node on an AVX2 machine (an AMD
+    EPYC without AVX-512; every intermediate node is right, the fused end is not), so the plans' yaw was 0 there.
+    Here x = 0 is handled by its own Where and no NaN arises. The same values as ``torch.atan2`` but for
+    y = -0.0 with x < 0 (+pi, not -pi).
+    """
+    t = torch.atan(y / torch.where(x == 0, torch.ones_like(x), x))
+    t = torch.where(x < 0, torch.where(y < 0, t - math.pi, t + math.pi), t)
+    return torch.where(x == 0, torch.sign(y) * (math.pi / 2), t)
 
 
 class ExpMish(nn.Module):
@@ -106,7 +121,11 @@ class Planner(nn.Module):
         policy: a ViDEN policy (owns ``normalizer``).
         num_steps: DDIM steps (5 at deployment).
 
-    Returns (from ``forward``): action (B, h, 4) normalised, waypoints (B, h, 3) metres scaled to ``beta``.
+    The observation inputs (tokens, goal, memory, ``beta``) have batch 1 and ``noise`` has batch K (the candidates):
+    the condition is computed once and broadcast to the K samples, so K candidates cost K U-Net passes and one
+    transformer pass.
+
+    Returns (from ``forward``): action (K, h, 4) normalised, waypoints (K, h, 3) metres scaled to ``beta``.
     """
 
     def __init__(self, policy: nn.Module, num_steps: int):
@@ -131,5 +150,7 @@ class Planner(nn.Module):
         p = self.view
         mem = memory_features[:, :, None, None]  # (B, D, 1, 1): condition() adds the frame axis
         z = p.condition(frame_tokens, goal, goal_mask, mem, memory_target, memory_age, memory_valid)
+        if noise.shape[0] != z.shape[0]:  # resolved when the graph is traced: K = 1 adds no node
+            z = z.expand(noise.shape[0], -1)
         action = p.sample(z, noise, self.num_steps, self.step_films)  # (B, h, 4)
-        return action, p.normalizer.unnormalize(action, beta[:, None, None])
+        return action, p.normalizer.unnormalize(action, beta[:, None, None], atan2=graph_atan2)

@@ -4,7 +4,8 @@ The IR is converted from ``encoder.onnx`` / ``planner.onnx`` and cached in the a
 :func:`viden.deploy.artifact.ir_graphs`. Precision is a compile option, not part of the IR (:data:`PRECISIONS`):
 ``fp32`` (the default; within 1e-4 of eager PyTorch) or ``bf16`` (OpenVINO's inference precision hint: matrix
 products, convolutions and most elementwise work in bfloat16, native on CPUs with AVX-512 BF16 or AMX,
-emulated with AVX-512 elsewhere). Needs numpy and openvino only, like the ONNX Runtime backend.
+emulated with AVX-512 elsewhere; refused on a CPU without AVX-512, where the plugin would run float32 instead).
+Needs numpy and openvino only, like the ONNX Runtime backend.
 
 Importing ``openvino`` sends a usage event to Intel (the ``openvino_telemetry`` package it installs) unless
 ``OPENVINO_TELEMETRY_OPTOUT=1``: :func:`import_openvino`, which the project's code imports it through, sets that
@@ -45,7 +46,15 @@ def compile_graph(core, model, threads: int, precision: str):
         hints.inference_precision: PRECISIONS[precision],
         hints.enable_cpu_pinning: False,  # see the class docstring
     }
-    return core.compile_model(model, "CPU", config)
+    compiled = core.compile_model(model, "CPU", config)
+    ran = compiled.get_property(hints.inference_precision).get_type_name()  # "f32", "bf16"
+    if precision == "bf16" and ran != "bf16":  # the plugin falls back to float32 without telling
+        raise ValueError(
+            f"precision='bf16': OpenVINO's CPU plugin compiled {ran} on this CPU (its capabilities: "
+            f"{', '.join(core.get_property('CPU', 'OPTIMIZATION_CAPABILITIES'))}; bfloat16 needs AVX-512 or AMX): "
+            "use precision=fp32"
+        )
+    return compiled
 
 
 class OpenVinoBackend:

@@ -210,7 +210,8 @@ class PolicyRunner:
     def _inputs(
         self, frame: Frame, ctx: list[Frame], mem: MemoryInputs, goal: np.ndarray, goal_mask: float, noise: np.ndarray
     ) -> dict[str, np.ndarray]:
-        """The planner's inputs (batch K = ``settings.candidates``) from one step's parts.
+        """The planner's inputs (the observation once, the K = ``settings.candidates`` noise samples) from one step's
+        parts.
 
         Args:
             frame: the current frame; ctx: the C + 1 context frames, oldest first (the current one last).
@@ -218,9 +219,9 @@ class PolicyRunner:
 
         Returns:
             :data:`~viden.deploy.backends.PLANNER_INPUTS` (cached or re-encoded frame tokens, the memory frame's
-            depth-CNN features, zeroed without a memory) or, for an observation backend,
+            depth-CNN features, zeroed without a memory; batch 1 but the noise) or, for an observation backend,
             :data:`~viden.deploy.backends.OBSERVATION_INPUTS` (the buffered frames' preprocessed depth and
-            targets, the memory frame's depth, zeroed without a memory).
+            targets, the memory frame's depth, zeroed without a memory; repeated to batch K).
         """
         common = {
             "goal": goal[None],
@@ -253,11 +254,13 @@ class PolicyRunner:
             tokens, mem_features = tok[: len(ctx)], feat[-1]
         if mem.frame is None:
             mem_features = np.zeros_like(mem_features)
-        return self._batch({"frame_tokens": tokens[None], "memory_features": mem_features[None], **common}, noise)
+        # the observation once: the planner conditions on it once and broadcasts it to the K noise samples
+        return {"frame_tokens": tokens[None], "memory_features": mem_features[None], **common, "noise": noise}
 
     @staticmethod
     def _batch(inputs: dict[str, np.ndarray], noise: np.ndarray) -> dict[str, np.ndarray]:
-        """Batch-1 inputs repeated for the K noise samples of ``noise`` (K, h, 4) (no copy with K = 1)."""
+        """Batch-1 observation inputs repeated for the K noise samples of ``noise`` (K, h, 4) (no copy with K = 1):
+        a plain policy's ``predict`` takes one observation per sample."""
         k = noise.shape[0]
         out = {name: v if k == 1 else np.repeat(v, k, axis=0) for name, v in inputs.items()}
         out["noise"] = noise
