@@ -88,3 +88,21 @@ def test_a_suite_file_with_a_yaml_syntax_error_names_the_file_and_line(tmp_path)
     with pytest.raises(ValueError) as e:
         load_suite(str(suite))
     assert str(e.value).startswith(f"suite file {suite}: not valid YAML") and f'in "{suite}", line 4' in str(e.value)
+
+
+def test_results_name_the_seed_each_levels_scenes_were_drawn_with():
+    from pathlib import Path
+
+    from omegaconf import OmegaConf
+
+    from viden.evaluation.report import markdown
+    from viden.evaluation.run import scene_seeds
+
+    conf = Path(__file__).resolve().parents[2] / "conf" / "suite"
+    spec = {name: OmegaConf.to_container(OmegaConf.load(conf / f"{name}.yaml")) for name in ("table1", "table1_s1")}
+    assert scene_seeds(spec["table1"]) == {"easy": 0, "moderate": 0, "hard": 0}
+    assert scene_seeds(spec["table1_s1"]) == {"easy": 1, "moderate": 1, "hard": 1}
+    assert scene_seeds({"name": "scenes", "path": "some/folder"}) == {} and scene_seeds("table1") == {}
+    results = {"suite": "table1_s1", "kind": "closed_loop", "seed": 0, "robot": {"name": "go2"}, "levels": [],
+               "models": {}, "scene_seeds": scene_seeds(spec["table1_s1"])}  # fmt: skip
+    assert markdown(results).startswith("# table1_s1: closed-loop evaluation (robot go2, trial seed 0, scene seed 1)")

@@ -115,7 +115,9 @@ def markdown(results: dict[str, Any]) -> str:
     levels, models = results["levels"], results["models"]
     robot = results.get("robot", {}).get("name", "?")
     kind = results["kind"].replace("_", "-")
-    lines = [f"# {results['suite']}: {kind} evaluation (robot {robot}, seed {results['seed']})", ""]
+    drawn = sorted(set(results.get("scene_seeds", {}).values()))
+    scenes = f", scene seed {', '.join(map(str, drawn))}" if drawn else ""
+    lines = [f"# {results['suite']}: {kind} evaluation (robot {robot}, trial seed {results['seed']}{scenes})", ""]
     if results["kind"] == "offline":
         body = [
             [

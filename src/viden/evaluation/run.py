@@ -56,6 +56,17 @@ if TYPE_CHECKING:
 log = logging.getLogger(__name__)
 
 
+def scene_seeds(spec: dict[str, Any] | str) -> dict[str, int]:
+    """{level: the seed its scenes were drawn with} of a suite config (``suite=table1_s1``: 1 for every level);
+    levels read from scene files, which have no seed, are left out."""
+    levels = spec.get("levels", {}) if isinstance(spec, dict) else {}
+    return {
+        name: int(lv["scenes"]["seed"])
+        for name, lv in (levels or {}).items()
+        if isinstance(lv, dict) and isinstance(lv.get("scenes"), dict) and "seed" in lv["scenes"]
+    }
+
+
 def demo_minutes(paths: str | list[str]) -> float:
     """Total duration of the demos of demo file(s), minutes (frames / rate)."""
     from viden.demofile.file import DemoFile
@@ -323,6 +334,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         "checkpoints": checkpoints,
         "levels": [lv.name for lv in suite.levels],
         "scenes": {lv.name: {"scenes": [sc.name for sc in lv.scenes], "runs": lv.runs} for lv in suite.levels},
+        "scene_seeds": scene_seeds(spec),
         "published": suite.published,
         "models": {},
         "trials": [],
