@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 from torch import nn
 
 from tests.deploy.conftest import tiny_policy
 from viden.deploy.export import example_inputs
-from viden.deploy.graphs import Conv1dAs2d, ExpMish, FrameEncoder, Planner, onnx_friendly
+from viden.deploy.graphs import Conv1dAs2d, ExpMish, FrameEncoder, Planner, graph_atan2, onnx_friendly
 from viden.deploy.settings import settings_from_config
 from viden.sim.robots import RobotSpec
 
@@ -44,3 +46,12 @@ def test_friendly_copy_plans_the_same_and_leaves_the_policy_alone():
     assert nn.Mish in kinds and nn.Conv1d in kinds and ExpMish not in kinds and Conv1dAs2d not in kinds
     kinds = {type(m) for m in friendly.modules()}
     assert nn.Mish not in kinds and nn.Conv1d not in kinds
+
+
+def test_graph_atan2_is_atan2_in_every_quadrant_and_on_the_axes():
+    # (x, y): the origin, the four half-axes, the four quadrants, both sides of the negative x axis, x nearly 0
+    pts = [(0.0, 0.0), (1.0, 0.0), (-1.0, 0.0), (0.0, 1.0), (0.0, -1.0), (0.3, 0.4), (-0.3, 0.4), (-0.3, -0.4),
+           (0.3, -0.4), (-1.0, 1e-8), (-1.0, -1e-8), (1e-30, 1.0)]  # fmt: skip
+    x, y = (torch.tensor([p[i] for p in pts]) for i in (0, 1))
+    expected = torch.tensor([math.atan2(p[1], p[0]) for p in pts])
+    torch.testing.assert_close(graph_atan2(y, x), expected, atol=1e-6, rtol=0)
