@@ -16,7 +16,26 @@ def test_every_model_builds(experiment, compose_train, tmp_path):
         policy = instantiate(cfg.model, _convert_="all")
         assert policy.config.context == cfg.data.context and policy.config.image_size == tuple(cfg.data.image_size)
         assert callable(policy.compute_loss) and isinstance(policy.normalizer, torch.nn.Module)
-    assert cfg.trainer.max_epochs == {"tiny": 2, "quick": 8, "paper": 30}[experiment]
+    assert cfg.trainer.max_epochs == {"tiny": 2, "quick": 7, "paper": 30}[experiment]
+
+
+def test_experiment_quick_is_experiment_cpu_stopped_at_1400_steps(compose_train, tmp_path):
+    """make demo's experiment is experiment=cpu's run cut to 1,400 steps, the run docs/training.md measured as
+    `experiment=cpu trainer.max_steps=1400`; the fine-tuning experiment keeps the settings its rows were measured
+    with (the paper's ViDEN settings, batch 32, 4 whole epochs)."""
+
+    def cfg(*extra):
+        return compose_train(tmp_path, ["data=h5", "data.path=x.h5", *extra])
+
+    quick, cpu = cfg("experiment=quick"), cfg("experiment=cpu", "trainer.max_steps=1400")
+    assert quick.trainer.max_steps == 1400 and cfg("experiment=cpu").trainer.max_steps == -1
+    assert {k: quick[k] for k in ("data", "model", "module", "trainer", "diffusion", "size")} == {
+        k: cpu[k] for k in ("data", "model", "module", "trainer", "diffusion", "size")
+    }
+    ft = cfg("experiment=finetune_indoor", "finetune.checkpoint=x.ckpt")
+    assert (ft.model.config.goal_mask_prob, ft.model.config.target_dropout, ft.data.explore_fraction) == (0.7, 0.5, 0.2)
+    assert (ft.data.batch_size, ft.data.turn_weight, ft.trainer.max_steps, ft.trainer.max_epochs) == (32, 0.0, -1, 4)
+    assert ft.model.config.token_dim == quick.model.config.token_dim == 128
 
 
 def test_variants_are_overrides_of_viden(compose_train, tmp_path):
