@@ -47,7 +47,7 @@ module:
   ema_update_after_step: 200
 
 trainer:
-  max_steps: 1400
+  max_steps: 1400           # caps max_epochs too: trainer.max_steps=-1 trains all 7 epochs (experiment=cpu)
   max_epochs: 7
   limit_val_batches: 0.25
   check_val_every_n_epoch: 2
