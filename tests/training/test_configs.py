@@ -29,6 +29,7 @@ def test_experiment_quick_is_experiment_cpu_stopped_at_1400_steps(compose_train,
 
     quick, cpu = cfg("experiment=quick"), cfg("experiment=cpu", "trainer.max_steps=1400")
     assert quick.trainer.max_steps == 1400 and cfg("experiment=cpu").trainer.max_steps == -1
+    assert (quick.data.synth.n_demos, quick.data.batch_size, quick.model.config.goal_mask_prob) == (300, 64, 0.5)
     assert {k: quick[k] for k in ("data", "model", "module", "trainer", "diffusion", "size")} == {
         k: cpu[k] for k in ("data", "model", "module", "trainer", "diffusion", "size")
     }
