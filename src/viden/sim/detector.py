@@ -152,6 +152,30 @@ class SimDetector:
         free = ~blocked.all(axis=0)  # (Z,) some line at that height is free
         return float(z[free].min()) if free.any() else float(h)
 
+    def sees(self, world: World, pose: np.ndarray, camera_height: float) -> bool:
+        """Whether the rule detects the human in this frame, misses and jitter aside (the rule of :meth:`detect`:
+        within ``max_range``, at least ``min_in_view`` of the box in the image, ``min_visible`` of the upper body's
+        sight lines free)."""
+        return self._seen(world, pose, camera_height) is not None
+
+    def _seen(self, world: World, pose: np.ndarray, camera_height: float) -> tuple[np.ndarray, ...] | None:
+        """(the whole box, the box clipped to the image, the nearest rim's z-depth) when the rule sees the human."""
+        k, p = self.intrinsics, self.params
+        x, y = world.circles[-1, :2]
+        if math.hypot(x - pose[0], y - pose[1]) > p.max_range:
+            return None
+        silhouette = self._silhouette(world, pose, camera_height)
+        if silhouette is None:
+            return None
+        box, z_near = silhouette
+        width = box[2] - box[0]
+        clipped = np.clip(box, [0, 0, 0, 0], [k.width, k.height, k.width, k.height])
+        if clipped[2] - clipped[0] < max(p.min_in_view * width, 1.0) or clipped[3] - clipped[1] < 1.0:
+            return None
+        if self.visible_fraction(world, pose, camera_height) < p.min_visible:
+            return None
+        return box, clipped, z_near
+
     def detect(
         self, world: World, pose: np.ndarray, camera_height: float, rng: np.random.Generator
     ) -> Detection | None:
@@ -171,19 +195,13 @@ class SimDetector:
         k, p = self.intrinsics, self.params
         u = rng.random()
         noise = rng.normal(0.0, p.jitter_px * k.width / 96.0, 4)
-        x, y = world.circles[-1, :2]
-        if math.hypot(x - pose[0], y - pose[1]) > p.max_range or u < p.miss_prob:
+        if u < p.miss_prob:
             return None
-        silhouette = self._silhouette(world, pose, camera_height)
-        if silhouette is None:
+        seen = self._seen(world, pose, camera_height)
+        if seen is None:
             return None
-        box, z_near = silhouette
+        box, clipped, z_near = seen
         width = box[2] - box[0]
-        clipped = np.clip(box, [0, 0, 0, 0], [k.width, k.height, k.width, k.height])
-        if clipped[2] - clipped[0] < max(p.min_in_view * width, 1.0) or clipped[3] - clipped[1] < 1.0:
-            return None
-        if self.visible_fraction(world, pose, camera_height) < p.min_visible:
-            return None
         bottom = self.visible_bottom(world, pose, camera_height)
         if bottom > 0.0:  # boxed down to where the body disappears behind the obstacle
             clipped[3] = min(clipped[3], max(clipped[1] + 1.0, k.cy + k.fy * (camera_height - bottom) / z_near))
