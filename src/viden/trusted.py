@@ -31,7 +31,8 @@ SCENE_GENERATORS = frozenset(
     {
         *(f"viden.sim.suites.{n}" for n in ("easy", "moderate", "hard", "robustness", "outdoor", "indoor")),
         "viden.sim.suites.make_suite",
-        *(f"viden.sim.stress.{n}" for n in ("clutter", "trap", "narrow", "low", "hidden", "bystander", "stress")),
+        *(f"viden.sim.stress.{n}" for n in ("clutter", "trap", "narrow", "low", "hidden", "bystander", "search")),
+        "viden.sim.stress.stress",
     }
 )
 """What a suite file's ``levels.<name>.scenes`` may build: the seeded scene generators (pure functions)."""

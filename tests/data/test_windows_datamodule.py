@@ -167,7 +167,7 @@ def test_synthesize_with_several_files_is_refused_before_any_file_is_touched(tmp
     fine-tuning with replay lists them) it would remake the one made with other options."""
     outdoor, indoor = tmp_path / "outdoor.h5", tmp_path / "indoor.h5"
     for path, n in ((outdoor, 3), (indoor, 2)):
-        write_demos(path, [demo(k, "target") for k in range(n)], CAMERA, 10.0, "sim (viden synth v5)")
+        write_demos(path, [demo(k, "target") for k in range(n)], CAMERA, 10.0, "sim (viden synth v6)")
     synth = {"n_demos": 2, "seed": 1, "explore_fraction": 0.0, "env": "indoor", "workers": 1}
     with pytest.raises(ValueError, match=r"data\.synthesize=false"):
         module([outdoor, indoor], synth=synth, synthesize=True)

@@ -37,7 +37,7 @@ def synth_file(tmp_path_factory) -> Path:
 
 def test_file_validates_with_requested_counts_and_mix(synth_file):
     with DemoFile(synth_file) as f:
-        assert len(f) == 5 and f.source == SYNTH_SOURCE == "sim (viden synth v5)" and f.rate_hz == 10.0
+        assert len(f) == 5 and f.source == SYNTH_SOURCE == "sim (viden synth v6)" and f.rate_hz == 10.0
         assert (f.camera.width, f.camera.height) == (32, 32)
         metas = [f.meta(d) for d in f.demo_ids]
         assert [m["task"] for m in metas].count("explore") == 2
@@ -59,7 +59,7 @@ def test_file_validates_with_requested_counts_and_mix(synth_file):
 def test_the_source_names_a_detector_other_than_the_default():
     assert synth_source() == synth_source(DetectorParams()) == SYNTH_SOURCE
     other = synth_source(DetectorParams(miss_prob=0.2), scene_start_prob=0.5)
-    assert other.startswith('sim (viden synth v5; {"detector": {') and '"miss_prob": 0.2' in other
+    assert other.startswith('sim (viden synth v6; {"detector": {') and '"miss_prob": 0.2' in other
     assert '"scene_start_prob": 0.5' in other and other.endswith("})")
     assert synth_source(look_s=4.0) == SYNTH_SOURCE and synth_source(look_s=0.0).endswith('{"look_s": 0.0})')
     assert synth_source(hedge_prob=0.35) == SYNTH_SOURCE

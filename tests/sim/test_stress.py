@@ -21,7 +21,7 @@ def stress():
     return {name: make(seed=0, n=5) for name, make in GENERATORS.items()}
 
 
-def test_the_suite_config_has_six_levels_of_five_scenes_that_round_trip(stress, tmp_path):
+def test_the_suite_config_has_seven_levels_of_five_scenes_that_round_trip(stress, tmp_path):
     suite = load_suite("stress")
     assert [lv.name for lv in suite.levels] == list(GENERATORS) and all(lv.runs == 5 for lv in suite.levels)
     assert [lv.scenes for lv in suite.levels] == list(stress.values())
@@ -64,3 +64,19 @@ def test_each_level_has_what_it_names(stress):
         d = math.dist(s.robot_start[:2], s.target.start)
         other = people[0]
         assert math.dist(s.robot_start[:2], (other.x, other.y)) < d  # nearer than the target
+
+
+def test_search_is_the_former_hard_level_scene_for_scene():
+    # robot start and human of each scene as Table I's hard level drew them with seed 0 before it followed the
+    # paper's words: rows measured there are this level's rows
+    former = [
+        ((4.105, -1.802, 3.035), (-1.61, -0.143)),
+        ((-4.2, 1.444, 0.125), (2.344, 0.43)),
+        ((4.086, 0.766, 2.919), (-1.33, 3.03)),
+        ((-4.489, 1.663, -0.261), (2.294, 1.189)),
+        ((-0.399, -4.329, 1.311), (1.884, 1.506)),
+    ]
+    scenes = GENERATORS["search"](seed=0, n=5)
+    assert [(s.robot_start, s.target.start) for s in scenes] == former
+    assert [len(s.obstacles) for s in scenes] == [6, 7, 6, 5, 4]
+    assert [s.name for s in scenes] == [f"search_{i}" for i in range(5)] and {s.level for s in scenes} == {"search"}

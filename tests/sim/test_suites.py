@@ -1,14 +1,16 @@
 """Suites: load from YAML, solvable for a Go2, and each level has the structure the paper describes."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
+from viden.sim.criteria import human_in_view
 from viden.sim.planning import plan_path, segment_free
 from viden.sim.playable import load_scene
 from viden.sim.scene import Box, Wall
-from viden.sim.suites import make_suite, outdoor, write_suite
+from viden.sim.suites import HARD, INDOOR, indoor, make_suite, outdoor, robustness, write_suite
 from viden.sim.world import World
 
 GO2 = 0.35
@@ -47,7 +49,7 @@ def test_sizes_and_common_constraints(suites):
             assert x1 - x0 <= 12.0 and y1 - y0 <= 12.0
             d = math.dist(s.robot_start[:2], s.target.start)
             assert 3.0 <= d <= 8.0, (s.name, d)
-            assert 30.0 <= s.time_limit <= 40.0
+            assert 30.0 <= s.time_limit <= 45.0
 
 
 @pytest.mark.parametrize("name", ["easy", "moderate", "hard", "robustness", "indoor"])
@@ -75,18 +77,43 @@ def test_moderate_has_one_obstacle_blocking_the_straight_line(suites):
         assert not segment_free(w, np.array(s.robot_start[:2]), np.array(s.target.start), GO2, include_target=False)
 
 
-def test_hard_has_narrow_passages_turns_and_a_moving_human(suites):
-    for s in suites["hard"]:
-        assert len(s.obstacles) >= 3
-        assert s.target.path and s.target.start_time < s.time_limit - 10 and _walk_end(s) < s.time_limit
-        w, path = _plan(s)
-        clearance = w.clearance(path, include_target=False)
-        # the only way through is a 1.0-1.4 m gap: the path's clearance drops to at most 0.7 m there
-        assert GO2 < clearance.min() <= 0.7, (s.name, clearance.min())
-        direct = np.subtract(s.target.start, s.robot_start[:2])
-        heading = np.arctan2(*np.diff(path, axis=0)[:, ::-1].T)
-        off = np.abs(np.angle(np.exp(1j * (heading - math.atan2(direct[1], direct[0])))))
-        assert off.max() > math.radians(35), s.name  # a sharp turn away from the straight line
+def _hard_promises(s, level=HARD) -> None:
+    """Every promise of the hard level (the paper's words), checked figure by figure on one scene."""
+    f = level.measure(s)
+    assert f["path_found"], s.name
+    assert f["obstacles_near"] >= 3, (s.name, f)  # multiple obstacles within 1.5 m of the planner's path
+    assert f["sharpest_turn_deg"] >= 60.0, (s.name, f)  # a sharp turn: 60 deg or more within 2 m of travel
+    assert f["narrow_m"] >= 2.0, (s.name, f)  # a narrow corridor: 2 m of path with <= 1.5 m between obstacles
+    assert f["human_in_view"], s.name  # the detector's rule sees the human at the first frame
+    assert f["walk_m"] >= 2.0, (s.name, f)  # the human walks to a new spot 2 m or more away ...
+    assert s.target.start_time <= 6.0 and _walk_end(s) < s.time_limit - 10  # ... during the trial
+    assert f["longest_obstacle_m"] <= level.max_obstacle_length, (s.name, f)  # (hard: no hedge spans the arena)
+
+
+SEEDS = [0, 1, *(pytest.param(k, marks=pytest.mark.slow) for k in range(2, 10))]
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_hard_keeps_the_papers_words_on_every_scene(seed):
+    for s in make_suite("hard", seed=seed):
+        _hard_promises(s)
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_robustness_scenes_are_hard_scenes(seed):
+    for s in robustness(seed):  # the promises hold before the disturbance: the crate is still aside at the start
+        _hard_promises(dataclasses.replace(s, moving_obstacles=()))
+
+
+@pytest.mark.parametrize("seed", SEEDS)
+def test_indoor_keeps_the_hard_levels_words_in_a_building(seed):
+    for s in indoor(seed):
+        _hard_promises(s, INDOOR)
+
+
+def test_hard_no_longer_hides_the_human_the_search_level_does():
+    assert all(human_in_view(s) for s in make_suite("hard", seed=0))
+    assert not any(human_in_view(s) for s in make_suite("search", seed=0))
 
 
 def test_robustness_conditions(suites):
@@ -95,7 +122,8 @@ def test_robustness_conditions(suites):
     assert all(len(s.pushes) >= 1 for s in scenes[3:6]) and all(not s.pushes for s in scenes[6:])
     for s in scenes[6:]:
         (m,) = s.moving_obstacles
-        w, path = _plan(s)  # the crate, once pushed in, lands near the route planned without it
+        _, path = _plan(dataclasses.replace(s, moving_obstacles=()))  # the crate, once pushed in, lands near the
+        w = World(s)  # route planned without it
         w.step(m.t + m.duration)
         crate = w.boxes[len(w.boxes) - w.n_fence - 1, :2]  # the last box before the fence
         assert crate.tolist() != list((m.obstacle.x, m.obstacle.y))
@@ -104,7 +132,7 @@ def test_robustness_conditions(suites):
 
 def test_indoor_is_walled_and_out_of_distribution(suites):
     for s in suites["indoor"]:
-        assert s.environment == "indoor" and sum(isinstance(o, Wall) for o in s.obstacles) >= 6
+        assert s.environment == "indoor" and sum(isinstance(o, Wall) for o in s.obstacles) >= 6  # 4 outside, 2 dividing
     assert all(not isinstance(o, Wall) for s in outdoor(seed=0, n=10) for o in s.obstacles)
 
 

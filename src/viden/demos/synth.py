@@ -49,7 +49,7 @@ SCENE_SEED_BASE = 1_000_000  # demo scenes use seeds from here on; the evaluatio
 VIO_DRIFT = OdometryNoise(scale_std=0.01, yaw_bias_std=0.005, xy_walk=0.005, yaw_walk=0.003)
 HEIGHT_STEP = 0.005  # camera heights are rendered in steps of 5 mm (cameras are cached per height)
 MAX_ATTEMPTS = 20
-SYNTH_VERSION = 5
+SYNTH_VERSION = 6
 """Bump when the simulator, the scene generator or the demonstrator changes what a seed synthesizes: a
 cached file (``data=sim``) written by another version is then synthesized again."""
 SYNTH_SOURCE = f"sim (viden synth v{SYNTH_VERSION})"

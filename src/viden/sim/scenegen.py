@@ -19,8 +19,11 @@ from viden.sim.scene import Box, Cylinder, Obstacle, Scene, Wall
 
 BOUNDS = (-6.0, -6.0, 6.0, 6.0)
 CHECK_RADIUS = 0.35  # Go2 footprint
-FAMILY_IDS = {"easy": 1, "moderate": 2, "hard": 3, "robustness": 4, "outdoor": 5, "indoor": 6}
+# "search" keeps id 3, the stream of the hedge-search scenes that Table I's hard level drew before it followed the
+# paper's words; the hard level draws from a new stream.
+FAMILY_IDS = {"easy": 1, "moderate": 2, "search": 3, "robustness": 4, "outdoor": 5, "indoor": 6}
 FAMILY_IDS |= {name: 7 + i for i, name in enumerate(("clutter", "trap", "narrow", "low", "hidden", "bystander"))}
+FAMILY_IDS |= {"hard": 13}
 
 
 def family_rng(family: str, seed: int) -> np.random.Generator:
@@ -75,6 +78,14 @@ def start_and_human(rng: np.random.Generator, dist: tuple[float, float], bearing
         if -5.0 < hx < 5.0 and -5.0 < hy < 5.0:
             return (mm(x0), mm(y0), mm(yaw)), (mm(hx), mm(hy))
     raise RuntimeError("could not place robot and human")
+
+
+def line_frame(start: tuple, human: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """(start xy, unit direction to the human, its left normal, distance)."""
+    s, h = np.array(start[:2], dtype=np.float64), np.array(human, dtype=np.float64)
+    d = float(np.hypot(*(h - s)))
+    u = (h - s) / d
+    return s, u, np.array([-u[1], u[0]]), d
 
 
 def park_obstacle(rng: np.random.Generator, x: float, y: float) -> Obstacle:
@@ -135,6 +146,29 @@ def human_walk(rng, start: tuple[float, float], x_min: float) -> tuple[tuple[tup
                 here = nxt
                 break
     return tuple(path), mm(rng.uniform(0.5, 0.9)), mm(rng.uniform(3.0, 10.0))
+
+
+def walk_away(
+    rng: np.random.Generator,
+    start: tuple[float, float],
+    allowed: Callable[[np.ndarray], bool],
+    min_shift: float,
+    legs: int = 2,
+) -> tuple[tuple[float, float], ...]:
+    """A walk of ``legs`` straight legs (1.5-3 m each) through points that ``allowed`` accepts, ending at least
+    ``min_shift`` m from ``start``; () when none was found in 50 tries."""
+    for _ in range(50):
+        here, path = np.array(start, dtype=np.float64), []
+        for _ in range(legs):
+            a, d = rng.uniform(-math.pi, math.pi), rng.uniform(1.5, 3.0)
+            nxt = here + d * np.array([math.cos(a), math.sin(a)])
+            if not all(allowed(here + f * (nxt - here)) for f in np.linspace(0.1, 1.0, 10)):
+                break
+            path.append((mm(nxt[0]), mm(nxt[1])))
+            here = nxt
+        if len(path) == legs and math.dist(path[-1], start) >= min_shift:
+            return tuple(path)
+    return ()
 
 
 def retry(make: Callable[[np.random.Generator], Scene | None], rng: np.random.Generator) -> Scene:

@@ -13,6 +13,9 @@ solvable by the privileged planner for a Go2 footprint (radius 0.35 m, checked b
 - ``hidden``: the human starts in view, then walks behind a tall wall and comes out on its other side.
 - ``bystander``: another person (a person-sized obstacle, which the detector does not report: it tracks its
   target, as a re-identifying tracker does) stands or walks near the way.
+- ``search``: a hedge row across the arena with one gap or corridor off the straight line and the human hidden
+  behind it from the first frame, walking: a search along the hedge (Table I's hard level before it followed the
+  paper's words; the same scenes).
 
 Each family draws from its own seed stream (``viden.sim.scenegen.family_rng``), disjoint from Table I's and from
 the training scenes'.
@@ -26,18 +29,20 @@ from collections.abc import Callable
 import numpy as np
 
 from viden.sim.scene import Box, Cylinder, MovingObstacle, Obstacle, Scene, Target, Wall
-from viden.sim.scenegen import family_rng, mm, retry, rot90, scatter, start_and_human
+from viden.sim.scenegen import (
+    family_rng,
+    hedge_row,
+    human_walk,
+    line_frame,
+    mm,
+    retry,
+    rot90,
+    scatter,
+    start_and_human,
+)
 from viden.sim.world import World
 
 PERSON = (0.25, 1.7)  # radius, height of a person (the simulator's human)
-
-
-def _frame(start: tuple, human: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
-    """(start xy, unit direction to the human, its left normal, distance)."""
-    s, h = np.array(start[:2]), np.array(human)
-    d = float(np.hypot(*(h - s)))
-    u = (h - s) / d
-    return s, u, np.array([-u[1], u[0]]), d
 
 
 def _clear_of(scene: Scene, points: list[np.ndarray], clearance: float) -> bool:
@@ -51,7 +56,7 @@ def clutter(seed: int = 0, n: int = 5) -> list[Scene]:
 
     def make(rng: np.random.Generator, i: int) -> Scene | None:
         start, human = start_and_human(rng, (6.0, 8.5), 15.0)
-        s, u, nrm, d = _frame(start, human)
+        s, u, nrm, d = line_frame(start, human)
         obstacles: list[Obstacle] = []
         spacing = rng.uniform(1.0, 1.25)
         spots = [(start[0], start[1], 1.3), (human[0], human[1], 1.4)]
@@ -85,7 +90,7 @@ def trap(seed: int = 0, n: int = 5) -> list[Scene]:
 
     def make(rng: np.random.Generator, i: int) -> Scene | None:
         start, human = start_and_human(rng, (6.5, 8.5), 10.0)
-        s, u, nrm, d = _frame(start, human)
+        s, u, nrm, d = line_frame(start, human)
         width, depth, height = rng.uniform(2.2, 3.0), rng.uniform(1.8, 2.5), rng.uniform(1.1, 1.4)
         base = s + (d - rng.uniform(1.3, 1.8)) * u  # the pocket's closed end, the human 1.3-1.8 m behind it
         a, b = base + width / 2 * nrm, base - width / 2 * nrm
@@ -133,7 +138,7 @@ def low(seed: int = 0, n: int = 5) -> list[Scene]:
 
     def make(rng: np.random.Generator, i: int) -> Scene | None:
         start, human = start_and_human(rng, (5.5, 8.0), 15.0)
-        s, u, nrm, d = _frame(start, human)
+        s, u, nrm, d = line_frame(start, human)
         obstacles: list[Obstacle] = []
         rows = [(0.35, 0.45), (0.62, 0.75)][: int(rng.integers(1, 3))]  # one or two rows across the way
         for lo, hi in rows:
@@ -158,7 +163,7 @@ def hidden(seed: int = 0, n: int = 5) -> list[Scene]:
 
     def make(rng: np.random.Generator, i: int) -> Scene | None:
         start, human = start_and_human(rng, (6.0, 8.0), 10.0)
-        s, u, nrm, d = _frame(start, human)
+        s, u, nrm, d = line_frame(start, human)
         side = float(rng.choice([-1.0, 1.0]))
         width = rng.uniform(2.5, 3.5)
         centre = s + (d - rng.uniform(1.6, 2.2)) * u + side * rng.uniform(1.6, 2.2) * nrm  # beside the line of sight
@@ -183,7 +188,7 @@ def bystander(seed: int = 0, n: int = 5) -> list[Scene]:
 
     def make(rng: np.random.Generator, i: int) -> Scene | None:
         start, human = start_and_human(rng, (5.5, 8.0), 15.0)
-        s, u, nrm, d = _frame(start, human)
+        s, u, nrm, d = line_frame(start, human)
         p = s + rng.uniform(0.35, 0.6) * d * u + rng.uniform(-1.0, 1.0) * nrm
         other = Cylinder(mm(p[0]), mm(p[1]), *PERSON)
         moving: tuple[MovingObstacle, ...] = ()
@@ -205,6 +210,43 @@ def bystander(seed: int = 0, n: int = 5) -> list[Scene]:
     return [rot90(retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
 
 
+def _search_scene(rng: np.random.Generator, name: str) -> Scene | None:
+    """A hedge row across the arena crossed only through a 1.0-1.4 m gap or corridor 1.5-3 m off the straight line,
+    2-5 trees, and a human beyond it who walks: hidden from the start, found by searching along the hedge."""
+    start, human = start_and_human(rng, (5.0, 8.0), 25.0)
+    fence_x = rng.uniform(-1.8, -0.2)
+    if human[0] < fence_x + 2.0:
+        return None
+    line_y = start[1] + (human[1] - start[1]) * (fence_x - start[0]) / (human[0] - start[0])
+    gap_y = float(np.clip(line_y + rng.choice([-1, 1]) * rng.uniform(1.5, 3.0), -4.5, 4.5))
+    if abs(gap_y - line_y) < 1.2:
+        return None
+    gap, corridor = rng.uniform(1.0, 1.4), rng.choice([0.0, rng.uniform(1.5, 2.5)])
+    hedge = hedge_row(rng, fence_x, gap_y, gap, float(corridor))
+    clear = [
+        (start[0], start[1], 1.3),
+        (human[0], human[1], 1.5),
+        (fence_x, gap_y, 2.0),
+        (fence_x + corridor, gap_y, 2.0),
+    ]
+    clear += [(fence_x, y, 1.2) for y in np.linspace(-6, 6, 25)]
+    trees = scatter(rng, int(rng.integers(2, 6)), clear)
+    path, speed, t0 = human_walk(rng, human, fence_x + corridor + 1.5)
+    if not path:
+        return None
+    return Scene(name, start, Target(human, path, speed, t0), tuple(hedge + trees), level="search", time_limit=40.0)
+
+
+def search(seed: int = 0, n: int = 5) -> list[Scene]:
+    """The search for a human hidden behind a hedge row from the first frame (:func:`_search_scene`).
+
+    These are the scenes Table I's hard level drew before it followed the paper's words (same seed stream, same
+    draws): rows measured on that level are this level's rows.
+    """
+    rng = family_rng("search", seed)
+    return [rot90(retry(lambda g, i=i: _search_scene(g, f"search_{i}"), rng), int(rng.integers(4))) for i in range(n)]
+
+
 GENERATORS: dict[str, Callable[..., list[Scene]]] = {
     "clutter": clutter,
     "trap": trap,
@@ -212,6 +254,7 @@ GENERATORS: dict[str, Callable[..., list[Scene]]] = {
     "low": low,
     "hidden": hidden,
     "bystander": bystander,
+    "search": search,
 }
 
 

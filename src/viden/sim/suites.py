@@ -25,19 +25,21 @@ from pathlib import Path
 import numpy as np
 
 from viden.sim import stress
+from viden.sim.criteria import HardLevel
 from viden.sim.planning import plan_path, segment_free
 from viden.sim.scene import Box, MovingObstacle, Obstacle, Push, Scene, Target, Wall, save_scene
 from viden.sim.scenegen import (
     CHECK_RADIUS,
     family_rng,
     hedge_row,
-    human_walk,
+    line_frame,
     mm,
     obstacle_between,
     retry,
     rot90,
     scatter,
     start_and_human,
+    walk_away,
 )
 from viden.sim.world import World
 
@@ -68,35 +70,79 @@ def moderate(seed: int = 0, n: int = 5) -> list[Scene]:
     return [rot90(retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
 
 
+HARD = HardLevel()
+"""The hard level's promises (``viden.sim.criteria``): every scene of :func:`hard` and :func:`robustness` keeps them."""
+
+INDOOR = dataclasses.replace(HARD, max_obstacle_length=math.inf)
+"""The indoor level's: the hard level's, but a building's walls may run from side to side (rooms)."""
+
+
+def _passage(s: np.ndarray, u: np.ndarray, nrm: np.ndarray, at: float, length: float, gap: float, t: float, h: float):
+    """The two walls (boxes ``t`` thick, ``h`` tall) of a straight passage ``length`` m long along ``u``, beginning
+    ``at`` m from ``s``, with ``gap`` m between their inner faces."""
+    yaw = mm(math.atan2(u[1], u[0]))
+    centres = [s + (at + length / 2) * u + side * (gap / 2 + t / 2) * nrm for side in (-1.0, 1.0)]
+    return [Box(mm(c[0]), mm(c[1]), mm(length), mm(t), yaw, mm(h)) for c in centres]
+
+
+def _across(s: np.ndarray, u: np.ndarray, nrm: np.ndarray, at: float, off: float, length: float, t: float, h: float):
+    """A box ``length`` m long across ``u`` (``t`` thick, ``h`` tall) whose near face lies ``at`` m from ``s``,
+    shifted ``off`` m sideways."""
+    c = s + (at + t / 2) * u + off * nrm
+    return Box(mm(c[0]), mm(c[1]), mm(length), mm(t), mm(math.atan2(nrm[1], nrm[0])), mm(h))
+
+
+def _walk(rng: np.random.Generator, human: tuple, obstacles: list[Obstacle], s, u, beyond: float, bound: float = 5.2):
+    """The human's walk: 1-2 legs to a spot at least 2 m away, staying ``beyond`` m along ``u`` from ``s``, inside
+    the arena and 0.6 m clear of every obstacle."""
+    world = World(Scene("walk", (0.0, 0.0, 0.0), Target(human), tuple(obstacles), fence=False))
+
+    def allowed(p: np.ndarray) -> bool:
+        inside = abs(p[0]) < bound and abs(p[1]) < bound and float(np.dot(p - s, u)) >= beyond
+        return inside and world.clearance(p, include_target=False) > 0.6
+
+    return walk_away(rng, human, allowed, HARD.min_walk, int(rng.integers(1, 3)))
+
+
 def _hard_scene(rng: np.random.Generator, name: str, level: str = "hard") -> Scene | None:
-    start, human = start_and_human(rng, (5.0, 8.0), 25.0)
-    fence_x = rng.uniform(-1.8, -0.2)
-    if human[0] < fence_x + 2.0:
+    """A hard scene as the paper words it, drawn in the arena's frame, then turned by a random quarter turn.
+
+    The human stands 6.5-8 m ahead, seen through a 1.1-1.4 m wide, 2-3 m long corridor of tall hedges whose
+    entrance is flanked by hedge wings (1.5-3 m each side, no hedge spans the arena); 0.9-1.3 m beyond its exit a
+    low hedge (0.45-0.6 m: the human shows above it) lies across the way, wider than the corridor: the way turns
+    sharply out of the corridor round one end of it. 2-4 trees stand beyond; the human walks 2 m or more to a new
+    spot after 2-6 s, and may pass behind one of them.
+    """
+    k = int(rng.integers(4))
+    start, human = start_and_human(rng, (6.5, 8.0), 20.0)
+    s, u, nrm, d = line_frame(start, human)
+    entry, length, gap = rng.uniform(1.2, 2.0), rng.uniform(2.0, 3.0), rng.uniform(1.1, 1.4)
+    t, h = rng.uniform(0.3, 0.45), rng.uniform(1.0, 1.4)
+    obstacles: list[Obstacle] = _passage(s, u, nrm, entry, length, gap, t, h)
+    for side in (-1.0, 1.0):  # the wings, across the way at the corridor's entrance
+        wing = rng.uniform(1.5, 3.0)
+        obstacles.append(_across(s, u, nrm, entry, side * (gap / 2 + t + wing / 2), wing, t, h))
+    near, thick = entry + length + rng.uniform(0.9, 1.3), rng.uniform(0.45, 0.6)
+    span = gap + 2 * t + rng.uniform(0.6, 1.2)
+    obstacles.append(_across(s, u, nrm, near, rng.uniform(-0.25, 0.25), span, thick, rng.uniform(0.45, 0.6)))
+    far = near + thick
+    if d - far < 1.3:
         return None
-    line_y = start[1] + (human[1] - start[1]) * (fence_x - start[0]) / (human[0] - start[0])
-    gap_y = float(np.clip(line_y + rng.choice([-1, 1]) * rng.uniform(1.5, 3.0), -4.5, 4.5))
-    if abs(gap_y - line_y) < 1.2:
+    clear = [(start[0], start[1], 1.3), (human[0], human[1], 1.2)]
+    clear += [(*(s + a * u), 1.2 + span / 2 * (a > near - 0.5)) for a in np.arange(entry - 0.6, far + 0.6, 0.3)]
+    obstacles += scatter(rng, int(rng.integers(2, 5)), clear)
+    walk = _walk(rng, human, obstacles, s, u, far + 0.8)
+    if not walk:
         return None
-    gap, corridor = rng.uniform(1.0, 1.4), rng.choice([0.0, rng.uniform(1.5, 2.5)])
-    hedge = hedge_row(rng, fence_x, gap_y, gap, float(corridor))
-    clear = [
-        (start[0], start[1], 1.3),
-        (human[0], human[1], 1.5),
-        (fence_x, gap_y, 2.0),
-        (fence_x + corridor, gap_y, 2.0),
-    ]
-    clear += [(fence_x, y, 1.2) for y in np.linspace(-6, 6, 25)]
-    trees = scatter(rng, int(rng.integers(2, 6)), clear)
-    path, speed, t0 = human_walk(rng, human, fence_x + corridor + 1.5)
-    if not path:
-        return None
-    return Scene(name, start, Target(human, path, speed, t0), tuple(hedge + trees), level=level, time_limit=40.0)
+    target = Target(human, walk, mm(rng.uniform(0.5, 0.9)), mm(rng.uniform(2.0, 6.0)))
+    scene = rot90(Scene(name, start, target, tuple(obstacles), level=level, time_limit=45.0), k)
+    return scene if HARD.accepts(scene) else None
 
 
 def hard(seed: int = 0, n: int = 5) -> list[Scene]:
-    """A hedge row crossed only through a 1.0-1.4 m gap or corridor off the straight line, trees, walking human."""
+    """Several obstacles, a sharp turn, a narrow corridor, and a human in view who walks to a new spot."""
     rng = family_rng("hard", seed)
-    return [rot90(retry(lambda g, i=i: _hard_scene(g, f"hard_{i}"), rng), int(rng.integers(4))) for i in range(n)]
+    return [retry(lambda g, i=i: _hard_scene(g, f"hard_{i}"), rng) for i in range(n)]
 
 
 def _crate_in_path(rng: np.random.Generator, scene: Scene) -> Scene | None:
@@ -120,7 +166,8 @@ def _crate_in_path(rng: np.random.Generator, scene: Scene) -> Scene | None:
 
 
 def robustness(seed: int = 0) -> list[Scene]:
-    """Table II: 3 hard scenes in low light, 3 with pushes on the robot, 3 with a crate pushed into the path."""
+    """Table II: 3 hard scenes (:func:`hard`'s kind) in low light, 3 with pushes on the robot, 3 with a crate pushed
+    into the path."""
     rng = family_rng("robustness", seed)
     out = []
     for i in range(3):
@@ -140,7 +187,7 @@ def robustness(seed: int = 0) -> list[Scene]:
             return None if base is None else _crate_in_path(g, base)
 
         out.append(retry(make, rng))
-    return [rot90(s, int(rng.integers(4))) for s in out]
+    return out
 
 
 OUTDOOR_HEDGE_PROB = 0.35
@@ -180,56 +227,61 @@ def outdoor(seed: int = 0, n: int = 100, hedge_prob: float = OUTDOOR_HEDGE_PROB)
     return [rot90(retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
 
 
+def _indoor_scene(rng: np.random.Generator, name: str) -> Scene | None:
+    """Two rooms of a building, the robot in one and the human, in view, in the other: the only way between them is
+    a 1.1-1.4 m wide, 2-2.8 m long hallway through the dividing wall, and a sofa, table or shelf stands across the
+    way 0.9-1.3 m beyond it; 2-5 more pieces of furniture; the human walks 2 m or more after 2-6 s."""
+    k = int(rng.integers(4))
+    start, human = start_and_human(rng, (6.0, 8.0), 12.0)
+    s, u, nrm, d = line_frame(start, human)
+    entry, length, gap = rng.uniform(1.2, 2.2), rng.uniform(2.0, 2.8), rng.uniform(1.1, 1.4)
+    corners = [(-6.0, -6.0), (6.0, -6.0), (6.0, 6.0), (-6.0, 6.0)]
+    walls: list[Obstacle] = [Wall(corners[i], corners[(i + 1) % 4], 0.15, 2.5) for i in range(4)]
+    walls += _passage(s, u, nrm, entry, length, gap, 0.15, 2.5)
+    for side in (-1.0, 1.0):  # the dividing wall, from the hallway's walls out to the building's
+        a = s + entry * u + side * (gap / 2 + 0.15) * nrm
+        reach = min(t for t in (_to_edge(a[0], side * nrm[0]), _to_edge(a[1], side * nrm[1])) if t > 0)
+        b = a + side * reach * nrm
+        walls.append(Wall((mm(a[0]), mm(a[1])), (mm(b[0]), mm(b[1])), 0.15, 2.5))
+    near = entry + length + rng.uniform(0.9, 1.3)
+    size = [(gap + 1.0, 0.9, 0.45), (gap + 0.9, 0.8, 0.75), (gap + 0.8, 0.45, 0.75)][int(rng.integers(3))]
+    furniture: list[Obstacle] = [_across(s, u, nrm, near, rng.uniform(-0.25, 0.25), size[0] + rng.uniform(0, 0.4),
+                                         size[1], size[2])]  # fmt: skip
+    far = near + size[1]
+    if d - far < 1.3:
+        return None
+    clear = [(start[0], start[1], 1.2), (human[0], human[1], 1.2)]
+    clear += [(*(s + a * u), 1.4 + size[0] / 2 * (a > near - 0.5)) for a in np.arange(entry - 0.8, far + 0.6, 0.3)]
+    for _ in range(60):
+        if len(furniture) >= 1 + int(rng.integers(2, 6)):
+            break
+        x, y = rng.uniform(-5.4, 5.4), rng.uniform(-5.4, 5.4)
+        if all(math.hypot(x - a, y - b) >= r for a, b, r in clear):
+            f = [(1.2, 0.8, 0.75), (1.0, 0.4, 1.8), (0.5, 0.5, 0.9), (2.0, 0.9, 0.8)][int(rng.integers(4))]
+            furniture.append(Box(mm(x), mm(y), f[0], f[1], mm(rng.choice([0.0, math.pi / 2])), f[2]))
+            clear.append((x, y, 1.4))
+    obstacles = walls + furniture
+    walk = _walk(rng, human, obstacles, s, u, far + 0.8, 5.4)
+    if not walk:
+        return None
+    target = Target(human, walk, mm(rng.uniform(0.5, 0.9)), mm(rng.uniform(2.0, 6.0)))
+    scene = Scene(name, start, target, tuple(obstacles), level="hard", environment="indoor", time_limit=45.0)
+    scene = rot90(scene, k)
+    return scene if INDOOR.accepts(scene) else None
+
+
+def _to_edge(x: float, v: float, edge: float = 6.0) -> float:
+    """How far (m) from ``x`` moving at ``v`` per metre the building's wall at +-``edge`` lies (inf if never)."""
+    if abs(v) < 1e-9:
+        return math.inf
+    return ((edge if v > 0 else -edge) - x) / v
+
+
 def indoor(seed: int = 0, n: int = 5) -> list[Scene]:
-    """Out of distribution: two or three rooms joined by doors (0.9-1.3 m), furniture, a walking human."""
+    """Out of distribution: the hard level's promises in a building (:func:`_indoor_scene`): rooms joined by a
+    hallway, furniture, a walking human in view at the start."""
     rng = family_rng("indoor", seed)
-
-    def make(rng, i):
-        walls: list[Obstacle] = [
-            Wall((-6.0, -6.0), (6.0, -6.0)),
-            Wall((6.0, -6.0), (6.0, 6.0)),
-            Wall((6.0, 6.0), (-6.0, 6.0)),
-            Wall((-6.0, 6.0), (-6.0, -6.0)),
-        ]
-        wx, door_y, door = mm(rng.uniform(-1.5, 0.5)), rng.uniform(-4.0, 4.0), rng.uniform(0.9, 1.3)
-        walls += [
-            Wall((wx, -6.0), (wx, mm(door_y - door / 2)), 0.15),
-            Wall((wx, mm(door_y + door / 2)), (wx, 6.0), 0.15),
-        ]
-        clear = [(wx, door_y, 1.6)] + [(wx, y, 0.9) for y in np.linspace(-6, 6, 25)]
-        if rng.random() < 0.6:  # a second room in the far half, with its own door
-            wy, door_x, door2 = mm(rng.uniform(-2.0, 2.0)), rng.uniform(wx + 1.5, 4.5), rng.uniform(0.9, 1.3)
-            walls += [
-                Wall((wx, wy), (mm(door_x - door2 / 2), wy), 0.15),
-                Wall((mm(door_x + door2 / 2), wy), (6.0, wy), 0.15),
-            ]
-            clear += [(door_x, wy, 1.6)] + [(x, wy, 0.9) for x in np.linspace(wx, 6, 15)]
-        start, human = start_and_human(rng, (4.0, 8.0), 30.0)
-        if human[0] < wx + 1.2:
-            return None
-        clear += [(start[0], start[1], 1.2), (human[0], human[1], 1.3)]
-        furniture: list[Obstacle] = []
-        for _ in range(60):
-            if len(furniture) >= int(rng.integers(3, 8)):
-                break
-            x, y = rng.uniform(-5.5, 5.5), rng.uniform(-5.5, 5.5)
-            if all(math.hypot(x - a, y - b) >= d for a, b, d in clear):
-                size = [(1.2, 0.8, 0.75), (1.0, 0.4, 1.8), (0.5, 0.5, 0.9), (2.0, 0.9, 0.8)][int(rng.integers(4))]
-                furniture.append(Box(mm(x), mm(y), size[0], size[1], mm(rng.choice([0.0, math.pi / 2])), size[2]))
-                clear.append((x, y, 1.4))
-        path, speed, t0 = human_walk(rng, human, wx + 0.8)
-        scene = Scene(
-            f"indoor_{i}",
-            start,
-            Target(human, path, speed, t0),
-            tuple(walls + furniture),
-            level="hard",
-            environment="indoor",
-            time_limit=40.0,
-        )
-        return scene if all(World(scene).clearance(np.array(q)) > 0.6 for q in path) else None
-
-    return [rot90(retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
+    return [retry(lambda g, i=i: _indoor_scene(g, f"indoor_{i}"), rng) for i in range(n)]
 
 
 def make_suite(name: str, seed: int = 0, n: int | None = None) -> list[Scene]:
