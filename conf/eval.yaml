@@ -16,6 +16,7 @@ seed: 0
 # (viden.evaluation.reference): "straight" drives straight ahead at the robot's max speed (a sanity check of
 # the scorer), "reactive" is the classical depth-only controller (what the observation alone allows;
 # "reactive_forward" and "reactive_farthest" search without memory of where they began),
+# "goal_only" heads straight for the person with no avoidance (where it succeeds, the obstacles did not decide),
 # "planner" the privileged shortest path (knows the map: the ceiling).
 checkpoint: null
 checkpoints: []

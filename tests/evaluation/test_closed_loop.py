@@ -167,3 +167,27 @@ def test_noise_is_drawn_per_plan_or_held_for_the_episode(go2, scenes, mode):
 def test_unknown_noise_mode_is_refused(go2, scenes):
     with pytest.raises(ValueError, match="noise must be one of"):
         run_trial(StraightPolicy.for_robot(go2), _trial(scenes.straight_ahead(time_limit=1.0)), go2, noise="held")
+
+
+def test_goal_only_heads_for_the_target_it_saw_and_stops_short_of_it(go2):
+    from viden.evaluation.reference import GoalOnlyPolicy, is_reference
+
+    assert is_reference("goal_only")
+    policy, depth = GoalOnlyPolicy.for_robot(go2), np.zeros((96, 96), np.float32)
+    ahead = policy.step(depth, 0.0).full  # nothing seen yet: straight ahead at max speed
+    np.testing.assert_allclose(ahead[:, 0], 0.1 * np.arange(1, 33), rtol=1e-6)
+    out = policy.step(depth, 0.1, target=np.array([0.0, 3.0]), odom=np.zeros(3)).full  # 3 m to the left
+    np.testing.assert_allclose(out[:, 1], np.minimum(0.1 * np.arange(1, 33), 2.4), rtol=1e-6)
+    np.testing.assert_allclose(out[:, [0]], 0.0, atol=1e-6)
+    np.testing.assert_allclose(out[:, 2], np.pi / 2, rtol=1e-6)
+    # lost from view after moving 1 m to the left (odometry): the remembered target is now 2 m ahead-left
+    out = policy.step(depth, 0.2, odom=np.array([0.0, 1.0, 0.0])).full
+    np.testing.assert_allclose(out[-1, :2], [0.0, 1.4], atol=1e-6)
+
+
+def test_goal_only_reaches_a_human_in_the_open_and_collides_where_an_obstacle_is_in_the_way(go2, scenes):
+    from viden.evaluation.reference import reference_policy
+
+    assert run_trial(reference_policy("goal_only", go2), _trial(scenes.straight_ahead()), go2).outcome == "success"
+    r = run_trial(reference_policy("goal_only", go2), _trial(scenes.blocked(time_limit=20.0)), go2)
+    assert r.outcome == "collision" and r.collided_with == "obstacle"  # where reactive and planner go round

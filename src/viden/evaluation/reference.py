@@ -11,6 +11,9 @@
   seeing only its last frames could imitate achieves.
 - ``reactive_farthest``: the same, the search point set every frame along the bearing that the current depth
   frame shows free farthest (``ReactiveParams.search`` = "farthest"): another memoryless search.
+- ``goal_only``: heads straight for the detected person (or where it was last seen, carried by odometry) at the
+  robot's maximum speed, with no avoidance at all; straight ahead while no one has been seen. It calibrates a
+  level from below: where it succeeds, the obstacles did not decide the trial.
 - ``planner``: privileged: it knows the map and the human's true position and follows the simulator's
   shortest path (``viden.sim.planning``), replanned every half second. The ceiling a scene allows.
 
@@ -31,12 +34,12 @@ from viden.demos.reactive import ReactiveController, ReactiveParams
 from viden.demos.target import target_from_box
 from viden.deploy.runner import RunnerOutput
 from viden.deploy.settings import RunnerSettings
-from viden.geometry import to_body
+from viden.geometry import to_body, to_world
 from viden.sim.planning import plan_path, resample_path, smooth_path
 
-STRAIGHT, REACTIVE, PLANNER = "straight", "reactive", "planner"
+STRAIGHT, REACTIVE, PLANNER, GOAL_ONLY = "straight", "reactive", "planner", "goal_only"
 REACTIVE_FORWARD, REACTIVE_FARTHEST = "reactive_forward", "reactive_farthest"
-REFERENCES = (STRAIGHT, REACTIVE, REACTIVE_FORWARD, REACTIVE_FARTHEST, PLANNER)
+REFERENCES = (STRAIGHT, GOAL_ONLY, REACTIVE, REACTIVE_FORWARD, REACTIVE_FARTHEST, PLANNER)
 
 
 def is_reference(checkpoint: str) -> bool:
@@ -64,6 +67,7 @@ def reference_policy(name: str, robot, params: dict | None = None):
     overrides of a reactive one (``eval.py checkpoint=reactive 'reference={scan_memory_s:1.0}'``)."""
     makers = {
         STRAIGHT: StraightPolicy.for_robot,
+        GOAL_ONLY: GoalOnlyPolicy.for_robot,
         REACTIVE: ReactivePolicy.for_robot,
         REACTIVE_FORWARD: partial(ReactivePolicy.for_robot, search="ahead"),
         REACTIVE_FARTHEST: partial(ReactivePolicy.for_robot, search="farthest"),
@@ -119,6 +123,63 @@ class StraightPolicy:
         full = np.zeros((s.horizon, 3), np.float32)
         full[:, 0] = s.beta * np.arange(1, s.horizon + 1)
         return _output(full, s)
+
+
+class GoalOnlyPolicy:
+    """Plans straight at the target, ``beta`` metres a frame, stopping ``stop_distance`` short of it; no avoidance.
+
+    The target is the one detected now (a body-frame position, or the detector's box located in the depth), else
+    the last one seen, kept in the odometry frame; straight ahead while none has been seen.
+
+    Args:
+        settings: deployment settings (horizon, execute, beta, camera).
+        stop_distance: how far short of the target the plan ends (m).
+    """
+
+    name = GOAL_ONLY
+
+    def __init__(self, settings: RunnerSettings, stop_distance: float = 0.6):
+        self.settings, self.stop_distance = settings, float(stop_distance)
+        self.reset()
+
+    @classmethod
+    def for_robot(cls, robot, rate_hz: float = 10.0, image_size: tuple[int, int] = (96, 96)) -> GoalOnlyPolicy:
+        """The goal-only policy of ``robot`` (a ``RobotSpec``) at the given camera rate and resolution."""
+        return cls(reference_settings(robot, rate_hz, image_size))
+
+    def reset(self) -> None:
+        """Forgets the last seen target."""
+        self._last: np.ndarray | None = None  # (2,) odometry frame
+
+    def step(
+        self,
+        depth: np.ndarray,
+        stamp: float,
+        target: np.ndarray | None = None,
+        box: np.ndarray | None = None,
+        odom: np.ndarray | None = None,
+        **_: object,
+    ) -> RunnerOutput:
+        """Plans from the target (or box) and odometry; the depth is used only to locate a box.
+
+        Returns:
+            ``RunnerOutput`` whose ``full`` (horizon, 3) runs along the bearing of the target, ``beta`` apart,
+            ending ``stop_distance`` short of it (heading: that bearing).
+        """
+        s = self.settings
+        pose = np.zeros(3) if odom is None else np.asarray(odom, dtype=np.float64)
+        if target is None and box is not None:
+            depth = np.asarray(depth, dtype=np.float32)
+            est = target_from_box(box, depth, s.camera.scaled(depth.shape[1], depth.shape[0]))
+            target = None if est is None else est.position
+        if target is not None:
+            self._last = to_world(pose, np.asarray(target, dtype=np.float64))
+        goal = to_body(pose, self._last) if self._last is not None else np.array([s.beta * s.horizon, 0.0])
+        dist, bearing = float(np.hypot(*goal)), float(np.arctan2(goal[1], goal[0]))
+        reach = max(0.0, dist - self.stop_distance) if self._last is not None else dist
+        along = np.minimum(s.beta * np.arange(1, s.horizon + 1), reach)
+        full = np.stack([along * np.cos(bearing), along * np.sin(bearing), np.full(s.horizon, bearing)], axis=1)
+        return _output(full, s, None if target is None else np.asarray(target, np.float32))
 
 
 class ReactivePolicy:
