@@ -41,6 +41,7 @@ from scipy.sparse.csgraph import dijkstra
 from viden.camera import Intrinsics
 from viden.geometry import to_body, to_world, wrap_angle
 from viden.scan import depth_scan
+from viden.scanmemory import ScanMemory
 from viden.sim.planning import GridGraph
 
 _BODY = 0.5  # scan points this near the target (m) are the person's body, not obstacles
@@ -166,7 +167,7 @@ class ReactiveController:
 
     def reset(self) -> None:
         """Forgets the remembered points, the target and the course."""
-        self._scans: list[tuple[float, np.ndarray]] = []  # (stamp, (N, 2) odometry-frame points)
+        self._memory = ScanMemory(self.p.scan_memory_s)  # the obstacle points of the last scan_memory_s
         self._target: tuple[float, np.ndarray] | None = None  # (stamp, (2,) odometry-frame position)
         self._search: np.ndarray | None = None  # the search point (odometry frame)
         self._frame = np.zeros((0, 2))  # this frame's own scan points (body frame)
@@ -184,10 +185,7 @@ class ReactiveController:
             depth, self.intrinsics, self.camera_height, self.camera_pitch, self.p.min_height, self.p.max_height
         )
         self._frame = pts
-        self._scans.append((stamp, to_world(pose, pts) if len(pts) else np.zeros((0, 2))))
-        self._scans = [(t, q) for t, q in self._scans if stamp - t <= self.p.scan_memory_s]
-        world = np.concatenate([q for _, q in self._scans])
-        return to_body(pose, world) if len(world) else world
+        return self._memory.add(stamp, pts, pose)
 
     def _goal(self, target: np.ndarray | None, stamp: float, pose: np.ndarray) -> tuple[np.ndarray, str]:
         p = self.p

@@ -1,0 +1,151 @@
+"""The obstacle memory: depth scan points of the last seconds, carried by odometry, and their raster.
+
+A robot's camera sees 90 degrees ahead; what it passed (a gap's edge, a low planter under the camera, the end of
+a wall it turned round) leaves the view. The memory keeps every frame's scan points (``viden.scan.depth_scan``:
+floor-plan points in that frame's body frame) in the odometry frame for ``memory_s`` seconds and hands them back
+in the current body frame. It forgets everything when the odometry jumps (a reset or a relocalisation: points
+carried across it would lie in the wrong place). One implementation serves every part that remembers: the
+operator's controller (``viden.demos.reactive``), the ViDEN-M training windows (:func:`window_points`, from a
+demo's arrays) and the deploy runner (:class:`ScanMemory`, from its streams), so that training and deployment see
+the same points for the same frames.
+
+:class:`RasterGrid` turns the points into a robot-centred occupancy raster (1 = a point in the cell), the input
+of ViDEN-M's obstacle-memory token.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from viden.geometry import to_body, to_world, wrap_angle
+
+JUMP_M, JUMP_RAD = 1.0, 0.5
+"""An odometry step larger than this between two frames (m, rad) is a jump: the memory is cleared."""
+
+
+class ScanMemory:
+    """Scan points of the last ``memory_s`` seconds, kept in the odometry frame.
+
+    Args:
+        memory_s: how long points are kept (s); 0 keeps the current frame's only.
+        jump_m, jump_rad: an odometry step beyond either clears the memory (see :data:`JUMP_M`).
+    """
+
+    def __init__(self, memory_s: float, jump_m: float = JUMP_M, jump_rad: float = JUMP_RAD):
+        if not math.isfinite(memory_s) or memory_s < 0:
+            raise ValueError(f"ScanMemory.memory_s must be a finite number of seconds >= 0, got {memory_s!r}")
+        self.memory_s, self.jump_m, self.jump_rad = float(memory_s), float(jump_m), float(jump_rad)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forgets every point."""
+        self._scans: list[tuple[float, np.ndarray]] = []  # (stamp, (N, 2) odometry-frame points), oldest first
+        self._pose: np.ndarray | None = None
+
+    def add(self, stamp: float, points: np.ndarray, pose: np.ndarray | None) -> np.ndarray:
+        """Adds a frame's scan and returns every kept point in the current body frame.
+
+        Args:
+            stamp: the frame's time (s).
+            points: (N, 2) this frame's scan points in its body frame.
+            pose: (3,) the odometry pose at this frame; None = motion unknown (only this frame's points are kept).
+
+        Returns:
+            (M, 2) float64 points in the current body frame, this frame's last.
+        """
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        if pose is None:
+            self.reset()
+            return pts.copy()
+        pose = np.asarray(pose, dtype=np.float64)
+        if self._pose is not None and _jumped(self._pose, pose, self.jump_m, self.jump_rad):
+            self.reset()
+        self._pose = pose
+        self._scans.append((float(stamp), to_world(pose, pts)))
+        self._scans = [(t, q) for t, q in self._scans if stamp - t <= self.memory_s]
+        kept = np.concatenate([q for _, q in self._scans])
+        return to_body(pose, kept) if len(kept) else np.zeros((0, 2))
+
+
+def _jumped(a: np.ndarray, b: np.ndarray, jump_m: float, jump_rad: float) -> bool:
+    return bool(math.hypot(b[0] - a[0], b[1] - a[1]) > jump_m or abs(float(wrap_angle(b[2] - a[2]))) > jump_rad)
+
+
+def window_points(
+    scans: list[np.ndarray],
+    pose: np.ndarray,
+    stamp: np.ndarray,
+    t: int,
+    memory_s: float,
+    jump_m: float = JUMP_M,
+    jump_rad: float = JUMP_RAD,
+) -> np.ndarray:
+    """The points a :class:`ScanMemory` fed frames 0..t of a recording holds at frame ``t``, in its body frame.
+
+    Args:
+        scans: per frame, (N_k, 2) scan points in that frame's body frame.
+        pose: (T, 3) odometry poses; stamp: (T,) seconds.
+        t: the current frame.
+        memory_s, jump_m, jump_rad: as :class:`ScanMemory`.
+
+    Returns:
+        (M, 2) float64 points in the body frame at ``t``, oldest frame first (the same points, in the same order,
+        as ``ScanMemory.add`` returns at frame ``t``).
+    """
+    first = t
+    while first > 0 and stamp[t] - stamp[first - 1] <= memory_s:
+        if _jumped(pose[first - 1], pose[first], jump_m, jump_rad):
+            break
+        first -= 1
+    parts = [to_world(pose[k], np.asarray(scans[k], np.float64).reshape(-1, 2)) for k in range(first, t + 1)]
+    kept = np.concatenate(parts)
+    return to_body(pose[t], kept) if len(kept) else np.zeros((0, 2))
+
+
+@dataclass(frozen=True)
+class RasterGrid:
+    """A robot-centred raster of the floor plan: ``x`` from ``-behind`` to ``ahead``, ``y`` within ``+-side``.
+
+    Attributes:
+        ahead, behind, side: extent (m); cell: cell size (m).
+
+    Cell (i, j) covers x in [-behind + i cell, -behind + (i + 1) cell) and y in [side - (j + 1) cell,
+    side - j cell): rows run forward, columns from the left to the right, as a map seen from above with the
+    robot facing up would be flipped to have forward first (a fixed convention: the network learns it).
+    """
+
+    ahead: float = 6.0
+    behind: float = 2.0
+    side: float = 4.0
+    cell: float = 0.25
+
+    def __post_init__(self) -> None:
+        for name in ("ahead", "behind", "side", "cell"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"RasterGrid.{name} must be a finite number of metres >= 0, got {v!r}")
+        if self.cell <= 0 or self.ahead + self.behind <= 0 or self.side <= 0:
+            raise ValueError(f"RasterGrid: empty raster ({self})")
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(rows along x, columns along y)."""
+        return round((self.ahead + self.behind) / self.cell), round(2 * self.side / self.cell)
+
+    def raster(self, points: np.ndarray) -> np.ndarray:
+        """(rows, cols) float32 occupancy: 1 where a body-frame point (N, 2) falls in the cell, else 0."""
+        rows, cols = self.shape
+        out = np.zeros((rows, cols), np.float32)
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        i = np.floor((pts[:, 0] + self.behind) / self.cell).astype(np.int64)
+        j = np.floor((self.side - pts[:, 1]) / self.cell).astype(np.int64)
+        ok = (i >= 0) & (i < rows) & (j >= 0) & (j < cols)
+        out[i[ok], j[ok]] = 1.0
+        return out
+
+    def to_dict(self) -> dict[str, float]:
+        """The grid's fields (for artifacts and checkpoints)."""
+        return {"ahead": self.ahead, "behind": self.behind, "side": self.side, "cell": self.cell}
