@@ -79,4 +79,5 @@ def test_search_is_the_former_hard_level_scene_for_scene():
     scenes = GENERATORS["search"](seed=0, n=5)
     assert [(s.robot_start, s.target.start) for s in scenes] == former
     assert [len(s.obstacles) for s in scenes] == [6, 7, 6, 5, 4]
-    assert [s.name for s in scenes] == [f"search_{i}" for i in range(5)] and {s.level for s in scenes} == {"search"}
+    # the former names: a trial's noise is drawn from its scene's name, so the former rows carry over trial for trial
+    assert [s.name for s in scenes] == [f"hard_{i}" for i in range(5)] and {s.level for s in scenes} == {"search"}

@@ -241,10 +241,11 @@ def search(seed: int = 0, n: int = 5) -> list[Scene]:
     """The search for a human hidden behind a hedge row from the first frame (:func:`_search_scene`).
 
     These are the scenes Table I's hard level drew before it followed the paper's words (same seed stream, same
-    draws): rows measured on that level are this level's rows.
+    draws), and they keep their names (``hard_<i>``): a trial's noise is drawn from its scene's name, so rows
+    measured on that level are this level's rows, trial for trial.
     """
     rng = family_rng("search", seed)
-    return [rot90(retry(lambda g, i=i: _search_scene(g, f"search_{i}"), rng), int(rng.integers(4))) for i in range(n)]
+    return [rot90(retry(lambda g, i=i: _search_scene(g, f"hard_{i}"), rng), int(rng.integers(4))) for i in range(n)]
 
 
 GENERATORS: dict[str, Callable[..., list[Scene]]] = {

@@ -7,10 +7,14 @@ privileged planner for a Go2-sized footprint (radius 0.35 m). Families:
 - ``outdoor``: the training distribution (a park): trees, bushes, benches, sometimes a hedge row with a
   narrow gap or corridor; random robot and human placement; any number of scenes.
 - ``easy`` / ``moderate`` / ``hard`` (Table I): drawn from the same park family with their own seed
-  streams: no obstacles / one obstacle on the straight line / a hedge row crossed by a 1.0-1.4 m corridor
-  off the straight line (sharp turns), scattered trees, and a human who walks during the trial.
+  streams: no obstacles / one obstacle on the straight line / the paper's words, checked on every scene by
+  :data:`HARD` (``viden.sim.criteria``): on the planner's path at least 3 obstacles within 1.5 m, a turn of 60
+  degrees or more within 2 m, 2 m or more of corridor at most 1.5 m wide, the human in view at the start by the
+  detector's rule, then walking 2 m or more to a new spot; no hedge spans the arena. The search for a human
+  hidden behind a hedge row from the first frame, which this level drew before, is ``viden.sim.stress.search``.
 - ``robustness`` (Table II): 3 hard scenes in low light, 3 with pushes, 3 with a crate pushed into the path.
-- ``indoor``: out of distribution: rooms, walls with doors, corridors, furniture; a walking human.
+- ``indoor``: out of distribution: the hard level's promises in a building (rooms joined by a hallway,
+  furniture, the human in view through the hallway, then walking).
 
 Each family draws from ``SeedSequence([seed, family id])``, so a test suite never repeats training scenes.
 """
@@ -286,7 +290,8 @@ def indoor(seed: int = 0, n: int = 5) -> list[Scene]:
 
 def make_suite(name: str, seed: int = 0, n: int | None = None) -> list[Scene]:
     """A suite by name: easy | moderate | hard | table1 (= the three) | robustness | outdoor | indoor | stress
-    (its six levels, ``viden.sim.stress``) or one stress level (clutter, trap, narrow, low, hidden, bystander).
+    (its seven levels, ``viden.sim.stress``) or one stress level (clutter, trap, narrow, low, hidden, bystander,
+    search).
 
     ``n`` overrides the number of scenes of the generators that take one (not robustness / table1).
     """
