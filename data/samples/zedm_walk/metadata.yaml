@@ -4,7 +4,7 @@ rosbag2_bagfile_information:
   custom_data:
     viden.camera_height_m: '0.398'
     viden.source: 'viden.deploy.sample: frames 10-49 of demo 0 of seed 0 (viden synth
-      v5, outdoor_1485405855_0)'
+      v6, outdoor_1485405855_0)'
   duration:
     nanoseconds: 3904000000
   files:
