@@ -26,6 +26,7 @@ turn_threshold: 0.3
 near_weight: 0.0            # beyond the paper: windows whose label passes within near_clearance m of the depth's
 near_clearance: 1.0         #   obstacle points get this much more sampling weight (NavDP's proximity; 0 = off)
 near_camera_height: 0.4     # m above the floor, for demos without a camera_height attribute (imported recordings)
+memory: null                # ViDEN-M's inputs (model=viden_m sets it to the model's memory_inputs; null = the paper's)
 augment:
   _target_: viden.data.augment.Augment
   rotate_p: 0.5

@@ -14,6 +14,9 @@ MEMORY_DEPTH = "memory_depth"  # (B, 1, H, W) float32 depth of the last frame wh
 MEMORY_TARGET = "memory_target"  # (B, 2) float32 target of that frame, in the body frame at t
 MEMORY_AGE = "memory_age"  # (B,) float32 seconds since that frame
 MEMORY_VALID = "memory_valid"  # (B,) float32 1 = a memory exists, 0 = "no memory" (inputs are zeros)
+SCAN_RASTER = "scan_raster"  # (B, 1, R, Cr) float32 obstacle memory (viden.scanmemory.RasterGrid): 1 = a point
+SEARCH = "search"  # (B, 2) float32 the search point (viden.scanmemory.SearchState), body frame at t; 0 if none
+SEARCH_VALID = "search_valid"  # (B,) float32 1 = searching (no detection remembered), 0 = no search point
 WAYPOINTS = "waypoints"  # (B, h, 3) float32 label poses t+1..t+h (x, y, yaw) in the body frame at t
 WAYPOINTS_MASK = "waypoints_mask"  # (B, h) float32 1 = real label, 0 = padded past the demo's end
 ACTION = "action"  # (B, h, 4) float32 normalised trajectory (dx, dy, cos, sin); see data.normalize
@@ -29,3 +32,6 @@ OBSERVATION_KEYS = (
     MEMORY_AGE,
     MEMORY_VALID,
 )
+
+MEMORY_KEYS = (SCAN_RASTER, SEARCH, SEARCH_VALID)
+"""ViDEN-M's inputs beyond the paper's (``viden.scanmemory.MemorySpec``): present only where a spec asks for them."""

@@ -16,6 +16,7 @@ of ViDEN-M's obstacle-memory token.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -149,3 +150,101 @@ class RasterGrid:
     def to_dict(self) -> dict[str, float]:
         """The grid's fields (for artifacts and checkpoints)."""
         return {"ahead": self.ahead, "behind": self.behind, "side": self.side, "cell": self.cell}
+
+
+@dataclass(frozen=True)
+class MemorySpec:
+    """ViDEN-M's two inputs beyond the paper, as the training windows and the runner compute them alike.
+
+    Attributes:
+        raster: give the obstacle-memory raster (the scan points of the last ``memory_s`` seconds on ``grid``).
+        memory_s: how long scan points are remembered (s; the operator's controller: 6 s).
+        grid: the raster's extent and cell.
+        min_height, max_height: the band above the floor that counts as an obstacle (``viden.scan.depth_scan``).
+        search: give the search state (see :class:`SearchState`).
+        search_distance: how far ahead of the robot a search point is set (m; the operator's: 6 m).
+    """
+
+    raster: bool = True
+    memory_s: float = 6.0
+    grid: RasterGrid = RasterGrid()
+    min_height: float = 0.05
+    max_height: float = 1.5
+    search: bool = True
+    search_distance: float = 6.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.grid, Mapping):  # from a config, a checkpoint's or an artifact's plain config
+            object.__setattr__(self, "grid", RasterGrid(**dict(self.grid)))
+        if not (self.raster or self.search):
+            raise ValueError("MemorySpec: neither raster nor search: use no memory spec instead")
+        for name in ("memory_s", "search_distance"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise ValueError(f"MemorySpec.{name} must be a finite number >= 0, got {v!r}")
+        if not self.min_height < self.max_height:
+            raise ValueError(f"MemorySpec: min_height {self.min_height} must be below max_height {self.max_height}")
+
+    def to_dict(self) -> dict:
+        """The spec's fields (the grid as a dict): what artifacts and results record."""
+        return {
+            "raster": self.raster,
+            "memory_s": self.memory_s,
+            "grid": self.grid.to_dict(),
+            "min_height": self.min_height,
+            "max_height": self.max_height,
+            "search": self.search,
+            "search_distance": self.search_distance,
+        }
+
+
+class SearchState:
+    """Where a search for a target not in memory heads, the operator's way ("kept"): while no detection is
+    remembered, a point ``distance`` ahead of the pose where the search began, kept in the odometry frame until
+    the robot is within ``reach`` m of it (then the next point is set ``distance`` ahead again). A remembered
+    detection ends the search; an odometry jump (:data:`JUMP_M`) restarts it where the robot is.
+
+    Args:
+        distance: how far ahead a search point is set (m).
+        reach: how near counts as having reached it (m).
+    """
+
+    def __init__(self, distance: float, reach: float = 1.0):
+        self.distance, self.reach = float(distance), float(reach)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forgets the search."""
+        self._point: np.ndarray | None = None  # odometry frame
+        self._pose: np.ndarray | None = None
+
+    def update(self, pose: np.ndarray | None, remembered: bool) -> tuple[np.ndarray, float]:
+        """The search point in the current body frame and its flag (1 = searching) at this frame.
+
+        Args:
+            pose: (3,) odometry pose now; None = motion unknown (the point is then set afresh every frame).
+            remembered: whether a detection is remembered now (``viden.data.memory``'s rule).
+
+        Returns:
+            ((2,) float32 body-frame point, zeros when not searching; 1.0 / 0.0).
+        """
+        pose_now = np.zeros(3) if pose is None else np.asarray(pose, dtype=np.float64)
+        jumped = self._pose is not None and _jumped(self._pose, pose_now, JUMP_M, JUMP_RAD)
+        self._pose = None if pose is None else pose_now
+        if remembered:
+            self._point = None
+            return np.zeros(2, np.float32), 0.0
+        if self._point is None or jumped or pose is None:
+            self._point = to_world(pose_now, np.array([self.distance, 0.0]))
+        here = to_body(pose_now, self._point)
+        if math.hypot(*here) < self.reach:
+            self._point = to_world(pose_now, np.array([self.distance, 0.0]))
+            here = to_body(pose_now, self._point)
+        return here.astype(np.float32), 1.0
+
+
+def search_states(pose: np.ndarray, remembered: np.ndarray, distance: float) -> tuple[np.ndarray, np.ndarray]:
+    """:class:`SearchState` run over a recording: ((T, 2) float32 body-frame points, (T,) float32 flags)."""
+    state = SearchState(distance)
+    out = [state.update(p, bool(r)) for p, r in zip(pose, remembered, strict=True)]
+    return np.stack([p for p, _ in out]).reshape(-1, 2), np.array([f for _, f in out], np.float32)

@@ -6,7 +6,7 @@ import pytest
 import torch
 from hydra.utils import instantiate
 
-NAMES = ("viden", "viden_simplified", "viden_no_target", "bc_convmlp", "vint_relative")
+NAMES = ("viden", "viden_simplified", "viden_no_target", "bc_convmlp", "vint_relative", "viden_m")
 
 
 @pytest.mark.parametrize("experiment", ["tiny", "quick", "paper"])
@@ -100,3 +100,19 @@ def test_a_mistyped_override_names_its_key_before_anything_runs(
     with pytest.raises(ValueError) as e:
         train(cfg)
     assert str(e.value) == message and not (tmp_path / "run" / "checkpoints").exists()
+
+
+def test_viden_m_is_experiment_cpus_viden_with_the_memory_inputs_its_data_computes_too(compose_train, tmp_path):
+    def cfg(*extra):
+        return compose_train(tmp_path, ["data=h5", "data.path=x.h5", "experiment=quick", *extra])
+
+    m, base = cfg("model=viden_m"), cfg()
+    assert m.data.memory == m.model.config.memory_inputs and base.data.memory is None
+    assert (m.model.config.memory_inputs.memory_s, m.model.config.memory_inputs.grid.cell) == (6.0, 0.25)
+    assert {k: v for k, v in m.model.config.items() if k not in ("memory_inputs", "raster_channels")} == dict(
+        base.model.config
+    )
+    short = cfg("model=viden_m", "model.config.memory_inputs.memory_s=1.0")
+    assert short.data.memory.memory_s == 1.0  # an ablation changes the windows' memory with the model's
+    policy = instantiate(m.model, _convert_="all")
+    assert policy.config.memory_inputs.grid.shape == (32, 32) and policy.config.n_tokens == m.data.context + 5

@@ -9,7 +9,7 @@ from viden.models.io import load_policy
 from viden.models.synthetic import random_batch
 from viden.training.train import train
 
-NAMES = ("viden", "viden_simplified", "viden_no_target", "bc_convmlp", "vint_relative")
+NAMES = ("viden", "viden_simplified", "viden_no_target", "bc_convmlp", "vint_relative", "viden_m")
 
 
 @pytest.mark.parametrize("name", NAMES)

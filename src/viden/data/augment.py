@@ -129,18 +129,19 @@ class Augment:
 def mirror_sample(sample: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
     """The left-right mirror of one sample (numpy arrays under :mod:`viden.keys` names, no batch axis).
 
-    Depth images (``depth`` (..., H, W), ``memory_depth``) are flipped along W; the y coordinate of ``target``
-    (N, 2), ``goal`` (2,) and ``memory_target`` (2,) and the y and yaw of ``waypoints`` (h, 3) are negated
+    Depth images (``depth`` (..., H, W), ``memory_depth``) and the obstacle raster (``scan_raster``, columns across
+    y) are flipped along their last axis; the y coordinate of ``target`` (N, 2), ``goal`` (2,), ``memory_target``
+    (2,) and ``search`` (2,) and the y and yaw of ``waypoints`` (h, 3) are negated
     (REP-103 body frames: x forward, y left). Other entries are returned as they are. New arrays; the
     input is not modified.
     """
     from viden import keys
 
     out = dict(sample)
-    for k in (keys.DEPTH, keys.MEMORY_DEPTH):
+    for k in (keys.DEPTH, keys.MEMORY_DEPTH, keys.SCAN_RASTER):  # (the raster's columns run across y, symmetric)
         if k in out:
             out[k] = np.ascontiguousarray(out[k][..., ::-1])
-    for k in (keys.TARGET, keys.GOAL, keys.MEMORY_TARGET):
+    for k in (keys.TARGET, keys.GOAL, keys.MEMORY_TARGET, keys.SEARCH):
         if k in out:
             a = np.array(out[k], copy=True)
             a[..., 1] = -a[..., 1]

@@ -34,6 +34,7 @@ from viden.data.dataset import DemoRef, WindowDataset
 from viden.data.normalize import Normalizer
 from viden.data.windows import WindowConfig
 from viden.demofile.file import DemoFile
+from viden.scanmemory import MemorySpec
 
 log = logging.getLogger(__name__)
 
@@ -154,8 +155,10 @@ class DemoDataModule(L.LightningDataModule):
         near_weight: float = 0.0,
         near_clearance: float = 1.0,
         near_camera_height: float = 0.4,
+        memory: Mapping | MemorySpec | None = None,
     ):
         super().__init__()
+        self.memory = memory if memory is None or isinstance(memory, MemorySpec) else MemorySpec(**dict(memory))
         self.paths = [Path(p) for p in ([path] if isinstance(path, (str, Path)) else path)]
         self.window = WindowConfig(context, spacing, horizon, min_future, goal_lambda, memory_max_age)
         self.image_size = (int(image_size[0]), int(image_size[1]))
@@ -272,6 +275,8 @@ class DemoDataModule(L.LightningDataModule):
             deterministic=not train,
             seed=self.seed,
             cache=self.cache,
+            memory=self.memory,
+            camera_height=self.near_camera_height,
         )
         if self.cache:
             ds.load_cache()  # before the workers fork, so they share it

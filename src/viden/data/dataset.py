@@ -23,10 +23,12 @@ from torch.utils.data import Dataset
 from viden import keys
 from viden.data.augment import Augment, mirror_sample
 from viden.data.depth import normalize_depth, resize_depth
+from viden.data.memory import find_memory
 from viden.data.track import DemoTrack
 from viden.data.windows import WindowConfig, default_gaps, label_waypoints, make_window, window_starts
 from viden.demofile.file import DemoFile
 from viden.scan import depth_scan, path_clearance, without_target
+from viden.scanmemory import MemorySpec, search_states, window_points
 
 log = logging.getLogger(__name__)
 
@@ -49,6 +51,12 @@ class WindowDataset(Dataset):
             the DataLoader seeds per worker and epoch.
         seed: see ``deterministic``.
         cache: keep all depth in memory (call :meth:`load_cache`, or it loads on first use).
+        memory: ViDEN-M's inputs (:class:`viden.scanmemory.MemorySpec`): each sample then also holds the obstacle
+            raster and / or the search state of :data:`viden.keys.MEMORY_KEYS`; None = the paper's inputs only.
+            Every frame's scan points (from the depth at ``image_size``) and search state are computed once per
+            demo, in memory (nothing is written to disk).
+        camera_height: metres above the floor, for demos without a ``camera_height`` attribute (imported
+            recordings), used by ``memory``'s scans.
     """
 
     def __init__(
@@ -62,8 +70,14 @@ class WindowDataset(Dataset):
         deterministic: bool = False,
         seed: int = 0,
         cache: bool = False,
+        memory: MemorySpec | None = None,
+        camera_height: float = 0.4,
     ):
         self.paths = [Path(p) for p in paths]
+        self.memory = memory
+        self.camera_height = float(camera_height)
+        self._memory: dict[int, tuple[list[np.ndarray], np.ndarray, np.ndarray]] = {}
+        self._cameras: list[tuple] = []  # per demo: (camera at image_size, camera height)
         self.window = window or WindowConfig()
         self.image_size = (int(image_size[0]), int(image_size[1]))
         self.max_depth = float(max_depth)
@@ -83,6 +97,8 @@ class WindowDataset(Dataset):
                     if wanted is not None and (i, did) not in wanted:
                         continue
                     task = f.meta(did)["task"]
+                    height = float(f.meta(did).get("camera_height", self.camera_height))
+                    self._cameras.append((f.camera.scaled(self.image_size[1], self.image_size[0]), height))
                     self.demos.append((i, did))
                     self.tasks.append(task)
                     self.tracks.append(DemoTrack.from_arrays(f.arrays(did), task))
@@ -124,20 +140,45 @@ class WindowDataset(Dataset):
             self._cache = [np.minimum(m, 65535).astype(np.uint16) for m in mm]
             mib = sum(c.nbytes for c in self._cache) / 2**20
             log.info("cached %d demos of depth (%.1f MiB)", len(self._cache), mib)
+            if self.memory is not None:
+                for k in range(len(self.tracks)):
+                    self.memory_arrays(k)
             for files in self._handles.values():
                 for f in files:
                     f.close()
             self._handles = {}
 
-    def _depth(self, k: int, frames: np.ndarray) -> np.ndarray:
-        """(len(frames), H, W) float32 normalised depth of frames of demo ``k``."""
+    def _metres(self, k: int, frames: np.ndarray) -> np.ndarray:
+        """(len(frames), H, W) float32 metres at the policy's image size of frames of demo ``k``."""
         if self.cache:
             self.load_cache()
-            metres = self._cache[k][frames].astype(np.float32) / np.float32(1000.0)  # as DemoFile's metres
-        else:
-            uniq, inv = np.unique(frames, return_inverse=True)
-            metres = self._read(k, uniq)[inv]
-        return normalize_depth(metres, self.max_depth)
+            return self._cache[k][frames].astype(np.float32) / np.float32(1000.0)  # as DemoFile's metres
+        uniq, inv = np.unique(frames, return_inverse=True)
+        return self._read(k, uniq)[inv]
+
+    def _depth(self, k: int, frames: np.ndarray) -> np.ndarray:
+        """(len(frames), H, W) float32 normalised depth of frames of demo ``k``."""
+        return normalize_depth(self._metres(k, frames), self.max_depth)
+
+    def memory_arrays(self, k: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+        """Demo ``k``'s per-frame inputs of ``memory``: scan points (body frame, from the depth at the policy's
+        image size), search points (T, 2) and search flags (T,); computed on first use."""
+        if k not in self._memory:
+            spec, track = self.memory, self.tracks[k]
+            camera, height = self._cameras[k]
+            scans = []
+            for start in range(0, len(track), 256):
+                frames = np.arange(start, min(start + 256, len(track)))
+                metres = self._metres(k, frames)
+                scans += [
+                    depth_scan(m, camera, height, 0.0, spec.min_height, spec.max_height).astype(np.float32)
+                    for m in metres
+                ]
+            max_age = self.window.memory_max_age
+            remembered = np.array([find_memory(track, t, max_age).valid > 0.5 for t in range(len(track))])
+            search, flags = search_states(track.pose, remembered, spec.search_distance)
+            self._memory[k] = (scans, search, flags)
+        return self._memory[k]
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -173,9 +214,13 @@ class WindowDataset(Dataset):
             keys.MEMORY_TARGET: w.memory_target,
             keys.WAYPOINTS: w.waypoints,
         }
+        if self.memory is not None:
+            sample.update(self._memory_inputs(k, t))
         if self.augment is not None and self.augment.mirror_p > 0 and rng.random() < self.augment.mirror_p:
             sample = mirror_sample(sample)
+        extra = {key: torch.as_tensor(np.array(sample[key], np.float32)) for key in keys.MEMORY_KEYS if key in sample}
         return {
+            **extra,
             keys.DEPTH: torch.from_numpy(np.ascontiguousarray(sample[keys.DEPTH])),
             keys.TARGET: torch.from_numpy(sample[keys.TARGET]),
             keys.TARGET_SEEN: torch.from_numpy(w.target_seen),
@@ -188,6 +233,18 @@ class WindowDataset(Dataset):
             keys.WAYPOINTS: torch.from_numpy(sample[keys.WAYPOINTS]),
             keys.WAYPOINTS_MASK: torch.from_numpy(w.waypoints_mask),
         }
+
+    def _memory_inputs(self, k: int, t: int) -> dict[str, np.ndarray]:
+        """The ``memory`` inputs of frame ``t`` of demo ``k``: SCAN_RASTER (1, R, Cr), SEARCH (2,), SEARCH_VALID ()."""
+        spec, track = self.memory, self.tracks[k]
+        scans, search, flags = self.memory_arrays(k)
+        out: dict[str, np.ndarray] = {}
+        if spec.raster:
+            points = window_points(scans, track.pose, track.stamp, t, spec.memory_s)
+            out[keys.SCAN_RASTER] = spec.grid.raster(points)[None]
+        if spec.search:
+            out[keys.SEARCH], out[keys.SEARCH_VALID] = search[t], np.float32(flags[t])
+        return out
 
     def labels(self, max_windows: int | None = None, seed: int = 0) -> tuple[Tensor, Tensor]:
         """Label trajectories of the dataset's windows, straight from the poses (no depth read).

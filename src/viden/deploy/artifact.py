@@ -217,7 +217,9 @@ def load_artifact(
         return OpenVinoBackend(ir["encoder"], ir["planner"], threads, precision), settings
     import torch
 
+    from viden.deploy.backends import memory_input_names
     from viden.deploy.torch_backends import TorchBackend
 
     torch.set_num_threads(threads)
-    return TorchBackend.from_torchscript(folder / graphs["encoder"], folder / graphs["planner"]), settings
+    memory = memory_input_names(settings.memory_inputs)
+    return TorchBackend.from_torchscript(folder / graphs["encoder"], folder / graphs["planner"], memory), settings

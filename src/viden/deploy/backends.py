@@ -42,6 +42,35 @@ PLANNER_INPUTS = (
     "noise",  # (K, h, 4) initial DDIM samples, one per candidate
     "beta",  # (1,) the robot's metres per waypoint step
 )
+MEMORY_INPUTS = ("scan_raster", "search", "search_valid")
+"""ViDEN-M's planner inputs beside :data:`PLANNER_INPUTS` (``viden.keys.MEMORY_KEYS``): (1, 1, R, Cr) obstacle raster,
+(1, 2) search point, (1,) search flag; present only for a policy with ``memory_inputs``."""
+
+
+def memory_input_names(spec) -> tuple[str, ...]:
+    """The :data:`MEMORY_INPUTS` a ``viden.scanmemory.MemorySpec`` asks for (() for None: the paper's inputs)."""
+    if spec is None:
+        return ()
+    return (("scan_raster",) if spec.raster else ()) + (("search", "search_valid") if spec.search else ())
+
+
+def check_planner_inputs(names: list[str] | tuple[str, ...], where: str) -> tuple[str, ...]:
+    """``names`` (a planner graph's inputs) when they are :data:`PLANNER_INPUTS` followed by some of
+    :data:`MEMORY_INPUTS` in that order; else a ValueError naming ``where``."""
+    names = tuple(names)
+    extra = names[len(PLANNER_INPUTS) :]
+    if names[: len(PLANNER_INPUTS)] != PLANNER_INPUTS or extra not in {(), *(_memory_orders())}:
+        raise ValueError(
+            f"{where}: planner inputs are {list(names)}, expected {list(PLANNER_INPUTS)} and then none or some of "
+            f"{list(MEMORY_INPUTS)} in that order"
+        )
+    return names
+
+
+def _memory_orders() -> list[tuple[str, ...]]:
+    return [("scan_raster",), ("search", "search_valid"), MEMORY_INPUTS]
+
+
 OBSERVATION_INPUTS = (*keys.OBSERVATION_KEYS, "noise", "beta")
 """Batch K, shapes of :mod:`viden.keys` (DEPTH (K, C+1, 1, H, W) ... MEMORY_VALID (K,)), noise (K, h, 4), beta (K,)."""
 PLANNER_OUTPUTS = ("action", "waypoints")
@@ -162,9 +191,7 @@ class OnnxBackend:
         self.encoder = ort_session(encoder, encoder_threads, spin, self.cpus[1:encoder_threads])
         self.planner = ort_session(planner, threads, spin, self.cpus[1:], optimization, parallel)
         self._pinned: set[int] = set()  # ids of the calling threads already pinned to cpus[0]
-        names = [i.name for i in self.planner.get_inputs()]
-        if tuple(names) != PLANNER_INPUTS:
-            raise ValueError(f"{planner}: planner inputs are {names}, expected {list(PLANNER_INPUTS)}")
+        self.planner_inputs = check_planner_inputs([i.name for i in self.planner.get_inputs()], str(planner))
         self.batch = int(self.planner.get_inputs()[PLANNER_INPUTS.index("noise")].shape[0])  # candidates exported
 
     def _pin_caller(self) -> None:
@@ -185,7 +212,7 @@ class OnnxBackend:
 
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
         self._pin_caller()
-        feeds = {k: np.ascontiguousarray(inputs[k], np.float32) for k in PLANNER_INPUTS}
+        feeds = {k: np.ascontiguousarray(inputs[k], np.float32) for k in self.planner_inputs}
         if feeds["noise"].shape[0] != self.batch:
             raise ValueError(
                 f"the exported planner takes {self.batch} candidate(s), got {feeds['noise'].shape[0]}: "

@@ -30,7 +30,7 @@ import yaml
 from torch import nn
 
 from viden.deploy.artifact import FORMAT, RUNNER_YAML, ir_graphs, sha256
-from viden.deploy.backends import ENCODER_INPUTS, ENCODER_OUTPUTS, PLANNER_INPUTS, PLANNER_OUTPUTS
+from viden.deploy.backends import ENCODER_INPUTS, ENCODER_OUTPUTS, PLANNER_INPUTS, PLANNER_OUTPUTS, memory_input_names
 from viden.deploy.graphs import FrameEncoder, Planner, onnx_friendly
 from viden.deploy.settings import RunnerSettings
 from viden.runfolder import removes_empty_run_on_failure
@@ -104,6 +104,13 @@ def example_inputs(policy: nn.Module, settings: RunnerSettings) -> tuple[tuple, 
         torch.randn(k, settings.horizon, 4, generator=g),
         torch.tensor([settings.beta]),
     )
+    spec = getattr(policy.config, "memory_inputs", None)
+    memory = {
+        "scan_raster": lambda: (torch.rand(1, 1, *spec.grid.shape, generator=g) > 0.9).float(),
+        "search": lambda: torch.randn(1, 2, generator=g),
+        "search_valid": lambda: torch.ones(1),
+    }
+    plan += tuple(memory[name]() for name in memory_input_names(spec))  # ViDEN-M's inputs, after beta
     return enc, plan  # the observation once (batch 1), the noise for each of the K candidates
 
 
@@ -147,6 +154,7 @@ def export_artifact(
     policy = policy.eval()
     encoder, planner = FrameEncoder(policy).eval(), Planner(policy, settings.num_steps).eval()
     enc_in, plan_in = example_inputs(policy, settings)
+    planner_names = PLANNER_INPUTS + memory_input_names(getattr(policy.config, "memory_inputs", None))
     graphs: dict[str, dict[str, Any]] = {}
     with _no_fastpath(), _quiet_exporter(), torch.no_grad(), warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -155,7 +163,7 @@ def export_artifact(
             onnx_graphs = FrameEncoder(friendly).eval(), Planner(friendly, settings.num_steps).eval()
             for name, module, args, ins, outs in (
                 ("encoder", onnx_graphs[0], enc_in, ENCODER_INPUTS, ENCODER_OUTPUTS),
-                ("planner", onnx_graphs[1], plan_in, PLANNER_INPUTS, PLANNER_OUTPUTS),
+                ("planner", onnx_graphs[1], plan_in, planner_names, PLANNER_OUTPUTS),
             ):
                 torch.onnx.export(
                     module, args, str(out / f"{name}.onnx"), input_names=list(ins), output_names=list(outs),
@@ -179,7 +187,7 @@ def export_artifact(
         },
         "token_dim": int(policy.config.token_dim),
         "graphs": graphs,
-        "inputs": {"encoder": _shapes(ENCODER_INPUTS, enc_in), "planner": _shapes(PLANNER_INPUTS, plan_in)},
+        "inputs": {"encoder": _shapes(ENCODER_INPUTS, enc_in), "planner": _shapes(planner_names, plan_in)},
         "outputs": {
             "encoder": {k: [1, 1, int(policy.config.token_dim)] for k in ENCODER_OUTPUTS},
             "planner": {

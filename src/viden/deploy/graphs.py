@@ -21,6 +21,8 @@ import math
 import torch
 from torch import Tensor, nn
 
+from viden.deploy.backends import memory_input_names
+
 
 def graph_atan2(y: Tensor, x: Tensor) -> Tensor:
     """``torch.atan2`` as Atan, Sign and Where nodes, for the exported planner's yaw.
@@ -132,6 +134,7 @@ class Planner(nn.Module):
         super().__init__()
         self.view = features_view(policy)
         self.num_steps = int(num_steps)
+        self.memory_inputs = memory_input_names(getattr(policy.config, "memory_inputs", None))  # after ``beta``
         with torch.no_grad():  # the timestep MLP and its FiLM part become constants of the graph
             self.register_buffer("step_films", policy.step_films(self.num_steps), persistent=False)
 
@@ -146,10 +149,13 @@ class Planner(nn.Module):
         memory_valid: Tensor,
         noise: Tensor,
         beta: Tensor,
+        *memory_inputs: Tensor,
     ) -> tuple[Tensor, Tensor]:
         p = self.view
         mem = memory_features[:, :, None, None]  # (B, D, 1, 1): condition() adds the frame axis
-        z = p.condition(frame_tokens, goal, goal_mask, mem, memory_target, memory_age, memory_valid)
+        extra = dict(zip(self.memory_inputs, memory_inputs, strict=True))  # ViDEN-M's, by name
+        memory = (mem, memory_target, memory_age, memory_valid)
+        z = p.condition(frame_tokens, goal, goal_mask, *memory, **extra)
         if noise.shape[0] != z.shape[0]:  # resolved when the graph is traced: K = 1 adds no node
             z = z.expand(noise.shape[0], -1)
         action = p.sample(z, noise, self.num_steps, self.step_films)  # (B, h, 4)

@@ -18,7 +18,7 @@ import os
 
 import numpy as np
 
-from viden.deploy.backends import ENCODER_INPUTS, ENCODER_OUTPUTS, PLANNER_INPUTS, PLANNER_OUTPUTS
+from viden.deploy.backends import ENCODER_INPUTS, ENCODER_OUTPUTS, PLANNER_INPUTS, PLANNER_OUTPUTS, check_planner_inputs
 
 PRECISIONS = {"fp32": "f32", "bf16": "bf16"}
 """The ``precision`` option -> OpenVINO's inference precision hint."""
@@ -81,9 +81,7 @@ class OpenVinoBackend:
         self.precision = precision
         enc = compile_graph(core, encoder, encoder_threads, precision)
         plan = compile_graph(core, planner, threads, precision)
-        names = [i.get_any_name() for i in plan.inputs]
-        if tuple(names) != PLANNER_INPUTS:
-            raise ValueError(f"the planner graph's inputs are {names}, expected {list(PLANNER_INPUTS)}")
+        self.planner_inputs = check_planner_inputs([i.get_any_name() for i in plan.inputs], str(planner))
         self.batch = int(plan.input("noise").get_shape()[0])  # candidates exported
         self.encoder, self.planner = enc.create_infer_request(), plan.create_infer_request()
         self._enc_out = [enc.output(n) for n in ENCODER_OUTPUTS]
@@ -100,7 +98,7 @@ class OpenVinoBackend:
         return np.stack(tokens), np.stack(feats)
 
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        feeds = {k: np.ascontiguousarray(inputs[k], np.float32) for k in PLANNER_INPUTS}
+        feeds = {k: np.ascontiguousarray(inputs[k], np.float32) for k in self.planner_inputs}
         if feeds["noise"].shape[0] != self.batch:
             raise ValueError(
                 f"the exported planner takes {self.batch} candidate(s), got {feeds['noise'].shape[0]}: "

@@ -33,11 +33,13 @@ import numpy as np
 from viden import keys
 from viden.data.depth import normalize_depth, resize_depth
 from viden.demos.target import target_from_box
-from viden.deploy.backends import OBSERVATION_INPUTS, Backend
+from viden.deploy.backends import MEMORY_INPUTS, OBSERVATION_INPUTS, Backend, memory_input_names
 from viden.deploy.context import ContextBuffer, DetectionMemory, Frame, MemoryInputs, deploy_goal
 from viden.deploy.safety import check_inputs, check_outputs, check_stamp, clip_steps
 from viden.deploy.selection import ScanHistory, monitor, obstacle_points, select
 from viden.deploy.settings import RunnerSettings
+from viden.scan import depth_scan
+from viden.scanmemory import ScanMemory, SearchState
 
 log = logging.getLogger(__name__)
 
@@ -106,11 +108,23 @@ class PolicyRunner:
     ):
         self.backend, self.settings = backend, settings
         self.observes = tuple(backend.planner_inputs) == OBSERVATION_INPUTS  # plans from raw observations
+        if not self.observes:
+            graph = tuple(n for n in backend.planner_inputs if n in MEMORY_INPUTS)
+            given = memory_input_names(settings.memory_inputs)
+            if graph != given:
+                raise ValueError(
+                    f"PolicyRunner: the {backend.name} planner takes the memory inputs {list(graph)}, the settings' "
+                    f"memory_inputs give {list(given)} ({settings.memory_inputs}): an artifact's runner.yaml must "
+                    "record the memory_inputs its policy was trained with (export it again from its checkpoint)"
+                )
         self.cache_features = cache_features and not self.observes
         self.seed, self.clock = seed, clock
         self.buffer = ContextBuffer(settings.context_offsets(), tolerance=0.5 * settings.frame_dt)
         self.memory = DetectionMemory(settings.memory_max_age)
         self.scans = ScanHistory(settings.selection.history)
+        spec = settings.memory_inputs
+        self.obstacles = ScanMemory(spec.memory_s) if spec is not None and spec.raster else None
+        self.search = SearchState(spec.search_distance) if spec is not None and spec.search else None
         self.reset()
         if warmup:
             self.warmup()
@@ -184,6 +198,9 @@ class PolicyRunner:
         self.buffer.reset()
         self.memory.reset()
         self.scans.reset()
+        for part in (self.obstacles, self.search):
+            if part is not None:
+                part.reset()
         self._side = 0
         self.rng = np.random.default_rng(self.seed)
         self._stopping = None  # the reason of the stop in progress (logged once, not every frame)
@@ -196,9 +213,8 @@ class PolicyRunner:
         no_memory = MemoryInputs(None, np.zeros(2, np.float32), 0.0, 0.0)
         noise = np.zeros((s.candidates, s.horizon, 4), np.float32)
         for _ in range(runs):
-            self.backend.plan(
-                self._inputs(frame, [frame] * (s.context + 1), no_memory, np.zeros(2, np.float32), 1.0, noise)
-            )
+            inputs = self._inputs(frame, [frame] * (s.context + 1), no_memory, np.zeros(2, np.float32), 1.0, noise)
+            self.backend.plan({**inputs, **self._memory_inputs(None, None, 0.0, False, dry=True)})
 
     def _encode(self, frame: Frame) -> None:
         """Caches the frame's token and depth-CNN features when this runner caches them."""
@@ -206,6 +222,30 @@ class PolicyRunner:
             seen = np.array([float(frame.seen)], np.float32)
             tok, feat = self.backend.encode(frame.depth[None], frame.target[None], seen)
             frame.tokens, frame.features = tok[0], feat[0]
+
+    def _memory_inputs(
+        self, metres: np.ndarray | None, odom: np.ndarray | None, stamp: float, remembered: bool, dry: bool = False
+    ) -> dict[str, np.ndarray]:
+        """ViDEN-M's inputs of this frame (:data:`~viden.deploy.backends.MEMORY_INPUTS`; {} for the paper's inputs):
+        the obstacle raster of the scan points of the last ``memory_s`` seconds (the depth at the policy's image
+        size, ``viden.scan.depth_scan``, carried by odometry) and the search state, computed as the training
+        windows compute them (``viden.data.dataset.WindowDataset``). ``dry``: zeros, the state untouched (warm-up).
+        """
+        spec, out = self.settings.memory_inputs, {}
+        if spec is None:
+            return out
+        if self.obstacles is not None:
+            if dry:
+                out["scan_raster"] = np.zeros((1, 1, *spec.grid.shape), np.float32)
+            else:
+                s = self.settings
+                pts = depth_scan(metres, s.camera, s.camera_height, s.camera_pitch, spec.min_height, spec.max_height)
+                kept = self.obstacles.add(stamp, pts.astype(np.float32), odom)
+                out["scan_raster"] = spec.grid.raster(kept)[None, None]
+        if self.search is not None:
+            point, flag = (np.zeros(2, np.float32), 0.0) if dry else self.search.update(odom, remembered)
+            out["search"], out["search_valid"] = point[None], np.array([flag], np.float32)
+        return out
 
     def _inputs(
         self, frame: Frame, ctx: list[Frame], mem: MemoryInputs, goal: np.ndarray, goal_mask: float, noise: np.ndarray
@@ -339,6 +379,9 @@ class PolicyRunner:
             # future). Its context and memory are of no use; forgetting them lets the next frames through.
             self.buffer.reset()
             self.memory.reset()
+            for part in (self.obstacles, self.search):
+                if part is not None:
+                    part.reset()
             reason += "; the clock jumped back: context and memory reset"
         reason = reason or check_inputs(depth, target, box, odom, rgb_size)
         if reason:
@@ -351,7 +394,8 @@ class PolicyRunner:
         rgb_size = None if rgb_size is None else (int(rgb_size[0]), int(rgb_size[1]))
         if target is None and box is not None:
             target = self.locate(box, depth, rgb_size)
-        x = self.preprocess(depth)  # (1, H, W)
+        metres = resize_depth(depth, s.image_size)  # (H, W) at the policy's image size
+        x = normalize_depth(metres, s.max_depth)[None]  # (1, H, W), as self.preprocess(depth)
         seen = target is not None
         tgt = np.zeros(2, np.float32) if target is None else target.astype(np.float32)
         frame = Frame(stamp, x, tgt, seen)
@@ -372,9 +416,9 @@ class PolicyRunner:
             return self._stop(f"noise must be a finite {shape} array, got {type(noise).__name__}", start, target)
         if noise.shape != shape or not np.isfinite(noise).all():
             return self._stop(f"noise must be finite with shape {shape}, got {noise.shape}", start, target)
-        actions, plans = self.backend.plan(
-            self._inputs(frame, ctx, mem, goal, goal_mask, noise.reshape(k, *shape[-2:]))
-        )
+        inputs = self._inputs(frame, ctx, mem, goal, goal_mask, noise.reshape(k, *shape[-2:]))
+        inputs.update(self._memory_inputs(metres, odom, stamp, mem.valid > 0.5))
+        actions, plans = self.backend.plan(inputs)
         reason = check_outputs(actions, plans)
         if reason:
             return self._stop(reason, start, target)

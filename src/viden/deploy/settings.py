@@ -15,6 +15,7 @@ replay measures the bag's depth topic.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -22,6 +23,7 @@ import numpy as np
 
 from viden.camera import Intrinsics
 from viden.deploy.selection import MonitorParams, SelectionParams, params_from_dict, to_plain
+from viden.scanmemory import MemorySpec
 
 # A stream this much slower than the training rate still passes (measured rates jitter, a bag drops frames).
 STREAM_RATE_TOLERANCE = 0.05
@@ -80,6 +82,8 @@ class RunnerSettings:
         candidates: K plans sampled per frame as one batch (1 = the paper: one sample, no selection).
         selection: how one of K > 1 candidates is chosen (``viden.deploy.selection.SelectionParams``).
         monitor: the collision monitor (``viden.deploy.selection.MonitorParams``; off by default).
+        memory_inputs: ViDEN-M's memory inputs (``viden.scanmemory.MemorySpec``: the obstacle raster's
+            ``memory_s`` and grid, the search distance), the policy's own; None = the paper's inputs.
     """
 
     context: int = 4
@@ -107,6 +111,7 @@ class RunnerSettings:
     candidates: int = 1
     selection: SelectionParams = field(default_factory=SelectionParams)
     monitor: MonitorParams = field(default_factory=MonitorParams)
+    memory_inputs: MemorySpec | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "image_size", tuple(int(v) for v in self.image_size))
@@ -114,6 +119,8 @@ class RunnerSettings:
             object.__setattr__(self, "camera", Intrinsics.from_dict(self.camera))
         object.__setattr__(self, "selection", params_from_dict(SelectionParams, self.selection, "runner.selection"))
         object.__setattr__(self, "monitor", params_from_dict(MonitorParams, self.monitor, "runner.monitor"))
+        if isinstance(self.memory_inputs, Mapping):
+            object.__setattr__(self, "memory_inputs", MemorySpec(**dict(self.memory_inputs)))
         checks = {
             "context": self.context >= 0,
             "spacing": self.spacing >= 1,
@@ -155,6 +162,7 @@ class RunnerSettings:
         d = asdict(self)
         d["camera"] = self.camera.to_dict()
         d["selection"], d["monitor"] = to_plain(self.selection), to_plain(self.monitor)
+        d["memory_inputs"] = None if self.memory_inputs is None else self.memory_inputs.to_dict()
         d["image_size"] = list(self.image_size)
         return d
 
@@ -219,6 +227,7 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
         radius=float(robot.radius),
         camera_height=float(robot.camera_height),
         camera_pitch=float(robot.camera_pitch),
+        memory_inputs=getattr(model_config, "memory_inputs", None),
     )
     base.update(overrides)
     return RunnerSettings(**base)

@@ -15,7 +15,7 @@ import torch
 from torch import nn
 
 from viden import keys
-from viden.deploy.backends import OBSERVATION_INPUTS, PLANNER_INPUTS
+from viden.deploy.backends import OBSERVATION_INPUTS, PLANNER_INPUTS, memory_input_names
 from viden.deploy.graphs import FrameEncoder, Planner
 
 
@@ -30,22 +30,25 @@ class TorchBackend:
 
     planner_inputs = PLANNER_INPUTS
 
-    def __init__(self, encoder: nn.Module, planner: nn.Module, name: str):
+    def __init__(self, encoder: nn.Module, planner: nn.Module, name: str, memory: tuple[str, ...] = ()):
         self.encoder, self.planner, self.name = encoder, planner, name
+        self.planner_inputs = PLANNER_INPUTS + tuple(memory)  # ViDEN-M's MEMORY_INPUTS after the paper's
 
     @classmethod
     def from_policy(cls, policy: nn.Module, num_steps: int) -> TorchBackend:
         """The eager backend of a ViDEN policy (put in eval mode)."""
         policy.eval()
-        return cls(FrameEncoder(policy).eval(), Planner(policy, num_steps).eval(), "eager")
+        memory = memory_input_names(getattr(policy.config, "memory_inputs", None))
+        return cls(FrameEncoder(policy).eval(), Planner(policy, num_steps).eval(), "eager", memory)
 
     @classmethod
-    def from_torchscript(cls, encoder: str | Path, planner: str | Path) -> TorchBackend:
-        """The TorchScript graphs ``encoder.pt`` / ``planner.pt`` of an artifact."""
+    def from_torchscript(cls, encoder: str | Path, planner: str | Path, memory: tuple[str, ...] = ()) -> TorchBackend:
+        """The TorchScript graphs ``encoder.pt`` / ``planner.pt`` of an artifact (``memory``: the ViDEN-M inputs its
+        planner was traced with, :func:`~viden.deploy.backends.memory_input_names` of its settings)."""
         with warnings.catch_warnings():  # torch >= 2.9 deprecates TorchScript; it is still the C++-loadable format
             warnings.simplefilter("ignore", DeprecationWarning)
             enc, plan = torch.jit.load(str(encoder)), torch.jit.load(str(planner))
-        return cls(enc.eval(), plan.eval(), "torchscript")
+        return cls(enc.eval(), plan.eval(), "torchscript", memory)
 
     @torch.inference_mode()
     def encode(self, depth: np.ndarray, target: np.ndarray, target_seen: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -55,7 +58,7 @@ class TorchBackend:
 
     @torch.inference_mode()
     def plan(self, inputs: dict[str, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        args = [torch.from_numpy(np.ascontiguousarray(inputs[k], np.float32)) for k in PLANNER_INPUTS]
+        args = [torch.from_numpy(np.ascontiguousarray(inputs[k], np.float32)) for k in self.planner_inputs]
         action, waypoints = self.planner(*args)
         return action.numpy(), waypoints.numpy()
 

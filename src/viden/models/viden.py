@@ -16,6 +16,10 @@ Variants are configurations of this class (``conf/model/*.yaml``):
 
 - ``viden``: memory, p_m = 0.7, 50 % target dropout (kappa = 20 % task-agnostic demos is a data setting).
 - ``viden_simplified``: no memory token, p_m = 0.5, no target dropout (and kappa = 0 in the data).
+- ``viden_m`` (beyond the paper, ``memory_inputs``): two more tokens from what a robot has, its depth stream and
+  odometry: the obstacle memory (the depth's scan points of the last seconds carried by odometry, rasterised
+  around the robot and encoded by a small CNN) and the search state (where a search for a target not in memory
+  heads); both computed by ``viden.scanmemory``, alike in training windows and in the runner.
 - ``viden_no_target`` (``use_target=False``): "trained without target labels" is read as: the policy
   never receives anything derived from the detector, i.e. no per-frame target, no intermediate goal (it is
   placed from the target, so the goal token is always masked) and no memory (a memory *is* a past
@@ -26,6 +30,7 @@ Variants are configurations of this class (``conf/model/*.yaml``):
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 
 import torch
@@ -36,6 +41,7 @@ from viden.data.normalize import Normalizer
 from viden.models.diffusion import NoiseSchedule
 from viden.models.encoders import MLP, DepthCNN, masked_mse, training_goal_mask
 from viden.models.unet1d import ConditionalUnet1D
+from viden.scanmemory import MemorySpec
 
 ACTION_DIM = 4  # (dx, dy, cos, sin), see viden.data.normalize
 
@@ -72,6 +78,9 @@ class VidenConfig:
         step_embed_dim: size of the diffusion-timestep embedding.
         unet_kernel: temporal kernel of the U-Net (3: NoMaD's U-Net, built with Diffusion Policy's default).
         unet_groups: GroupNorm groups of the U-Net.
+        memory_inputs: ViDEN-M (beyond the paper): the obstacle-memory raster and / or the search state
+            (:class:`viden.scanmemory.MemorySpec`), each one more token; None = the paper's inputs.
+        raster_channels: output channels of the raster CNN's four stride-2 conv layers.
     """
 
     context: int = 4
@@ -101,8 +110,13 @@ class VidenConfig:
     step_embed_dim: int = 128
     unet_kernel: int = 3
     unet_groups: int = 8
+    memory_inputs: MemorySpec | None = None
+    raster_channels: tuple[int, ...] = (16, 32, 64, 64)
 
     def __post_init__(self):
+        if isinstance(self.memory_inputs, Mapping):  # a config's or a checkpoint's plain mapping
+            self.memory_inputs = MemorySpec(**dict(self.memory_inputs))
+        self.raster_channels = tuple(int(v) for v in self.raster_channels)
         # Hydra hands lists; keep tuples so that the config is hashable and prints the same.
         self.image_size = tuple(int(v) for v in self.image_size)
         self.cnn_channels = tuple(int(v) for v in self.cnn_channels)
@@ -141,9 +155,19 @@ class VidenConfig:
             )
 
     @property
+    def uses_raster(self) -> bool:
+        """Whether the obstacle-memory raster is an input (ViDEN-M)."""
+        return self.memory_inputs is not None and self.memory_inputs.raster
+
+    @property
+    def uses_search(self) -> bool:
+        """Whether the search state is an input (ViDEN-M)."""
+        return self.memory_inputs is not None and self.memory_inputs.search
+
+    @property
     def n_tokens(self) -> int:
-        """C + 1 frame tokens, the memory token and the goal token."""
-        return self.context + 3
+        """C + 1 frame tokens, the memory token and the goal token (then the raster and search tokens of ViDEN-M)."""
+        return self.context + 3 + int(self.uses_raster) + int(self.uses_search)
 
 
 class ViDEN(nn.Module):
@@ -168,6 +192,9 @@ class ViDEN(nn.Module):
         self.fusion = MLP((d + (cfg.target_dim if cfg.use_target else 0), d, d))
         self.goal_mlp = MLP((2, d, d)) if cfg.use_target else None
         self.age_mlp = MLP((1, d, d)) if cfg.use_memory else None
+        grid = cfg.memory_inputs.grid.shape if cfg.uses_raster else None
+        self.raster_cnn = DepthCNN(d, grid, cfg.raster_channels, (2, 2)) if grid is not None else None
+        self.search_mlp = MLP((3, d, d)) if cfg.uses_search else None
         self.pos_embed = nn.Parameter(torch.randn(1, cfg.n_tokens, d) * 0.02)
         layer = nn.TransformerEncoderLayer(
             d, cfg.n_heads, 4 * d, cfg.dropout, activation="gelu", batch_first=True, norm_first=True
@@ -180,8 +207,8 @@ class ViDEN(nn.Module):
             cfg.train_steps, cfg.beta_schedule, cfg.clip_sample, 1.0, cfg.prediction_type, cfg.timestep_spacing
         )
         static = torch.zeros(cfg.n_tokens, dtype=torch.bool)
-        static[-2] = not cfg.use_memory
-        static[-1] = not cfg.use_target
+        static[cfg.context + 1] = not cfg.use_memory
+        static[cfg.context + 2] = not cfg.use_target
         self.register_buffer("static_mask", static, persistent=False)
 
     def set_normalizer(self, normalizer: Normalizer) -> None:
@@ -218,8 +245,11 @@ class ViDEN(nn.Module):
         memory_target: Tensor | None = None,
         memory_age: Tensor | None = None,
         memory_valid: Tensor | None = None,
+        scan_raster: Tensor | None = None,
+        search: Tensor | None = None,
+        search_valid: Tensor | None = None,
     ) -> Tensor:
-        """Transformer over [frames, memory, goal] -> z_t.
+        """Transformer over [frames, memory, goal (, raster, search)] -> z_t.
 
         Args:
             frame_tokens: (B, C+1, D) from ``encode_frames``, oldest first.
@@ -229,6 +259,8 @@ class ViDEN(nn.Module):
             memory_target: (B, 2) its target in the body frame at t.
             memory_age: (B,) seconds since it.
             memory_valid: (B,) 1 = a memory exists.
+            scan_raster: (B, 1, R, Cr) the obstacle memory (ViDEN-M; None = hidden).
+            search: (B, 2) the search point, metres, body frame at t; search_valid: (B,) 1 = searching.
 
         Returns:
             (B, D) z_t, the mean of the unmasked output tokens.
@@ -245,11 +277,29 @@ class ViDEN(nn.Module):
         else:
             mem, mem_pad = zeros, torch.ones(b, dtype=torch.bool, device=zeros.device)
         g = self.goal_mlp(goal / cfg.target_scale) if self.goal_mlp is not None else zeros  # (B, D)
-        tokens = torch.cat([frame_tokens, mem[:, None], g[:, None]], dim=1) + self.pos_embed  # (B, C+3, D)
+        extra, extra_pad = [], []
+        if self.raster_cnn is not None:
+            if scan_raster is None:
+                extra.append(zeros)
+                extra_pad.append(torch.ones(b, dtype=torch.bool, device=zeros.device))
+            else:
+                extra.append(self.raster_cnn(scan_raster.to(zeros.dtype)))
+                extra_pad.append(torch.zeros(b, dtype=torch.bool, device=zeros.device))
+        if self.search_mlp is not None:
+            if search is None or search_valid is None:
+                extra.append(zeros)
+                extra_pad.append(torch.ones(b, dtype=torch.bool, device=zeros.device))
+            else:
+                valid = search_valid.to(zeros.dtype)[:, None]
+                extra.append(self.search_mlp(torch.cat([search * valid / cfg.target_scale, valid], dim=-1)))
+                extra_pad.append(search_valid < 0.5)
+        tokens = torch.cat([frame_tokens, mem[:, None], g[:, None], *(e[:, None] for e in extra)], dim=1)
+        tokens = tokens + self.pos_embed  # (B, n_tokens, D)
         frame_pad = torch.zeros(b, n, dtype=torch.bool, device=zeros.device)
-        pad = torch.cat([frame_pad, mem_pad[:, None], (goal_mask > 0.5)[:, None]], dim=1) | self.static_mask
-        out = self.transformer(tokens, src_key_padding_mask=pad)  # (B, C+3, D)
-        keep = (~pad).to(out.dtype)[..., None]  # (B, C+3, 1); frame tokens are never masked
+        pads = [frame_pad, mem_pad[:, None], (goal_mask > 0.5)[:, None], *(p[:, None] for p in extra_pad)]
+        pad = torch.cat(pads, dim=1) | self.static_mask
+        out = self.transformer(tokens, src_key_padding_mask=pad)  # (B, n_tokens, D)
+        keep = (~pad).to(out.dtype)[..., None]  # (B, n_tokens, 1); frame tokens are never masked
         return (out * keep).sum(1) / keep.sum(1)
 
     def step_films(self, num_steps: int | None = None) -> Tensor:
@@ -316,4 +366,7 @@ class ViDEN(nn.Module):
             obs.get(keys.MEMORY_TARGET),
             obs.get(keys.MEMORY_AGE),
             obs.get(keys.MEMORY_VALID),
+            obs.get(keys.SCAN_RASTER),
+            obs.get(keys.SEARCH),
+            obs.get(keys.SEARCH_VALID),
         )
