@@ -1,5 +1,6 @@
 """The ``viden`` console script for data work: ``info``, ``import-bag``, ``import-folder``, ``import-lerobot``,
-``export``, ``synth``, ``show``.
+``export``, ``synth``, ``show``; and ``results add`` / ``results collect``, which keep the measured tables of the
+README and ``docs/`` in files (``viden.evaluation.results``).
 
 Each subcommand is a small ``add_<name>(subparsers)`` function that declares its arguments and sets
 ``func`` to the function that runs it; :data:`COMMANDS` lists them in one place. A user error (a bad file,
@@ -357,7 +358,70 @@ def add_show(sub) -> None:
     p.set_defaults(func=cmd_show)
 
 
-COMMANDS = [add_info, add_import_bag, add_import_folder, add_import_lerobot, add_export, add_synth, add_show]
+# --- results ------------------------------------------------------------------------------------------------
+def cmd_results_add(args) -> int:
+    from viden.evaluation.results import add_row
+
+    fields = {"model": args.model, "label": args.label, "paper": args.paper, "date": args.date, "machine": args.machine}
+    path = add_row(args.results, args.out, args.row, args.command, force=args.force, **fields)
+    print(f"{path}: written; `viden results collect {args.out}` rewrites the tables from it")
+    return 0
+
+
+def cmd_results_collect(args) -> int:
+    from viden.evaluation.results import collect
+
+    changed = collect(args.root, args.pages)
+    if args.check:
+        for page in changed:
+            print(f"{page}: its results tables differ from {args.root}")
+        if changed:
+            print(f"run `viden results collect {args.root}` to rewrite them", file=sys.stderr)
+        return 1 if changed else 0
+    for page, text in changed.items():
+        page.write_text(text, encoding="utf-8")
+        print(f"{page}: tables rewritten")
+    if not changed:
+        print(f"every results table agrees with {args.root}")
+    return 0
+
+
+def add_results(sub) -> None:
+    p = sub.add_parser("results", help="measured rows as small files, and the tables written from them")
+    verbs = p.add_subparsers(dest="verb", required=True, metavar="VERB")
+    a = verbs.add_parser("add", help="write one row of an evaluation's results.json as docs/results/<suite>/<row>.json")
+    a.add_argument("results", type=Path, help="the results.json an eval.py run wrote")
+    a.add_argument("--row", required=True, help="the row's file name: lower case, digits, '_', '.', '-'")
+    a.add_argument("--command", required=True, help="the command that produced the results, as typed")
+    a.add_argument("--model", default=None, help="the row's label in results.json (needed when it holds several)")
+    a.add_argument("--label", default=None, help="the row's label in the tables (default: --model's)")
+    a.add_argument(
+        "--paper", default=None, help="the paper's row it is compared with (default: its model name if published)"
+    )
+    a.add_argument("--date", default=None, help="YYYY-MM-DD it ran (default: the day results.json was written)")
+    a.add_argument("--machine", default=None, help="what it ran on, in words (default: not recorded)")
+    a.add_argument("--out", type=Path, default=Path("docs/results"), help="summaries folder (default docs/results)")
+    a.add_argument("--force", action="store_true", help="replace an existing summary of that row")
+    a.set_defaults(func=cmd_results_add)
+    c = verbs.add_parser("collect", help="rewrite the generated results tables of README.md and docs/ from files")
+    c.add_argument("root", type=Path, nargs="?", default=Path("docs/results"), help="summaries folder")
+    c.add_argument(
+        "--pages", type=Path, nargs="+", default=[Path("README.md"), Path("docs")], help="pages or folders of pages"
+    )
+    c.add_argument("--check", action="store_true", help="write nothing; exit 1 when a table would change")
+    c.set_defaults(func=cmd_results_collect)
+
+
+COMMANDS = [
+    add_info,
+    add_import_bag,
+    add_import_folder,
+    add_import_lerobot,
+    add_export,
+    add_synth,
+    add_show,
+    add_results,
+]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -378,9 +442,11 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from viden.data.importers.rosmsg import MessageError
     from viden.data.importers.viden_folder import FolderImportError
     from viden.demofile.file import DemoFileError
+    from viden.evaluation.results import ResultsError
 
     return (
         UserError,
+        ResultsError,
         DemoFileError,
         BagImportError,
         MessageError,
