@@ -33,7 +33,7 @@ Side by side in one run, each ``PolicyRunner.step`` on the same random frames wi
   the same in OpenVINO (ratio to ``openvino_p50``);
 - ``deploy.<runner|openvino|openvino_bf16>_action_diff`` / ``_plan_diff_m``: the largest difference from eager
   PyTorch over 10 steps with the same frames and noise, of the normalised actions and of the (clipped) waypoints
-  in metres (random weights: a trained policy's figures are in ``docs/deploy.md``).
+  in metres (random weights: a trained policy's figures are in ``docs/findings/backends.md``).
 
 The whole run took 12 minutes on the busy 2-core machine, most of it the two ONNX exports (K = 1 and 8): ``quick()``
 (``python benchmarks/run.py deploy --quick``) exports without onnxscript's graph optimiser (half the export time;

@@ -41,7 +41,7 @@ size:
 
 # What ViDEN's denoiser predicts and how DDIM spaces its steps (conf/model/viden.yaml reads these).
 # The paper's setting is epsilon prediction; experiment=quick uses "sample" (x_0) prediction, which
-# learns the goal conditioning within a CPU budget (docs/training.md has the measurement).
+# learns the goal conditioning within a CPU budget (docs/findings/x0-prediction.md).
 diffusion:
   prediction_type: epsilon
   # diffusers' default "leading" spacing starts 5 DDIM steps at t = 80; "trailing" starts at t = 99 (pure

@@ -1,13 +1,18 @@
-"""The project documents itself: its pages match the code, and nothing points outside the repository."""
+"""The project documents itself: its pages match the code, its measured tables match their files, and nothing
+points outside the repository."""
 
 from __future__ import annotations
 
+import json
 import re
+import shutil
 from pathlib import Path
 
 import pytest
 
 from viden.demofile.layout import DATASETS, DEMO_ATTRIBUTES, DOC, ROOT_ATTRIBUTES, schema_markdown
+from viden.evaluation.report import wilson_interval
+from viden.evaluation.results import BLOCK, ResultsError, add_row, collect, read_summaries
 
 REPO = Path(__file__).resolve().parents[1]
 DESIGN = REPO / "docs" / "design.md"
@@ -21,7 +26,15 @@ OUTSIDE = re.compile(r"DESIGN\.md|STYLE\.md|TEAM[_]CONTRACTS|shared[/]|[/]work[/
 # folder is absent), which the test files and the pytest marker's description name.
 REALDATA = "shared/realdata"
 SCANNED = ("src", "tests", "docs", "conf", "benchmarks", "notebooks", "ros2")
-ROOT_FILES = ("README.md", "CONTRIBUTING.md", "Makefile", "pyproject.toml", "train.py", "eval.py", "deploy.py")
+ROOT_FILES = (
+    "README.md",
+    "CONTRIBUTING.md",
+    "Makefile",
+    "pyproject.toml",
+    "train.py",
+    "eval.py",
+    "deploy.py",
+)
 OTHER_FILES = ("data/README.md", ".ci/run")
 
 
@@ -86,7 +99,7 @@ def test_the_page_errors_cite_exists():
 
 
 def test_every_cited_doc_section_exists():
-    cited = re.compile(r"docs/([\w-]+\.md)#([\w-]+)")  # in code, configs and pages: from the repository root
+    cited = re.compile(r"docs/([\w/-]+\.md)(?:#([\w-]+))?")  # in code, configs and pages: from the repository root
     linked = re.compile(r"\]\(([\w./-]+\.md)(?:#([\w-]+))?\)")  # Markdown links: from the page's own folder
     missing = []
     for path in _files():
@@ -109,3 +122,114 @@ def test_nothing_points_outside_the_repository():
             if any(not (allowed and line.startswith(REALDATA, m.start())) for m in OUTSIDE.finditer(line)):
                 found.append(f"{rel}:{n}: {line.strip()[:100]}")
     assert not found, "references outside the repository (point to a page in docs/ instead):\n" + "\n".join(found)
+
+
+# --- results from files -------------------------------------------------------------------------------------
+README = REPO / "README.md"
+RESULTS = REPO / "docs" / "results"
+REFERENCE = ("data", "training", "evaluation", "deploy", "formats", "reliability", "design")
+DATED = re.compile(r"\b20\d\d-\d\d-\d\d\b")
+
+
+def test_every_results_table_is_what_its_files_give():
+    stale = collect(RESULTS, [README, REPO / "docs"])
+    assert not stale, (
+        "results tables differ from docs/results/ (run `viden results collect docs/results`): "
+        + ", ".join(str(p.relative_to(REPO)) for p in stale)
+    )
+
+
+def _table1_results() -> dict:
+    """A results.json of one Table I row: 5/5, 4/5 (1 collision), 1/5 (2 collisions, 1 with the fence; 2 timeouts)."""
+
+    def level(k: int, c: int, fence: int, t: int) -> dict:
+        n = k + c + t
+        low, high = wilson_interval(k, n)
+        return {"successes": k, "trials": n, "rate": round(k / n, 4), "rate_low": round(low, 4),
+                "rate_high": round(high, 4), "collisions": c, "fence_hits": fence, "timeouts": t,
+                "mean_time_to_goal": 9.5, "mean_path_length": 6.2, "mean_min_clearance": 0.4}  # fmt: skip
+
+    levels = {"easy": level(5, 0, 0, 0), "moderate": level(4, 1, 0, 0), "hard": level(1, 2, 1, 2)}
+    model = {"name": "viden_cpu", "checkpoint": "outputs/cpu/checkpoints/last.ckpt", "checkpoint_sha256": "ab" * 32,
+             "backend": "onnx", "runner": {}, "levels": levels}  # fmt: skip
+    return {"suite": "table1", "kind": "closed_loop", "seed": 0, "robot": {"name": "go2"},
+            "levels": list(levels), "scene_seeds": {lv: 0 for lv in levels}, "models": {"viden_cpu": model},
+            "code": {"viden": "0.1.0", "commit": "0" * 40, "dirty": False},
+            "published": {"viden": {"label": "ViDEN", "easy": 100, "moderate": 96, "hard": 84}}}  # fmt: skip
+
+
+def test_a_summary_edited_by_hand_leaves_the_pages_stale(tmp_path):
+    """The repository's own pages and summaries, copied: a summary changed by hand (consistently, so that it reads)
+    no longer gives the README's and docs/results.md's tables; one changed inconsistently is refused."""
+    shutil.copy(README, tmp_path / "README.md")
+    shutil.copytree(REPO / "docs", tmp_path / "docs", ignore=shutil.ignore_patterns("*.png", "*.py"))
+    results, pages = tmp_path / "docs" / "results", [tmp_path / "README.md", tmp_path / "docs"]
+    if not list(results.glob("*/*.json")):  # before any row is measured: one row of a tiny evaluation
+        (tmp_path / "results.json").write_text(json.dumps(_table1_results()))
+        add_row(tmp_path / "results.json", results, "viden_cpu", "python eval.py suite=table1", paper="viden")
+    for page, text in collect(results, pages).items():
+        page.write_text(text)
+    assert collect(results, pages) == {}
+    path = sorted(results.glob("*/*.json"))[0]
+    summary = json.loads(path.read_text())
+    level = next(s for s in summary["levels"].values() if s["successes"] > 0)
+    level["successes"] -= 1  # one success typed in as a timeout
+    level["timeouts"] += 1
+    low, high = wilson_interval(level["successes"], level["trials"])
+    level.update(rate=round(level["successes"] / level["trials"], 4), rate_low=round(low, 4), rate_high=round(high, 4))
+    path.write_text(json.dumps(summary))
+    stale = set(collect(results, pages))
+    assert tmp_path / "docs" / "results.md" in stale
+    if summary["suite"] == "table1":
+        assert tmp_path / "README.md" in stale
+    level["rate"] = 0.123  # a rate that its counts do not give
+    path.write_text(json.dumps(summary))
+    with pytest.raises(ResultsError, match=r"rate=0\.123 disagrees with"):
+        read_summaries(results)
+
+
+def _outside_blocks(text: str) -> str:
+    return BLOCK.sub("", text)
+
+
+def test_the_readme_is_a_front_page():
+    text = README.read_text()
+    assert len(text.splitlines()) <= 120
+    blocks = BLOCK.findall(text)
+    assert [(suite, view) for suite, view in blocks] == [("table1", "")], "one results table: Table I"
+    assert len(re.findall(r"!\[[^\]]*\]\([^)]+\.(?:png|gif|jpg|mp4)\)", text)) == 1, "one picture"
+    assert (REPO / "docs" / "img" / "viewer.png").is_file()
+    for command in ("make demo", "make replay", "make test"):
+        assert f"\n{command} " in text, f"the quick start runs {command}"
+    # Every rate in the README comes from docs/results/ through the generated block: none is typed outside it
+    # (the "95 %" of the intervals' confidence is a definition, not a measurement).
+    prose = _outside_blocks(text).replace("95 %", "")
+    assert re.findall(r"\d+(?:\.\d+)? ?%|\b\d+ ?/ ?\d+\b(?! min)", prose) == []
+
+
+def _config_table(text: str) -> list[str]:
+    start = text.index("| config group | choices |")
+    rows = text[start:].split("\n\n", 1)[0].splitlines()
+    return [re.sub(r"\]\((?:docs/)?([\w-]+\.md#[\w-]+)\)", r"](\1)", r).replace("[docs/evaluation.md]", "[evaluation]")
+            for r in rows]  # fmt: skip
+
+
+def test_the_readme_and_the_site_list_the_same_config_groups():
+    assert _config_table(README.read_text()) == _config_table((REPO / "docs" / "index.md").read_text())
+
+
+def test_findings_are_dated_studies_and_the_reference_pages_hold_none():
+    findings = REPO / "docs" / "findings"
+    index = (findings / "index.md").read_text()
+    studies = sorted(p for p in findings.glob("*.md") if p.name != "index.md")
+    assert len(studies) >= 20
+    for page in studies:
+        text = page.read_text()
+        assert f"]({page.name})" in index, f"docs/findings/index.md does not list {page.name}"
+        assert DATED.search(text.split("\n## ", 1)[0]), f"{page.name}: no date under its title"
+        headings = re.findall(r"^## (.+)$", text, flags=re.M)
+        assert headings == ["Question", "Command", "Numbers", "What it rules out"], page.name
+    for name in REFERENCE:
+        text = (REPO / "docs" / f"{name}.md").read_text()
+        assert not DATED.search(text), f"docs/{name}.md holds a dated study: move it to docs/findings/"
+        assert "**Measured" not in text, f"docs/{name}.md holds a measurement: move it to docs/findings/"

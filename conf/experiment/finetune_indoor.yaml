@@ -6,7 +6,7 @@
 # then evaluate them together with the zero-shot model (minutes = the duration of each run's demo file):
 #   python eval.py suite=generalization checkpoints=[<outdoor ckpt>,<job0 ckpt>,<job1 ckpt>,<job2 ckpt>]
 # Network size: experiment=quick's, so the weights of a quick (or cpu) zero-shot checkpoint fit. The training
-# settings are the ones the fine-tuning rows of docs/evaluation.md were measured with: the paper's ViDEN
+# settings are the ones docs/findings/finetune-indoor.md was measured with: the paper's ViDEN
 # settings (model=viden), batch 32, every window drawn alike, the whole schedule over the 4 epochs.
 defaults:
   - quick

@@ -5,7 +5,7 @@
 # demonstrations by the realisable operator (half of the walks to the human start where the scene's robot
 # starts), turning windows drawn twice as often, batch 64, model=viden_cpu (the paper's ViDEN with kappa = 0,
 # p_m = 0.5 and no target dropout). It stops after 1,400 optimizer steps (3.3 epochs), with the learning-rate
-# schedule ending there; experiment=cpu trains the same for 7 epochs. docs/training.md has the runs.
+# schedule ending there; experiment=cpu trains the same for 7 epochs. docs/findings/quick-1400-steps.md.
 defaults:
   - override /trainer: cpu
   - override /model: viden_cpu

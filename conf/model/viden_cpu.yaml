@@ -1,8 +1,8 @@
 # @package _global_
 # ViDEN as experiment=cpu trains it: the paper's network and inputs, memory token included, with three training
 # settings of the simplified ViDEN: kappa = 0 (the task-agnostic demos left out of training), goal masking
-# p_m = 0.5, no target dropout. At experiment=cpu's budget they give 25 / 24 / 11 on Table I against 25 / 19 / 7
-# with the paper's ViDEN settings (model=viden); docs/training.md has the runs. Global like viden_simplified,
+# p_m = 0.5, no target dropout. At experiment=cpu's budget they went round more of Table I's moderate obstacles
+# than the paper's ViDEN settings (model=viden): docs/findings/viden-cpu-model.md. Global like viden_simplified,
 # so that its one data setting (kappa) travels with the model choice.
 defaults:
   - /model/viden@model

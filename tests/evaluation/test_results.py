@@ -115,7 +115,7 @@ def test_collect_writes_the_known_tables(repo, capsys):
     assert main(["results", "add", "outputs/eval/results.json", "--row", "reactive", "--model", "reactive",
                  "--command", "python eval.py checkpoint=reactive suite=tiny"]) == 0  # fmt: skip
     assert main(["results", "collect", "--check"]) == 1  # the page still holds "old"
-    assert "docs/page.md: its results tables differ from docs/results" in capsys.readouterr().out
+    assert f"{Path('docs', 'page.md')}: its results tables differ from docs/results" in capsys.readouterr().out
     assert main(["results", "collect"]) == 0
     assert (repo / "docs" / "page.md").read_text() == (
         "# Page\n\nBefore.\n\n"
@@ -170,7 +170,7 @@ def test_a_summary_edited_by_hand_is_refused_or_shows_as_stale(repo, capsys):
     # Edited consistently, the summary reads, and the page no longer agrees with it.
     summary["levels"]["hard"].update(rate=0.4, rate_low=0.1176, rate_high=0.7693, timeouts=1)
     path.write_text(json.dumps(summary))
-    assert set(collect("docs/results", ["docs"])) == {Path("docs/page.md")}
+    assert set(collect("docs/results", ["docs"])) == {Path("docs", "page.md")}
     capsys.readouterr()
     assert main(["results", "collect", "--check"]) == 1
     summary["levels"]["hard"]["timeouts"] = 0  # 2 + 2 + 0 != 5

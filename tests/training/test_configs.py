@@ -20,9 +20,9 @@ def test_every_model_builds(experiment, compose_train, tmp_path):
 
 
 def test_experiment_quick_is_experiment_cpu_stopped_at_1400_steps(compose_train, tmp_path):
-    """make demo's experiment is experiment=cpu's run cut to 1,400 steps, the run docs/training.md measured as
-    `experiment=cpu trainer.max_steps=1400`; the fine-tuning experiment keeps the settings its rows were measured
-    with (the paper's ViDEN settings, batch 32, 4 whole epochs)."""
+    """make demo's experiment is experiment=cpu's run cut to 1,400 steps, the run docs/findings/quick-1400-steps.md
+    measured as `experiment=cpu trainer.max_steps=1400`; the fine-tuning experiment keeps the settings its rows were
+    measured with (the paper's ViDEN settings, batch 32, 4 whole epochs)."""
 
     def cfg(*extra):
         return compose_train(tmp_path, ["data=h5", "data.path=x.h5", *extra])

@@ -64,7 +64,8 @@ class WalkerParams:
         watch_human: share of the angle between the way ahead and the human by which the heading turns towards
             the human while walking (0 = look along the route; the operator keeps the target in view).
         watch_max_deg: the most the watching turns the heading off the way ahead (degrees). Watching more
-            (0.5 / 45 deg) taught the quick ViDEN sideways plans that orbit the human (docs/training.md).
+            (0.5 / 45 deg) taught the quick ViDEN sideways plans that orbit the human
+            (docs/findings/demonstrator-heading.md).
         max_time: a walk that has not ended by then fails (s).
     """
 
