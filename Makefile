@@ -2,18 +2,21 @@
 #   make demo     synthesize demos -> train a quick ViDEN -> evaluate closed-loop (Table I) -> print the table
 #   make replay   replay the sample bag (data/samples/) through an exported runner -> video + latency JSON
 #   make test     run the default (fast) test suite
+#   make docs     build the documentation site into site/ (mkdocs build --strict; offline)
+#   make results  rewrite the results tables of README.md and docs/ from docs/results/
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV ?= .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.viden-installed
+DOCS_STAMP := $(VENV)/.viden-docs-installed
 # CPU torch pinned in the same pip command as everything else (constraints.txt), so that no CUDA build
-# is pulled in. With a GPU: `make install TORCH_CONSTRAINT=` and install your CUDA torch first (README).
+# is pulled in. With a GPU: `make install TORCH_CONSTRAINT=` and install your CUDA torch first (docs/index.md).
 TORCH_CONSTRAINT ?= -c constraints.txt
 DEMO_DIR ?= outputs/demo
 REPLAY_DIR ?= outputs/replay
 
-.PHONY: install demo replay test test-slow lint bench clean-demo
+.PHONY: install demo replay test test-slow lint bench clean-demo docs results
 
 install: $(STAMP)
 
@@ -38,6 +41,17 @@ test: $(STAMP)
 
 test-slow: $(STAMP)
 	$(PY) -m pytest -m slow -q
+
+# The docs extra (mkdocs, mkdocs-material, mkdocstrings), pinned in constraints.txt like everything else.
+$(DOCS_STAMP): $(STAMP)
+	$(PY) -m pip install --quiet $(TORCH_CONSTRAINT) -e ".[dev,docs]"
+	touch $(DOCS_STAMP)
+
+docs: $(DOCS_STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict --site-dir site
+
+results: $(STAMP)
+	$(VENV)/bin/viden results collect docs/results
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .

@@ -9,6 +9,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+import yaml
 
 from viden.demofile.layout import DATASETS, DEMO_ATTRIBUTES, DOC, ROOT_ATTRIBUTES, schema_markdown
 from viden.evaluation.report import wilson_interval
@@ -31,6 +32,7 @@ ROOT_FILES = (
     "CONTRIBUTING.md",
     "Makefile",
     "pyproject.toml",
+    "mkdocs.yml",
     "train.py",
     "eval.py",
     "deploy.py",
@@ -233,3 +235,21 @@ def test_findings_are_dated_studies_and_the_reference_pages_hold_none():
         text = (REPO / "docs" / f"{name}.md").read_text()
         assert not DATED.search(text), f"docs/{name}.md holds a dated study: move it to docs/findings/"
         assert "**Measured" not in text, f"docs/{name}.md holds a measurement: move it to docs/findings/"
+
+
+def test_the_site_has_every_page_in_its_nav():
+    """mkdocs build --strict (make docs, .ci/run) checks the links; this checks the nav without building."""
+
+    def entries(nav) -> list[str]:
+        if isinstance(nav, str):
+            return [nav]
+        if isinstance(nav, dict):
+            return [e for v in nav.values() for e in entries(v)]
+        return [e for item in nav for e in entries(item)]
+
+    config = yaml.safe_load((REPO / "mkdocs.yml").read_text())
+    listed = entries(config["nav"])
+    pages = sorted(str(p.relative_to(REPO / "docs")) for p in (REPO / "docs").rglob("*.md"))
+    assert sorted(listed) == pages
+    assert config["strict"] is True and config["site_dir"] == "site"
+    assert {next(iter(p)) if isinstance(p, dict) else p for p in config["plugins"]} == {"search", "mkdocstrings"}
