@@ -81,6 +81,7 @@ nav:
           - findings/table2-robustness.md
           - findings/finetune-indoor.md
           - findings/stress-suite.md
+          - findings/hard-level.md
       - Deployment:
           - findings/candidate-selection.md
           - findings/k8-latency.md

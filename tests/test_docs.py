@@ -172,7 +172,11 @@ def test_a_summary_edited_by_hand_leaves_the_pages_stale(tmp_path):
     for page, text in collect(results, pages).items():
         page.write_text(text)
     assert collect(results, pages) == {}
-    path = sorted(results.glob("*/*.json"))[0]
+    # the first summary with a success to take back (a row such as goal_only's indoor one has none)
+    def has_success(p) -> bool:
+        return any(v["successes"] for v in json.loads(p.read_text())["levels"].values())
+
+    path = next(p for p in sorted(results.glob("*/*.json")) if has_success(p))
     summary = json.loads(path.read_text())
     level = next(s for s in summary["levels"].values() if s["successes"] > 0)
     level["successes"] -= 1  # one success typed in as a timeout
