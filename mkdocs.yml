@@ -74,6 +74,7 @@ nav:
           - findings/near-weight.md
           - findings/viden-cpu-model.md
           - findings/quick-1400-steps.md
+          - findings/viden-m-quick.md
       - Evaluation:
           - findings/held-noise.md
           - findings/reference-rows.md
