@@ -122,3 +122,14 @@ def test_export_refuses_an_existing_folder_without_force_and_any_other_folder_wi
     assert "is not a GNM dataset; refused even with --force" in capsys.readouterr().err
     assert (out / "README.txt").is_file() and (out / "demo_000" / "depth" / f"{T - 1}.png").is_file()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["demos.h5", "gnm"]  # no temporary folder left
+
+
+def test_export_refuses_an_out_folder_that_holds_its_own_input_even_with_force(tmp_path, capsys):
+    ds = tmp_path / "gnm"
+    export_gnm(write_demo_file(tmp_path / "demos.h5"), ds)
+    src = write_demo_file(ds / "demo_000" / "back.h5")  # inside a trajectory: ds still looks like a GNM dataset
+    before = src.read_bytes()
+    assert main(["export", str(src), "--format", "gnm", "--out", str(ds), "--force"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"viden export: error: {ds}: holds the demo file being exported ({src})") and "\n" not in err
+    assert src.read_bytes() == before

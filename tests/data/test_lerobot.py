@@ -193,3 +193,18 @@ def test_a_rate_that_is_not_whole_frames_per_second_is_refused(tmp_path):
     with pytest.raises(ExportError, match=r"rate_hz = 7.5, expected a whole number of frames per second"):
         export_lerobot(src, tmp_path / "lerobot")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["odd.h5"]
+
+
+def test_export_refuses_an_out_folder_that_holds_its_own_input_even_with_force(tmp_path, capsys):
+    ds = tmp_path / "ds"
+    export_lerobot(write_demo_file(tmp_path / "demos.h5"), ds)
+    src = write_demo_file(ds / "back.h5")  # the demo file now lies inside the dataset it is exported over
+    before = src.read_bytes()
+    assert main(["export", str(src), "--format", "lerobot", "--out", str(ds), "--force"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"viden export: error: {ds}: holds the demo file being exported ({src})") and "\n" not in err
+    assert src.read_bytes() == before and (ds / "meta" / "info.json").is_file()
+    link = tmp_path / "link"
+    link.symlink_to(ds)  # the same folder under another name
+    assert main(["export", str(link / "back.h5"), "--format", "lerobot", "--out", str(ds), "--force"]) == 2
+    assert "holds the demo file being exported" in capsys.readouterr().err and src.read_bytes() == before

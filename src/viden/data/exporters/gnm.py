@@ -94,7 +94,7 @@ def export_gnm(path, out, overwrite: bool = False) -> tuple[int, int, float]:
     """
     from viden.demofile.file import DemoFile
 
-    out = check_out_folder(out, overwrite, "GNM", is_gnm_dataset)
+    out = check_out_folder(out, overwrite, "GNM", is_gnm_dataset, source=path)
     frames, steps, distance = 0, 0, 0.0
     with DemoFile(path) as f, folder_output(out) as tmp:
         for did in f.demo_ids:

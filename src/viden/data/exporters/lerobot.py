@@ -294,7 +294,7 @@ def export_lerobot(path, out, overwrite: bool = False) -> tuple[int, int]:
 
     from viden.demofile.file import DemoFile
 
-    out = check_out_folder(out, overwrite, "LeRobot", is_lerobot_dataset)
+    out = check_out_folder(out, overwrite, "LeRobot", is_lerobot_dataset, source=path)
     with DemoFile(path) as f:
         fps = round(f.rate_hz)
         if abs(fps - f.rate_hz) > 1e-6:
