@@ -113,6 +113,49 @@ def test_show_refuses_an_image_type_it_cannot_write(tiny_demo_file, capsys):
     )
 
 
+def test_show_never_replaces_a_picture_unless_forced_and_never_writes_through_a_link(tiny_demo_file, capsys):
+    out = tiny_demo_file.with_name("mine.png")
+    out.write_bytes(b"my own picture")
+    assert main(["show", str(tiny_demo_file), "--demo", "0", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"viden show: error: {out}: is an existing file and would be replaced by the picture; refused "
+        "(pass --force to replace it, or give another --out)"
+    )
+    assert out.read_bytes() == b"my own picture"
+    assert main(["show", str(tiny_demo_file), "--demo", "0", "--out", str(out), "--force"]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    kept = tiny_demo_file.with_name("kept.txt")
+    kept.write_text("not a picture\n")
+    link = tiny_demo_file.with_name("link.png")
+    link.symlink_to(kept)
+    for extra in ([], ["--force"]):
+        assert main(["show", str(tiny_demo_file), "--demo", "0", "--out", str(link), *extra]) == 2
+        assert f"{link}: is a symbolic link (to {kept}); refused even with --force" in capsys.readouterr().err
+    assert kept.read_text() == "not a picture\n" and link.is_symlink()
+    dangling = tiny_demo_file.with_name("dangling.gif")
+    dangling.symlink_to(tiny_demo_file.with_name("nowhere.gif"))
+    assert main(["show", str(tiny_demo_file), "--demo", "0", "--out", str(dangling), "--force"]) == 2
+    assert not tiny_demo_file.with_name("nowhere.gif").exists()
+    left = sorted(p.name for p in tiny_demo_file.parent.iterdir())
+    assert left == ["dangling.gif", "kept.txt", "link.png", "mine.png", "tiny.h5"]  # no temporary file left
+
+
+def test_show_keeps_an_existing_default_picture_beside_the_demo_file(tiny_demo_file, capsys):
+    default = tiny_demo_file.with_name("tiny_demo_000.png")  # <file stem>_<demo id>.png
+    assert main(["show", str(tiny_demo_file), "--demo", "0"]) == 0
+    assert capsys.readouterr().out.strip() == f"{default}: demo 0 of {tiny_demo_file}"
+    default.write_bytes(b"edited by hand")
+    assert main(["show", str(tiny_demo_file), "--demo", "0"]) == 2
+    assert f"{default}: is an existing file and would be replaced" in capsys.readouterr().err
+    assert default.read_bytes() == b"edited by hand"
+    default.unlink()
+    default.symlink_to(tiny_demo_file)  # a link at the default path to the demo file itself
+    before = tiny_demo_file.read_bytes()
+    assert main(["show", str(tiny_demo_file), "--demo", "0", "--force"]) == 2
+    assert "is a symbolic link" in capsys.readouterr().err and tiny_demo_file.read_bytes() == before
+
+
 def _spoil(path, edit) -> None:
     """Edits a demo file in place with h5py, past the writer's checks (as another tool might write it)."""
     with h5py.File(path, "r+") as f:

@@ -310,7 +310,7 @@ def cmd_show(args) -> int:
 def _show_picture(args) -> Path:
     from viden.demos.show import show_demo
 
-    return show_demo(args.file, args.demo, args.out)
+    return show_demo(args.file, args.demo, args.out, overwrite=args.force)
 
 
 def _show_rerun(args) -> str:
@@ -318,11 +318,13 @@ def _show_rerun(args) -> str:
     spawned for it; returns the line to print."""
     from viden.data.viewer import log_demo
     from viden.demofile.file import DemoFile
-    from viden.demos.show import resolve_demo_id
+    from viden.demos.show import check_picture_path, resolve_demo_id
     from viden.viewer import recording
 
     if args.save is not None and Path(args.save).suffix != ".rrd":
         raise ValueError(f"--save {args.save}: a rerun recording is written to a file ending in .rrd")
+    if args.save is not None:
+        check_picture_path(Path(args.save), args.force, "recording")
     with DemoFile(args.file) as f:
         demo, camera = f[resolve_demo_id(f, str(args.demo))], f.camera
     with recording("viden-demo", True, args.save) as rec:
@@ -341,6 +343,7 @@ def add_show(sub) -> None:
     p.add_argument("file", type=Path, help="demo file (HDF5)")
     p.add_argument("--demo", required=True, help="demo id or 0-based index")
     p.add_argument("--out", type=Path, default=None, help="image to write (.png or .gif; default beside the file)")
+    p.add_argument("--force", action="store_true", help="replace an existing picture (or --save recording)")
     p.add_argument(
         "--rerun",
         action="store_true",

@@ -3,12 +3,16 @@
 The path is the recorded odometry (w.r.t. the demo's start pose, the only frame a demo file knows); the
 target track is each detection's body-frame target s_t carried into that frame with its frame's pose, so a
 static human shows as a tight cluster (its spread is the detector's noise plus the odometry's drift).
-``show_demo`` writes a PNG (path + strip) or an animated GIF (path so far + the current depth frame).
+``show_demo`` writes a PNG (path + strip) or an animated GIF (path so far + the current depth frame). It
+never replaces an existing picture unless told to (``overwrite``, ``viden show --force``), never writes through
+a symbolic link (a link at the picture's path is refused, even with ``overwrite``), and writes a temporary
+file beside the picture that is renamed over it only when the picture is whole.
 """
 
 from __future__ import annotations
 
 import logging
+import os
 from pathlib import Path
 
 import matplotlib
@@ -105,8 +109,27 @@ def _gif_frame(demo: Demo, depth: np.ndarray, i: int, max_depth: float) -> np.nd
 IMAGE_SUFFIXES = (".png", ".gif")
 
 
+def check_picture_path(out: Path, overwrite: bool, what: str = "picture") -> None:
+    """Raises ``ValueError`` when ``out`` is a symbolic link (always) or exists and ``overwrite`` is not given."""
+    if out.is_symlink():
+        raise ValueError(
+            f"{out}: is a symbolic link (to {os.readlink(out)}); refused even with --force, so that nothing is "
+            f"written through it: give the {what} a path of its own"
+        )
+    if out.exists():
+        kind = "a folder" if out.is_dir() else "an existing file"
+        if out.is_dir() or not overwrite:
+            how = "give another path" if out.is_dir() else "pass --force to replace it, or give another --out"
+            raise ValueError(f"{out}: is {kind} and would be replaced by the {what}; refused ({how})")
+
+
 def show_demo(
-    path: str | Path, demo: str, out: str | Path | None = None, n_strip: int = 8, gif_frames: int = 60
+    path: str | Path,
+    demo: str,
+    out: str | Path | None = None,
+    n_strip: int = 8,
+    gif_frames: int = 60,
+    overwrite: bool = False,
 ) -> Path:
     """Draws one demo of a demo file as a PNG (path + depth strip) or a GIF (animated), by ``out``'s suffix.
 
@@ -116,29 +139,41 @@ def show_demo(
         out: the image to write; ``<file stem>_<demo id>.png`` beside the demo file by default.
         n_strip: depth frames in the PNG's strip.
         gif_frames: at most this many frames in a GIF (evenly spaced).
+        overwrite: replace an existing picture at ``out`` (a symbolic link there is refused all the same).
 
     Returns:
         The path written.
+
+    Raises:
+        ValueError: ``out`` has another suffix, is a symbolic link, or exists without ``overwrite``; nothing is
+            written then.
     """
     if out is not None and Path(out).suffix.lower() not in IMAGE_SUFFIXES:
         raise ValueError(f"{out}: cannot write {Path(out).suffix or 'no suffix'!r} images, expected {IMAGE_SUFFIXES}")
     with DemoFile(path) as f:
         demo_id = resolve_demo_id(f, str(demo))
+        out = Path(out) if out is not None else Path(path).with_name(f"{Path(path).stem}_{demo_id}.png")
+        check_picture_path(out, overwrite)
         d = f[demo_id]
         max_depth = f.camera.max_depth
-    out = Path(out) if out is not None else Path(path).with_name(f"{Path(path).stem}_{demo_id}.png")
     out.parent.mkdir(parents=True, exist_ok=True)
-    if out.suffix.lower() == ".gif":
-        import imageio.v3 as iio
+    tmp = out.with_name(f".{out.name}.{os.getpid()}.tmp{out.suffix}")
+    try:
+        if out.suffix.lower() == ".gif":
+            import imageio.v3 as iio
 
-        idx = np.unique(np.linspace(0, len(d) - 1, min(gif_frames, len(d))).round().astype(int))
-        images = [_gif_frame(d, d.depth[i], int(i), max_depth) for i in idx]
-        period_ms = 1000.0 * float(np.diff(d.stamp[idx]).mean()) if len(idx) > 1 else 100.0
-        iio.imwrite(out, np.stack(images), extension=".gif", duration=period_ms, loop=0)
-    else:
-        idx = np.unique(np.linspace(0, len(d) - 1, min(n_strip, len(d))).round().astype(int))
-        fig = _figure_png(d, d.depth[idx], idx, max_depth)
-        fig.savefig(out, dpi=110)
-        plt.close(fig)
+            idx = np.unique(np.linspace(0, len(d) - 1, min(gif_frames, len(d))).round().astype(int))
+            images = [_gif_frame(d, d.depth[i], int(i), max_depth) for i in idx]
+            period_ms = 1000.0 * float(np.diff(d.stamp[idx]).mean()) if len(idx) > 1 else 100.0
+            iio.imwrite(tmp, np.stack(images), extension=".gif", duration=period_ms, loop=0)
+        else:
+            idx = np.unique(np.linspace(0, len(d) - 1, min(n_strip, len(d))).round().astype(int))
+            fig = _figure_png(d, d.depth[idx], idx, max_depth)
+            fig.savefig(tmp, dpi=110, format="png")
+            plt.close(fig)
+        check_picture_path(out, overwrite)  # again: a link or a file may have appeared while it was drawn
+        os.replace(tmp, out)  # replaces a path, never what a link there points to
+    finally:
+        tmp.unlink(missing_ok=True)
     log.info("wrote %s (%s of %s)", out, demo_id, path)
     return out
