@@ -12,6 +12,7 @@ seed: 0
 checkpoint: ???
 bench: false
 out: null                     # artifact folder; default the Hydra run folder
+force: false                  # write over an out folder that holds another export or other files
 ema: true                     # export the EMA weights when the checkpoint has them
 formats: [onnx, torchscript]  # + openvino: convert the ONNX graphs to OpenVINO IR now (else at its first load)
 threads: 2                    # CPU threads of the bench

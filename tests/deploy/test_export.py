@@ -71,6 +71,70 @@ def test_a_changed_graph_is_refused(artifact, tmp_path):
         read_manifest(copy)
 
 
+def _resave(folder, edit) -> None:
+    """Edits ``folder``'s runner.yaml in place (as a person with a text editor would)."""
+    m = yaml.safe_load((folder / "runner.yaml").read_text())
+    edit(m)
+    (folder / "runner.yaml").write_text(yaml.safe_dump(m, sort_keys=False))
+
+
+def test_an_edited_runner_yaml_is_refused_like_a_changed_graph(artifact, tmp_path):
+    import shutil
+
+    from viden.deploy.artifact import ArtifactError
+
+    copy = shutil.copytree(artifact, tmp_path / "copy")
+    assert read_manifest(copy)["sha256"] == yaml.safe_load((artifact / "runner.yaml").read_text())["sha256"]
+    _resave(copy, lambda m: m["settings"].update(beta=5.0))  # 5 m per frame for a 1 m/s robot at 10 Hz
+    with pytest.raises(ArtifactError, match=r"runner\.yaml: field 'sha256' is '[0-9a-f]{64}' but the content's"):
+        PolicyRunner.from_artifact(copy, "torchscript")
+    (copy / "runner.yaml").write_text("settings: {beta: [unclosed\n")
+    with pytest.raises(ArtifactError) as e:
+        read_manifest(copy)
+    assert str(e.value).startswith(f"{copy / 'runner.yaml'}: not a readable runner.yaml (") and "line 1" in str(e.value)
+
+
+def test_a_beta_beyond_the_robots_speed_is_refused():
+    from viden.deploy.settings import RunnerSettings
+
+    assert RunnerSettings(beta=0.05, max_lin=1.0, rate_hz=10.0).beta == 0.05  # slower than the robot can: fine
+    with pytest.raises(ValueError, match=r"beta=5\.0 m per step is more than the robot's max_lin / rate_hz = 1\.0 / "):
+        RunnerSettings(beta=5.0, max_lin=1.0, rate_hz=10.0)
+
+
+def test_deploy_never_writes_over_another_export_or_the_users_files(tiny_ckpt, tmp_path):
+    from tests.deploy.conftest import compose, model_cfg, tiny_policy
+    from viden.deploy.artifact import ArtifactError
+    from viden.deploy.export import check_artifact_out, deploy
+    from viden.deploy.settings import RunnerSettings
+    from viden.models.io import save_policy
+
+    out = tmp_path / "art"
+    args = [f"out={out}", "formats=[torchscript]"]
+    deploy(compose("deploy", [f"checkpoint={tiny_ckpt}", *args], tmp_path / "run1"))
+    m = read_manifest(out)
+    assert m["source"]["checkpoint"] == "tiny.ckpt"
+    settings = RunnerSettings.from_dict(m["settings"])
+    check_artifact_out(out, m["source"], settings, force=False)  # the same export again: allowed
+    before = (out / "runner.yaml").read_bytes()
+    other = save_policy(tmp_path / "other.ckpt", tiny_policy(seed=1), model_cfg(), {"data": {"context": 2}})
+    with pytest.raises(ArtifactError) as e:
+        deploy(compose("deploy", [f"checkpoint={other}", *args], tmp_path / "run3"))
+    assert str(e.value) == (
+        f"out={out}: holds the artifact of another checkpoint (tiny.ckpt), which the export would overwrite; "
+        "refused (give another out=, or force=true to write over it)"
+    )
+    assert (out / "runner.yaml").read_bytes() == before
+    deploy(compose("deploy", [f"checkpoint={other}", *args, "force=true"], tmp_path / "run4"))
+    assert read_manifest(out)["source"]["checkpoint"] == "other.ckpt"
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep\n")
+    with pytest.raises(ArtifactError, match=r"holds files that are not this export's \(notes\.txt\)"):
+        deploy(compose("deploy", [f"checkpoint={other}", f"out={mine}", "formats=[torchscript]"], tmp_path / "run5"))
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+
+
 BLOCKED = ("torch", "lightning", "pytorch_lightning", "viden.training", "viden.data.windows", "viden.data.datamodule",
            "viden.data.dataset", "viden.models", "hydra", "diffusers")  # fmt: skip
 

@@ -4,8 +4,11 @@ Layout (written by :func:`viden.deploy.export.export_artifact`)::
 
     runner.yaml      format, settings (RunnerSettings), trained_on (what the policy was trained on: demo files'
                      names and sha256, frame rate, camera, context spacing, viden's version and git commit;
-                     ``viden.training.record``; null when the checkpoint predates it), normaliser values, graph
-                     files, input and output names and shapes, opset, sha256 checksums of the graph files
+                     ``viden.training.record``; null when the checkpoint predates it), source (the checkpoint's
+                     file name and sha256), normaliser values, graph files, input and output names and shapes,
+                     opset, sha256 checksums of the graph files, and ``sha256``: the checksum of runner.yaml's
+                     own content (:func:`manifest_digest`), so that an edited setting is refused like a
+                     changed graph
     encoder.onnx     per-frame encoder          planner.onnx   condition + DDIM + normaliser
     encoder.pt       the same as TorchScript    planner.pt
     encoder.xml/.bin the ONNX graphs as OpenVINO IR, with their record openvino.yaml: converted at export
@@ -25,6 +28,7 @@ memory at each load instead (logged).
 from __future__ import annotations
 
 import hashlib
+import json
 import logging
 import os
 from pathlib import Path
@@ -37,12 +41,17 @@ from viden.deploy.settings import RunnerSettings
 
 log = logging.getLogger(__name__)
 
-FORMAT = 3  # 2: the encoder also returns depth features; the planner takes memory_features. 3: the planner takes
-# the observation at batch 1 and the noise at batch K (conditions once for the K candidates)
+FORMAT = 4  # 2: the encoder also returns depth features; the planner takes memory_features. 3: the planner takes
+# the observation at batch 1 and the noise at batch K (conditions once for the K candidates). 4: runner.yaml carries
+# the checksum of its own content and the checkpoint it was exported from
 RUNNER_YAML = "runner.yaml"
 IR_RECORD = "openvino.yaml"
 BACKENDS = ("onnx", "openvino", "torchscript")
 """What runs an artifact; OpenVINO runs the ONNX graphs (converted to its IR)."""
+
+
+class ArtifactError(ValueError):
+    """An artifact folder cannot be used or written as asked; the message names the folder or file and the field."""
 
 
 def sha256(path: str | Path) -> str:
@@ -54,22 +63,56 @@ def sha256(path: str | Path) -> str:
     return h.hexdigest()
 
 
+MAX_MANIFEST_BYTES = 1 << 20  # runner.yaml is a few KiB
+
+
+def manifest_digest(manifest: dict[str, Any]) -> str:
+    """The sha256 of a manifest's content without its own ``sha256`` field (canonical JSON: sorted keys)."""
+    body = {k: v for k, v in manifest.items() if k != "sha256"}
+    return hashlib.sha256(json.dumps(body, sort_keys=True, separators=(",", ":")).encode()).hexdigest()
+
+
 def read_manifest(folder: str | Path) -> dict[str, Any]:
-    """``runner.yaml`` of an artifact folder, with its format and checksums verified."""
+    """``runner.yaml`` of an artifact folder, with its format, its own checksum and the graphs' checksums verified.
+
+    Raises:
+        FileNotFoundError: the folder has no ``runner.yaml``, or a graph it lists is missing.
+        ArtifactError: naming ``runner.yaml`` and what is wrong: not YAML, too large, another format, content
+            that does not match its ``sha256`` (an edited setting), a graph whose checksum does not match.
+    """
     folder = Path(folder)
     path = folder / RUNNER_YAML
     if not path.is_file():
         raise FileNotFoundError(f"{folder}: not a viden artifact (no {RUNNER_YAML})")
-    manifest = yaml.safe_load(path.read_text())
+    size = path.stat().st_size
+    if size > MAX_MANIFEST_BYTES:
+        raise ArtifactError(f"{path}: {size} bytes, expected a runner.yaml of at most {MAX_MANIFEST_BYTES} bytes")
+    try:
+        with open(path) as f:  # an open file: PyYAML's marks then name it
+            manifest = yaml.safe_load(f)
+    except (OSError, UnicodeDecodeError, yaml.YAMLError) as e:
+        raise ArtifactError(f"{path}: not a readable runner.yaml ({' '.join(str(e).split())})") from e
     if not isinstance(manifest, dict) or manifest.get("format") != FORMAT:
         found = manifest.get("format") if isinstance(manifest, dict) else None
-        raise ValueError(f"{path}: format is {found!r}, expected {FORMAT}")
-    for name, digest in manifest.get("checksums", {}).items():
-        file = folder / name
+        raise ArtifactError(f"{path}: format is {found!r}, expected {FORMAT} (export the checkpoint again)")
+    try:
+        digest = manifest_digest(manifest)
+    except (TypeError, ValueError) as e:  # a value JSON cannot hold: not written by the export
+        raise ArtifactError(f"{path}: content is not plain data ({e})") from e
+    if manifest.get("sha256") != digest:
+        raise ArtifactError(
+            f"{path}: field 'sha256' is {manifest.get('sha256')!r} but the content's checksum is {digest}: the file "
+            "was edited or is corrupt (export the checkpoint again to change its settings)"
+        )
+    checksums = manifest.get("checksums")
+    if not isinstance(checksums, dict):
+        raise ArtifactError(f"{path}: field 'checksums' is {checksums!r}, expected file -> sha256")
+    for name, digest in checksums.items():
+        file = folder / str(name)
         if not file.is_file():
             raise FileNotFoundError(f"{path}: lists {name}, which is missing")
         if sha256(file) != digest:
-            raise ValueError(f"{path}: checksum of {name} does not match (file changed or corrupt)")
+            raise ArtifactError(f"{path}: checksum of {name} does not match (file changed or corrupt)")
     return manifest
 
 
@@ -199,7 +242,13 @@ def load_artifact(
             f"{folder / RUNNER_YAML}: no {source!r} graphs for the {backend!r} backend; "
             f"has {sorted(manifest['graphs'])}"
         )
-    settings = RunnerSettings.from_dict({**manifest["settings"], **(settings or {})})
+    saved = manifest.get("settings")
+    if not isinstance(saved, dict):
+        raise ArtifactError(f"{folder / RUNNER_YAML}: field 'settings' is {saved!r}, expected the runner settings")
+    try:
+        settings = RunnerSettings.from_dict({**saved, **(settings or {})})
+    except (TypeError, ValueError) as e:
+        raise ArtifactError(f"{folder / RUNNER_YAML}: field 'settings': {e}") from e
     exported = manifest.get("inputs", {}).get("planner", {}).get("noise", [1])[0]
     if settings.candidates != exported:
         raise ValueError(

@@ -29,11 +29,11 @@ import torch
 import yaml
 from torch import nn
 
-from viden.deploy.artifact import FORMAT, RUNNER_YAML, ir_graphs, sha256
+from viden.deploy.artifact import FORMAT, RUNNER_YAML, ArtifactError, ir_graphs, manifest_digest, sha256
 from viden.deploy.backends import ENCODER_INPUTS, ENCODER_OUTPUTS, PLANNER_INPUTS, PLANNER_OUTPUTS
 from viden.deploy.graphs import FrameEncoder, Planner, onnx_friendly
 from viden.deploy.settings import RunnerSettings
-from viden.runfolder import removes_empty_run_on_failure
+from viden.runfolder import holds_only_hydra_files, removes_empty_run_on_failure
 
 log = logging.getLogger(__name__)
 
@@ -118,6 +118,7 @@ def export_artifact(
     formats: tuple[str, ...] = ("onnx", "torchscript"),
     optimize: bool = True,
     trained_on: dict[str, Any] | None = None,
+    source: dict[str, Any] | None = None,
 ) -> Path:
     """Writes the artifact of ``policy`` for ``settings`` into ``out`` (created) and returns the folder.
 
@@ -131,6 +132,8 @@ def export_artifact(
             on the paper-size planner; doubles the export time).
         trained_on: what the policy was trained on (the checkpoint's ``config["trained_on"]``,
             ``viden.training.record``), saved in ``runner.yaml``; None = unknown (a checkpoint that predates it).
+        source: what the policy was exported from (``{"checkpoint": file name, "sha256": ...}``, as
+            :func:`deploy` gives it), saved in ``runner.yaml``; None = not a file (a policy in memory).
 
     Raises:
         NotExportableError: ``policy`` has no split API (a regression baseline); nothing is written.
@@ -172,6 +175,7 @@ def export_artifact(
         "format": FORMAT,
         "settings": settings.to_dict(),
         "trained_on": trained_on,
+        "source": source,
         "normalizer": {
             "beta_min": norm.beta_min.tolist(),
             "beta_max": norm.beta_max.tolist(),
@@ -189,6 +193,7 @@ def export_artifact(
         },
         "checksums": {f: sha256(out / f) for f in files},
     }
+    manifest["sha256"] = manifest_digest(yaml.safe_load(yaml.safe_dump(manifest)))  # of what a reader will load
     (out / RUNNER_YAML).write_text(yaml.safe_dump(manifest, sort_keys=False))
     if "openvino" in formats:
         ir_graphs(out, {"encoder": "encoder.onnx", "planner": "planner.onnx"})
@@ -229,9 +234,48 @@ def bench_runner(runner, steps: int = 50, warmup: int = 5, seed: int = 0, raw: b
     return lat if raw else latency_stats(lat)
 
 
+def check_artifact_out(out: Path, source: dict[str, Any], settings: RunnerSettings, force: bool) -> None:
+    """Raises :class:`ArtifactError` unless an export may write into ``out``.
+
+    ``out`` may be written when it does not exist, is empty or holds only Hydra's files (the run folder), when
+    it holds the same export (a ``runner.yaml`` of the same checkpoint, by sha256, with the same settings: the
+    export is written again), or with ``force``. Anything else (another artifact, files of the user's) is
+    refused before any work, so that ``deploy.py out=<folder>`` never overwrites what another export or the
+    user put there.
+    """
+    if out.exists() and not out.is_dir():
+        raise ArtifactError(f"out={out}: is a file, expected a folder to write the artifact into")
+    if not out.is_dir() or holds_only_hydra_files(out) or force:
+        return
+    try:
+        found = yaml.safe_load((out / RUNNER_YAML).read_text()) if (out / RUNNER_YAML).is_file() else None
+    except (OSError, UnicodeDecodeError, yaml.YAMLError):
+        found = None
+    if isinstance(found, dict):
+        theirs = found.get("source") if isinstance(found.get("source"), dict) else {}
+        same = theirs.get("sha256") == source["sha256"]
+        if same and found.get("settings") == yaml.safe_load(yaml.safe_dump(settings.to_dict())):
+            return
+        what = (
+            f"the artifact of another checkpoint ({theirs.get('checkpoint', 'unknown')})"
+            if not same
+            else "an artifact of this checkpoint with other settings"
+        )
+    else:
+        shown = sorted(p.name for p in out.iterdir())
+        what = f"files that are not this export's ({', '.join(shown[:5])}{', ...' if len(shown) > 5 else ''})"
+    raise ArtifactError(
+        f"out={out}: holds {what}, which the export would overwrite; refused (give another out=, or force=true to "
+        "write over it)"
+    )
+
+
 @removes_empty_run_on_failure
 def deploy(cfg) -> Path:
     """``deploy.py``: export ``cfg.checkpoint`` for ``cfg.robot`` into ``cfg.out`` (default the run folder).
+
+    An ``out`` that holds anything but Hydra's files or the same export is refused unless ``cfg.force``
+    (:func:`check_artifact_out`).
 
     With ``cfg.bench`` the exported runners (ONNX, TorchScript, OpenVINO fp32 and bf16, as exported) and the
     eager policy are timed and the figures printed as JSON.
@@ -248,7 +292,9 @@ def deploy(cfg) -> Path:
     settings = settings_from_config(config, policy.config, robot, **overrides)
     out = Path(cfg.get("out") or cfg.paths.output_dir)
     formats = tuple(cfg.get("formats", ("onnx", "torchscript")))
-    export_artifact(policy, settings, out, formats, trained_on=config.get("trained_on"))
+    source = {"checkpoint": Path(cfg.checkpoint).name, "sha256": sha256(cfg.checkpoint)}
+    check_artifact_out(out, source, settings, bool(cfg.get("force", False)))
+    export_artifact(policy, settings, out, formats, trained_on=config.get("trained_on"), source=source)
     if cfg.get("bench", False):
         threads = int(cfg.get("threads", 2))
         torch.set_num_threads(threads)

@@ -135,6 +135,12 @@ class RunnerSettings:
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
             raise ValueError(f"RunnerSettings: invalid {', '.join(f'{k}={getattr(self, k)!r}' for k in bad)}")
+        if self.beta > self.max_lin / self.rate_hz * (1.0 + 1e-6):
+            raise ValueError(
+                f"RunnerSettings: beta={self.beta!r} m per step is more than the robot's max_lin / rate_hz = "
+                f"{self.max_lin!r} / {self.rate_hz!r} = {self.max_lin / self.rate_hz:g} m: its plans would step "
+                "faster than the robot can move; expected at most that"
+            )
         if (self.camera.height, self.camera.width) != self.image_size:
             raise ValueError(
                 f"RunnerSettings: camera is {self.camera.width}x{self.camera.height} (W x H), "
