@@ -7,6 +7,11 @@ builds from these files, *before anything is imported*, and refuse the rest with
 :class:`UntrustedConfigError` naming the file, the field and the value. Interpolations (``${...}``) are
 refused too: the configs stored in checkpoints are resolved, and a resolver could read the environment.
 
+The walk is bounded: a config of more than :data:`MAX_NODES` values (counted as walked, so that a list shared
+by reference many times over, as a pickled checkpoint or a YAML alias can hold it, counts every time) or nested
+deeper than :data:`MAX_DEPTH` is refused before anything else looks at it (:func:`check_size`), so that a small
+file cannot keep the loader walking for hours.
+
 The run's own configs (``conf/``, command-line overrides) are the user's and are built as they are.
 """
 
@@ -37,12 +42,54 @@ SCENE_GENERATORS = frozenset(
 """What a suite file's ``levels.<name>.scenes`` may build: the seeded scene generators (pure functions)."""
 
 
+MAX_NODES = 100_000
+"""Most values (dicts, lists and scalars, each time it is reached) a loaded config may hold; a policy's model
+config holds about a hundred, a suite file a few hundred."""
+MAX_DEPTH = 32
+"""Deepest nesting of dicts and lists a loaded config may have."""
+
+
 class UntrustedConfigError(ValueError):
-    """A loaded file's config names something outside the allowlist; nothing of it was imported or run."""
+    """A loaded file's config names something outside the allowlist, or is too large or too deep to be a config;
+    nothing of it was imported or run."""
+
+
+def check_size(cfg: Any, source: str, where: str = "", max_nodes: int = MAX_NODES, max_depth: int = MAX_DEPTH) -> None:
+    """Raises :class:`UntrustedConfigError` when ``cfg`` holds more than ``max_nodes`` values or nests deeper than
+    ``max_depth``; stops as soon as either is passed (a shared list is counted every time it is reached).
+
+    Args:
+        cfg: a plain config (dicts, lists, scalars).
+        source: the file the config comes from (named in the error).
+        where: the config's field path in that file (named in the error).
+        max_nodes, max_depth: the limits.
+    """
+    too_large = UntrustedConfigError(
+        f"{source}: {where or 'the config'} holds more than {max_nodes} values (lists or mappings repeated by "
+        "reference count each time); refused as too large to be a config, nothing was imported"
+    )
+    stack, count = [(cfg, where, 0)], 1
+    while stack:
+        value, at, depth = stack.pop()
+        if not isinstance(value, (dict, list, tuple)):
+            continue
+        if depth >= max_depth:
+            raise UntrustedConfigError(
+                f"{source}: {at or 'the config'} is nested more than {max_depth} levels deep; refused as too deep "
+                "to be a config, nothing was imported"
+            )
+        count += len(value)
+        if count > max_nodes:
+            raise too_large
+        if isinstance(value, dict):
+            stack.extend((v, f"{at}.{k}" if at else str(k), depth + 1) for k, v in value.items())
+        else:
+            stack.extend((v, f"{at}[{i}]", depth + 1) for i, v in enumerate(value))
 
 
 def check_config(cfg: Any, allowed: frozenset[str], source: str, where: str = "") -> None:
-    """Raises :class:`UntrustedConfigError` unless every ``_target_`` in ``cfg`` is in ``allowed``.
+    """Raises :class:`UntrustedConfigError` unless ``cfg`` is of a config's size (:func:`check_size`) and every
+    ``_target_`` in it is in ``allowed``.
 
     Args:
         cfg: a plain config (dicts, lists, scalars), walked recursively; nothing is imported.
@@ -50,6 +97,11 @@ def check_config(cfg: Any, allowed: frozenset[str], source: str, where: str = ""
         source: the file the config comes from (named in the error).
         where: the config's field path in that file (named in the error).
     """
+    check_size(cfg, source, where)
+    _check_targets(cfg, allowed, source, where)
+
+
+def _check_targets(cfg: Any, allowed: frozenset[str], source: str, where: str) -> None:
     if isinstance(cfg, dict):
         if "_target_" in cfg:
             target = cfg["_target_"]
@@ -59,10 +111,10 @@ def check_config(cfg: Any, allowed: frozenset[str], source: str, where: str = ""
                     f"classes this loader builds (expected one of {sorted(allowed)}); refused, nothing was imported"
                 )
         for key, value in cfg.items():
-            check_config(value, allowed, source, f"{where}.{key}" if where else str(key))
+            _check_targets(value, allowed, source, f"{where}.{key}" if where else str(key))
     elif isinstance(cfg, (list, tuple)):
         for i, value in enumerate(cfg):
-            check_config(value, allowed, source, f"{where}[{i}]")
+            _check_targets(value, allowed, source, f"{where}[{i}]")
     elif isinstance(cfg, str) and "${" in cfg:
         raise UntrustedConfigError(f"{source}: {where} = {cfg!r} is an interpolation; expected a resolved value")
 

@@ -106,3 +106,71 @@ def test_results_name_the_seed_each_levels_scenes_were_drawn_with():
     results = {"suite": "table1_s1", "kind": "closed_loop", "seed": 0, "robot": {"name": "go2"}, "levels": [],
                "models": {}, "scene_seeds": scene_seeds(spec["table1_s1"])}  # fmt: skip
     assert markdown(results).startswith("# table1_s1: closed-loop evaluation (robot go2, trial seed 0, scene seed 1)")
+
+
+def test_a_yaml_anchor_bomb_in_a_suite_file_is_refused_at_once(tmp_path):
+    lines = ["a0: &a0 [x, x, x, x, x, x, x, x, x, x]"]
+    lines += [f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]" for i in range(1, 9)]
+    bomb = tmp_path / "bomb.yaml"
+    bomb.write_text("\n".join(lines) + "\nname: bomb\nlevels:\n  easy: {scenes: {_target_: viden.sim.suites.easy, "
+                    "n: 1, seed: *a8}}\n")  # fmt: skip
+    assert bomb.stat().st_size < 1000  # 10^9 values once expanded
+    from viden.trusted import UntrustedConfigError
+
+    with pytest.raises(UntrustedConfigError, match=rf"^suite file {bomb}: the config holds more than 100000 values"):
+        load_suite(str(bomb))
+
+
+@pytest.mark.parametrize(
+    ("levels", "runs", "needle"),
+    [
+        ("easy: {scenes: {_target_: viden.sim.suites.easy, n: 100000000}}", "5",
+         "levels.easy.scenes.n = 100000000, expected a whole number from 1 to 1000"),
+        ("easy: {scenes: {_target_: viden.sim.suites.easy, n: 1}}", "1000000000",
+         "runs = 1000000000, expected a whole number from 1 to 1000"),
+        ("easy: {scenes: {_target_: viden.sim.suites.easy, n: 1}, runs: 0}", "5",
+         "levels.easy.runs = 0, expected a whole number from 1 to 1000"),
+        ("easy: {scenes: {_target_: viden.sim.suites.easy, n: 1.5}}", "5",
+         "levels.easy.scenes.n = 1.5, expected a whole number from 1"),
+        ("easy: {scenes: {_target_: viden.sim.suites.easy, n: 1}}", "five",
+         "runs = 'five', expected a whole number from 1 to 1000"),
+    ],
+)  # fmt: skip
+def test_a_suite_too_large_to_run_is_refused_before_any_scene_is_made(tmp_path, levels, runs, needle):
+    from viden.evaluation.suites import SuiteError
+
+    path = tmp_path / "big.yaml"
+    path.write_text(f"name: big\nruns: {runs}\nlevels:\n  {levels}\n")
+    with pytest.raises(SuiteError) as e:
+        load_suite(str(path))
+    assert str(e.value).startswith(f"{path}: {needle}")
+
+
+def test_runs_and_max_scenes_of_zero_are_refused_not_ignored():
+    from viden.evaluation.suites import SuiteError
+
+    with pytest.raises(SuiteError, match=r"^eval: runs = 0, expected a whole number from 1 to 1000$"):
+        load_suite("table1", runs=0)
+    with pytest.raises(SuiteError, match=r"^eval: max_scenes = -1, expected a whole number from 1 to 1000$"):
+        load_suite("table1", max_scenes=-1)
+
+
+def test_max_scenes_asks_the_generator_for_no_more_scenes(monkeypatch):
+    import viden.sim.suites as generators
+
+    asked = []
+    easy = generators.easy
+    monkeypatch.setattr(generators, "easy", lambda seed=0, n=5: asked.append(n) or easy(seed, n))
+    suite = load_suite({"name": "t", "levels": {"e": {"scenes": {"_target_": "viden.sim.suites.easy", "n": 100000}}}},
+                       max_scenes=1)  # fmt: skip
+    assert asked == [1] and [len(lv.scenes) for lv in suite.levels] == [1]
+    assert suite.levels[0].scenes == easy(0, 2)[:1]  # the same first scene as a longer list's
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("target", sorted(__import__("viden.evaluation.suites").evaluation.suites.FIRST_SCENES_FIXED))
+def test_the_first_scenes_of_these_generators_do_not_depend_on_n(target):
+    from hydra.utils import get_method
+
+    make = get_method(target)
+    assert make(seed=0, n=1) == make(seed=0, n=2)[:1]

@@ -105,3 +105,32 @@ def test_weights_that_do_not_fit_the_config_name_the_file(tmp_path):
     torch.save({"state_dict": state, "viden": meta}, tmp_path / "misfit.ckpt")
     with pytest.raises(CheckpointError, match=r"misfit\.ckpt: the weights do not fit viden\.model_cfg"):
         load_policy(tmp_path / "misfit.ckpt")
+
+
+def test_a_checkpoint_whose_config_shares_a_list_nine_deep_is_refused_at_once(tmp_path):
+    """A list holding the same list ten times, nested 9 deep: 10^9 values to walk in a few hundred bytes."""
+    shared: list = [0.0]
+    for _ in range(9):
+        shared = [shared] * 10
+    for field, model_cfg, config in (
+        ("viden.model_cfg", {**NORMALIZER_CFG, "beta_min": shared}, {"seed": 0}),
+        ("viden.config", NORMALIZER_CFG, {"data": {"path": shared}}),
+    ):
+        ckpt = save_policy(tmp_path / "bomb.ckpt", Normalizer(), model_cfg, config)
+        with pytest.raises(CheckpointError) as e:
+            load_policy(ckpt)
+        assert str(e.value) == (
+            f"{ckpt}: {field} holds more than 100000 values (lists or mappings repeated by reference count each "
+            "time); refused as too large to be a config, nothing was imported"
+        )
+
+
+def test_the_allowlist_walk_is_bounded_in_size_and_depth():
+    from viden.trusted import POLICIES, check_config
+
+    deep: list = []
+    for _ in range(40):
+        deep = [deep]
+    with pytest.raises(UntrustedConfigError, match=r"^f\.ckpt: x(\[0\]){31} is nested more than 32 levels deep"):
+        check_config({"x": deep}, POLICIES, "f.ckpt")
+    check_config({"_target_": "viden.data.normalize.Normalizer", "beta_min": [[0.0] * 10] * 100}, POLICIES, "f.ckpt")

@@ -101,3 +101,24 @@ def test_a_yaml_syntax_error_names_the_file_and_line(tmp_path):
     with pytest.raises(SceneError) as e:
         load_scene(p)
     assert str(e.value).startswith("scene typo.yaml: not valid YAML") and f'in "{p}", line 2' in str(e.value)
+
+
+def test_an_arena_too_large_to_rasterise_or_too_many_obstacles_is_refused(tmp_path):
+    from viden.sim.scene import SceneError, read_scene
+
+    path = tmp_path / "huge.yaml"
+    path.write_text(
+        "name: huge\nbounds: [-1000000, -1000000, 1000000, 1000000]\nrobot_start: [0, 0, 0]\ntarget: {start: [3, 0]}\n"
+    )
+    with pytest.raises(SceneError) as e:
+        read_scene(path)
+    assert str(e.value) == (
+        "scene huge.yaml: bounds must span at most 100 m a side (Table I's arenas: 12 m), "
+        "got [-1000000.0, -1000000.0, 1000000.0, 1000000.0]"
+    )
+    box = "{type: box, x: 2, y: 2, length: 0.5, width: 0.5, height: 0.5}"
+    path.write_text(
+        "name: many\nrobot_start: [0, 0, 0]\ntarget: {start: [3, 0]}\nobstacles: [" + ", ".join([box] * 1001) + "]\n"
+    )
+    with pytest.raises(SceneError, match=r"obstacles must hold at most 1000 obstacles, got 1001$"):
+        read_scene(path)

@@ -37,9 +37,14 @@ from hydra.errors import InstantiationException
 
 from viden.sim.playable import load_scene
 from viden.sim.scene import Scene
-from viden.trusted import SCENE_GENERATORS, instantiate_trusted
+from viden.trusted import SCENE_GENERATORS, check_size, instantiate_trusted
 
 SCENE_SUFFIXES = (".yaml", ".yml", ".json")
+
+
+class SuiteError(ValueError):
+    """A suite (its file, its config or a value given for it) cannot be used; the message names the file or
+    config, the field, the value and what was expected."""
 
 
 def suite_conf_dir() -> Path:
@@ -115,44 +120,86 @@ def scene_files(path: str | Path) -> list[Path]:
     raise FileNotFoundError(f"{path}: no such scene file or folder")
 
 
-def _level(name: str, spec: dict[str, Any], runs: int, source: str, base: Path) -> Level:
+MAX_SCENES = 1000
+"""Most scenes one level may have (a generator's ``n``, or after ``max_scenes``); Table I's levels have 5."""
+MAX_RUNS = 1000
+"""Most runs per scene; the paper's suites run each scene 5 times."""
+FIRST_SCENES_FIXED = frozenset(
+    {
+        *(f"viden.sim.suites.{n}" for n in ("easy", "moderate", "hard", "outdoor", "indoor")),
+        *(f"viden.sim.stress.{n}" for n in ("clutter", "trap", "narrow", "low", "hidden", "bystander")),
+    }
+)
+"""The generators whose first k scenes do not depend on their ``n`` (each scene is drawn after the ones before
+it from one stream): ``max_scenes=k`` asks them for k scenes instead of cutting a longer list."""
+
+
+def _count(value: Any, field: str, source: str, limit: int, low: int = 1) -> int:
+    """``value`` as a count in [low, limit]; a bool, a float with a fraction, a string or None is refused."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or value != int(value):
+        raise SuiteError(f"{source}: {field} = {value!r}, expected a whole number from {low} to {limit}")
+    if not low <= value <= limit:
+        raise SuiteError(f"{source}: {field} = {value!r}, expected a whole number from {low} to {limit}")
+    return int(value)
+
+
+def _level(name: str, spec: dict[str, Any], runs: int, source: str, base: Path, max_scenes: int | None) -> Level:
     if not isinstance(spec, dict) or ("scenes" in spec) == ("path" in spec):
-        raise ValueError(f"{source}: levels.{name} must have exactly one of 'scenes' (a _target_) or 'path'")
+        raise SuiteError(f"{source}: levels.{name} must have exactly one of 'scenes' (a _target_) or 'path'")
+    prefix = spec.get("prefix")
+    if prefix is not None and not isinstance(prefix, str):
+        raise SuiteError(f"{source}: levels.{name}.prefix = {prefix!r}, expected a scene-name prefix (a string)")
+    runs = _count(spec.get("runs", runs), f"levels.{name}.runs", source, MAX_RUNS)
     if "path" in spec:
+        if not isinstance(spec["path"], str):
+            raise SuiteError(f"{source}: levels.{name}.path = {spec['path']!r}, expected a scene file or folder")
         p = Path(spec["path"])
         scenes = [load_scene(f) for f in scene_files(p if p.is_absolute() or p.exists() else base / p)]
     else:
         where = f"levels.{name}.scenes"
-        if not isinstance(spec["scenes"], dict) or "_target_" not in spec["scenes"]:
-            raise ValueError(f"{source}: {where} = {spec['scenes']!r}, expected a generator config with a _target_")
+        gen = spec["scenes"]
+        if not isinstance(gen, dict) or "_target_" not in gen:
+            raise SuiteError(f"{source}: {where} = {gen!r}, expected a generator config with a _target_")
+        if "n" in gen:
+            n = _count(gen["n"], f"{where}.n", source, 10**18)
+            if max_scenes and not prefix and gen["_target_"] in FIRST_SCENES_FIXED:
+                n = min(n, max_scenes)  # the same first scenes, without drawing the rest
+            gen = {**gen, "n": _count(n, f"{where}.n", source, MAX_SCENES)}
         try:
-            scenes = instantiate_trusted(spec["scenes"], SCENE_GENERATORS, source, where)
+            scenes = instantiate_trusted(gen, SCENE_GENERATORS, source, where)
         except InstantiationException as e:
-            raise ValueError(f"{source}: {where} does not build its scenes: {e}") from e
+            raise SuiteError(f"{source}: {where} does not build its scenes: {' '.join(str(e).split())}") from e
         if not isinstance(scenes, list) or not all(isinstance(sc, Scene) for sc in scenes):
-            raise ValueError(f"{source}: {where} built a {type(scenes).__name__}, expected a list of scenes")
-    prefix = spec.get("prefix")
+            raise SuiteError(f"{source}: {where} built a {type(scenes).__name__}, expected a list of scenes")
     if prefix:
         scenes = [s for s in scenes if s.name.startswith(prefix)]
     if not scenes:
-        raise ValueError(f"{source}: levels.{name} has no scenes (prefix={prefix!r})")
-    runs = int(spec.get("runs", runs))
-    if runs < 1:
-        raise ValueError(f"{source}: levels.{name}.runs must be >= 1, got {runs}")
-    return Level(name, scenes, runs)
+        raise SuiteError(f"{source}: levels.{name} has no scenes (prefix={prefix!r})")
+    return Level(name, scenes[:max_scenes] if max_scenes else scenes, runs)
 
 
-def suite_from_dict(d: dict[str, Any], name: str, source: str = "<dict>", base: Path = Path(".")) -> Suite:
-    """Builds a suite from its config dict (see the module docstring); ``base`` resolves relative paths."""
+def suite_from_dict(
+    d: dict[str, Any], name: str, source: str = "<dict>", base: Path = Path("."), max_scenes: int | None = None
+) -> Suite:
+    """Builds a suite from its config dict (see the module docstring); ``base`` resolves relative paths and
+    ``max_scenes`` keeps at most that many scenes per level (asking the generators for no more)."""
+    if not isinstance(d, dict):
+        raise SuiteError(f"{source}: holds a {type(d).__name__}, expected a mapping (name, kind, runs, levels)")
+    check_size(d, source)
     kind = d.get("kind", "closed_loop")
     if kind not in ("closed_loop", "offline"):
-        raise ValueError(f"{source}: kind must be 'closed_loop' or 'offline', got {kind!r}")
+        raise SuiteError(f"{source}: kind must be 'closed_loop' or 'offline', got {kind!r}")
     levels_cfg = d.get("levels") or {}
+    if not isinstance(levels_cfg, dict):
+        raise SuiteError(f"{source}: levels = {levels_cfg!r}, expected a mapping of level name -> level")
     if kind == "closed_loop" and not levels_cfg:
-        raise ValueError(f"{source}: a closed_loop suite needs 'levels'")
-    runs = int(d.get("runs", 5))
-    levels = [_level(str(k), v, runs, source, base) for k, v in levels_cfg.items()]
-    return Suite(name, kind, levels, dict(d.get("published") or {}), bool(d.get("curve", False)))
+        raise SuiteError(f"{source}: a closed_loop suite needs 'levels'")
+    runs = _count(d.get("runs", 5), "runs", source, MAX_RUNS)
+    published = d.get("published") or {}
+    if not isinstance(published, dict):
+        raise SuiteError(f"{source}: published = {published!r}, expected a mapping of model name -> numbers")
+    levels = [_level(str(k), v, runs, source, base, max_scenes) for k, v in levels_cfg.items()]
+    return Suite(name, kind, levels, dict(published), bool(d.get("curve", False)))
 
 
 def suite_from_scenes(path: str | Path, runs: int) -> Suite:
@@ -169,36 +216,47 @@ def load_suite(spec: str | dict[str, Any], runs: int | None = None, max_scenes: 
 
     Args:
         spec: the suite's config (``cfg.suite``), or a name / path.
-        runs: overrides the runs per scene of every level (None = the suite's; 5 for scene files).
-        max_scenes: keep at most this many scenes per level (None = all), for quick looks.
+        runs: overrides the runs per scene of every level (None = the suite's; 5 for scene files); 1 to
+            :data:`MAX_RUNS`.
+        max_scenes: keep at most this many scenes per level (None = all), for quick looks; generators whose
+            first scenes do not depend on their ``n`` are asked for no more (:data:`FIRST_SCENES_FIXED`).
+
+    Raises:
+        SuiteError: naming the suite file or config, the field and the value: ``runs`` or ``max_scenes`` that is
+            not a whole number from 1 (``runs=0`` is refused, not ignored), a generator's ``n`` above
+            :data:`MAX_SCENES`, a file too large or too deep to be a suite (YAML aliases), ...
     """
+    if runs is not None:
+        runs = _count(runs, "runs", "eval", MAX_RUNS)
+    if max_scenes is not None:
+        max_scenes = _count(max_scenes, "max_scenes", "eval", MAX_SCENES)
     if isinstance(spec, dict):
         d = dict(spec)
         if d.get("path"):
-            suite = _from_path(Path(d["path"]), int(d.get("runs", 5)))
+            suite = _from_path(Path(d["path"]), _count(d.get("runs", 5), "runs", "suite", MAX_RUNS), max_scenes)
         else:
-            suite = suite_from_dict(d, str(d.get("name", "suite")), f"suite {d.get('name', '')}")
+            suite = suite_from_dict(d, str(d.get("name", "suite")), f"suite {d.get('name', '')}", max_scenes=max_scenes)
     else:
         named = suite_conf_dir() / f"{spec}.yaml"
         path = named if named.is_file() and not Path(spec).exists() else Path(spec)
         if not path.exists():
             known = sorted(p.stem for p in suite_conf_dir().glob("*.yaml"))
             raise FileNotFoundError(f"suite {spec!r}: neither a suite in {suite_conf_dir()} {known} nor a file/folder")
-        suite = _from_path(path, 5)
+        suite = _from_path(path, 5, max_scenes)
     for lv in suite.levels:
-        lv.runs = int(runs) if runs else lv.runs
+        lv.runs = runs if runs is not None else lv.runs
         lv.scenes = lv.scenes[:max_scenes] if max_scenes else lv.scenes
     return suite
 
 
-def _from_path(path: Path, runs: int) -> Suite:
+def _from_path(path: Path, runs: int, max_scenes: int | None = None) -> Suite:
     """A suite YAML file (``levels`` / ``kind``), or scene file(s)."""
     if not path.exists():
         raise FileNotFoundError(f"suite path {path}: no such file or folder")
     d = read_yaml(path) if path.is_file() else None
     if isinstance(d, dict) and ("levels" in d or "kind" in d):
         d.pop("path", None)
-        return suite_from_dict({"runs": runs, **d}, str(d.get("name", path.stem)), str(path), path.parent)
+        return suite_from_dict({"runs": runs, **d}, str(d.get("name", path.stem)), str(path), path.parent, max_scenes)
     return suite_from_scenes(path, runs)
 
 
@@ -206,11 +264,13 @@ def read_yaml(path: Path) -> Any:
     """A YAML file's content; a syntax error names the file, line and column."""
     try:
         with open(path) as f:  # an open file: PyYAML's marks then name it
-            return yaml.safe_load(f)
+            data = yaml.safe_load(f)
     except (OSError, UnicodeDecodeError) as e:
-        raise ValueError(f"suite file {path}: cannot read it ({e})") from e
+        raise SuiteError(f"suite file {path}: cannot read it ({e})") from e
     except yaml.YAMLError as e:
-        raise ValueError(f"suite file {path}: not valid YAML: {e}") from e
+        raise SuiteError(f"suite file {path}: not valid YAML: {e}") from e
+    check_size(data, f"suite file {path}")  # YAML aliases can make a small file hold a huge document
+    return data
 
 
 def make_trials(suite: Suite, n_models: int, seed: int, gifs: int = 0) -> list[Trial]:

@@ -29,7 +29,7 @@ import torch
 from hydra.errors import InstantiationException
 from torch import nn
 
-from viden.trusted import POLICIES, instantiate_trusted
+from viden.trusted import POLICIES, UntrustedConfigError, check_size, instantiate_trusted
 
 FORMAT = 1
 
@@ -106,6 +106,11 @@ def read_checkpoint(ckpt_path: str | Path, map_location: str = "cpu") -> tuple[d
         raise CheckpointError(
             f"{path}: not a viden checkpoint: entry 'viden' with format {FORMAT} expected, found format {found!r}"
         )
+    for name in ("model_cfg", "config"):  # pickled containers can share references: bounded before any walk
+        try:
+            check_size(meta.get(name), str(path), f"viden.{name}")
+        except UntrustedConfigError as e:
+            raise CheckpointError(str(e)) from e
     model_cfg = meta.get("model_cfg")
     if not isinstance(model_cfg, dict) or not isinstance(model_cfg.get("_target_"), str):
         raise CheckpointError(f"{path}: viden.model_cfg = {model_cfg!r}, expected the policy's config with a _target_")
@@ -114,6 +119,15 @@ def read_checkpoint(ckpt_path: str | Path, map_location: str = "cpu") -> tuple[d
     if not isinstance(meta.get("weights_prefix"), str) or not isinstance(ckpt.get("state_dict"), dict):
         raise CheckpointError(f"{path}: 'state_dict' and viden.weights_prefix missing, expected the policy's weights")
     return ckpt, meta
+
+
+def checkpoint_model_cfg(ckpt_path: str | Path) -> dict[str, Any]:
+    """The Hydra config of the policy a checkpoint holds (with the defaults of when it was written), unchecked.
+
+    Raises:
+        CheckpointError: the file is not a usable viden checkpoint (see :func:`read_checkpoint`).
+    """
+    return _with_old_defaults(read_checkpoint(ckpt_path)[1]["model_cfg"])
 
 
 def load_policy(ckpt_path: str | Path, ema: bool = True, map_location: str = "cpu") -> tuple[nn.Module, dict]:

@@ -42,8 +42,12 @@ from typing import Any
 
 import yaml
 
+from viden.trusted import UntrustedConfigError, check_size
+
 LIGHTING = ("normal", "low")
 MAX_TIME_LIMIT = 600.0  # seconds: 6000 camera frames; Table I's scenes last 30-40 s
+MAX_ARENA_SIDE = 100.0  # metres: the planner's 0.1 m raster of the arena then has at most 1000 x 1000 cells
+MAX_OBSTACLES = 1000  # the generated scenes have a few dozen
 
 
 class SceneError(ValueError):
@@ -222,6 +226,10 @@ def read_scene(path: str | Path) -> Scene:
         raise SceneError(f"scene {path}: cannot read it ({e})") from e
     except yaml.YAMLError as e:
         raise SceneError(f"scene {path.name}: not valid YAML: {e}") from e
+    try:
+        check_size(data, f"scene {path}")  # YAML aliases can make a small file hold a huge document
+    except UntrustedConfigError as e:
+        raise SceneError(str(e)) from e
     return _SceneReader(path.name).scene(data)
 
 
@@ -398,12 +406,18 @@ class _SceneReader:
         bounds = self.vec(d.get("bounds", [-6.0, -6.0, 6.0, 6.0]), "bounds", 4)
         if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
             raise self.fail("bounds", "must be [xmin, ymin, xmax, ymax] with min < max", list(bounds))
+        if max(bounds[2] - bounds[0], bounds[3] - bounds[1]) > MAX_ARENA_SIDE:
+            raise self.fail(
+                "bounds", f"must span at most {MAX_ARENA_SIDE:g} m a side (Table I's arenas: 12 m)", list(bounds)
+            )
         fence = d.get("fence", True)
         if not isinstance(fence, bool):
             raise self.fail("fence", "must be true or false", fence)
         obstacles = d.get("obstacles") or []
         if not isinstance(obstacles, (list, tuple)):
             raise self.fail("obstacles", "must be a list", obstacles)
+        if len(obstacles) > MAX_OBSTACLES:
+            raise self.fail("obstacles", f"must hold at most {MAX_OBSTACLES} obstacles", len(obstacles))
         pushes, moving = self.disturbances(d["disturbances"]) if d.get("disturbances") else ((), ())
         return Scene(
             name=strings["name"],

@@ -20,6 +20,9 @@ FENCE_HEIGHT = 1.0  # m
 FENCE_THICKNESS = 0.2  # m
 
 
+_CELLS_X_SOLIDS = 1 << 22  # cell-solid distances one block of :meth:`World.occupancy` computes at once
+
+
 def fence_boxes(bounds: tuple[float, float, float, float]) -> list[tuple[float, ...]]:
     """The four fence boxes (x, y, half_length, half_width, cos, sin, height) whose inner faces are ``bounds``."""
     x0, y0, x1, y1 = bounds
@@ -176,7 +179,10 @@ class World:
         xs = x0 + (np.arange(nx) + 0.5) * resolution
         ys = y0 + (np.arange(ny) + 0.5) * resolution
         pts = np.stack(np.meshgrid(xs, ys), axis=-1)  # (ny, nx, 2)
-        grid = self.clearance(pts, include_target) <= inflate
+        grid = np.empty((ny, nx), bool)
+        rows = max(1, _CELLS_X_SOLIDS // (nx * (len(self.circles) + len(self.boxes) + 1)))  # bounded memory
+        for i in range(0, ny, rows):
+            grid[i : i + rows] = self.clearance(pts[i : i + rows], include_target) <= inflate
         return grid, np.array([x0, y0])
 
     # ---- ray casting ------------------------------------------------------------------------------------------
