@@ -1,17 +1,18 @@
 """Evaluate policies closed-loop or offline: ``python eval.py checkpoint=<ckpt> suite=table1``.
 
-All logic lives in :mod:`viden.evaluation.run`; this file only hands Hydra's config to it.
+All logic lives in :mod:`viden.evaluation.run`; this file only hands Hydra's config to it (``viden.apps.eval_app``:
+a refusal of the project's own prints one line and exits with code 2).
 """
 
 import hydra
 from omegaconf import DictConfig
 
-from viden.evaluation.run import evaluate
+from viden.apps import eval_app
 
 
 @hydra.main(version_base="1.3", config_path="conf", config_name="eval")
 def main(cfg: DictConfig) -> None:
-    evaluate(cfg)
+    eval_app(cfg)
 
 
 if __name__ == "__main__":

@@ -22,6 +22,11 @@ checkpoint: null
 # from its checkpoints/last.ckpt. With a fixed sweep folder a killed sweep started again skips what is done:
 # python train.py -m model=viden,bc_convmlp hydra.sweep.dir=outputs/sweeps/t1 resume=true
 resume: false
+# A second training in the folder of another run is refused before Hydra rewrites that run's .hydra/ files.
+hydra:
+  callbacks:
+    run_folder:
+      check: {_target_: viden.training.train.check_run_folder, _partial_: true}
 
 # Network size knobs read by conf/model/*.yaml (each model reads the ones it has); paper size here,
 # experiments (quick, tiny) scale every model at once.

@@ -91,3 +91,31 @@ def compose_config(config_name: str, overrides: list[str], output_dir: Path):
         cfg.hydra.job.num = 0
     HydraConfig.instance().set_config(cfg)
     return cfg
+
+
+@pytest.fixture
+def in_process(monkeypatch):
+    """``in_process(func, *overrides) -> exit code``: a ``viden.apps`` main (``train_main``, ``eval_main``, ...)
+    run in this process as its console script would run it, with the logging set-up Hydra installs taken back
+    afterwards."""
+    import logging
+    import sys
+
+    import viden.apps
+
+    root = logging.getLogger()
+    handlers, level = list(root.handlers), root.level
+
+    def run(func: str, *overrides: str) -> int:
+        monkeypatch.setattr(sys, "argv", ["viden-app", *overrides])
+        try:
+            getattr(viden.apps, func)()
+        except SystemExit as e:
+            return int(e.code or 0)
+        return 0
+
+    yield run
+    for h in root.handlers:
+        if h not in handlers:
+            h.close()
+    root.handlers[:], root.level = handlers, level

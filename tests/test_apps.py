@@ -14,6 +14,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[1]
 SCRIPTS = {
     "viden": "viden.cli:main",
@@ -74,3 +76,36 @@ def test_viden_eval_runs_an_evaluation_from_another_folder(tmp_path):
     assert results["models"]["straight"]["levels"]["easy"]["successes"] == 1
     assert (run / "eval.log").is_file()  # named after the task, as python eval.py names it
     assert done.stdout.splitlines()[-1].startswith(f"eval finished: results {run / 'results.json'}")
+
+
+def test_a_refusal_is_one_line_and_exit_code_2_from_train_eval_and_deploy(tmp_path, in_process, capsys):
+    missing = tmp_path / "nonexistent.ckpt"
+    for func, task, args in (
+        ("eval_main", "eval", [f"checkpoint={missing}"]),
+        ("deploy_main", "deploy", [f"checkpoint={missing}"]),
+        ("train_main", "train", ["experiment=tiny", "data=h5", f"data.path={tmp_path}", f"checkpoint={missing}"]),
+    ):
+        assert in_process(func, *args, f"hydra.run.dir={tmp_path / task}") == 2, task
+        err = capsys.readouterr().err
+        assert "Traceback" not in err, err
+        last = err.strip().splitlines()[-1]  # after the INFO lines of the libraries' own loggers
+        assert last.startswith(f"{task}: error: ") and err.endswith(last + "\n"), err
+        assert last.endswith(f"{missing}: no such checkpoint file")
+        assert not (tmp_path / task).exists()  # the run folder it made is gone
+
+
+def test_an_unexpected_error_keeps_its_traceback_and_a_wrapped_refusal_is_one_line(capsys):
+    from hydra.errors import InstantiationException
+
+    from viden.apps import reported
+    from viden.demofile.file import DemoFileError
+
+    with pytest.raises(ZeroDivisionError), reported("eval"):
+        1 / 0  # noqa: B018
+    with pytest.raises(SystemExit) as e, reported("train"):
+        try:
+            raise DemoFileError("d.h5: holds no demos,\n expected at least one demo group")
+        except DemoFileError as cause:
+            raise InstantiationException("Error in call to target 'viden.data.datamodule.DemoDataModule'") from cause
+    assert e.value.code == 2
+    assert capsys.readouterr().err == "train: error: d.h5: holds no demos, expected at least one demo group\n"

@@ -9,7 +9,8 @@ from pathlib import Path
 SRC = Path(__file__).resolve().parents[1] / "src" / "viden"
 
 LAYERS = [  # bottom first; a module may import its own layer and the ones below
-    {"geometry", "camera", "keys", "detection", "scan", "demofile", "trusted", "video", "viewer", "runfolder"},
+    {"geometry", "camera", "keys", "detection", "scan", "demofile", "trusted", "video", "viewer", "runfolder"}
+    | {"errors"},
     {"sim"},
     {"demos"},
     {"data"},

@@ -84,3 +84,48 @@ def test_write_json_replaces_a_record_whole(tmp_path):
     write_json(path, {"finished": True, "metrics": {"val/ade": 0.4}})
     assert json.loads(path.read_text()) == {"finished": True, "metrics": {"val/ade": 0.4}}
     assert [p.name for p in path.parent.iterdir()] == ["run.json"]  # no temporary file left beside it
+
+
+def test_a_failed_run_in_a_folder_of_the_users_removes_nothing_of_it(tmp_path, in_process, capsys):
+    mylogs = tmp_path / "mylogs"
+    mylogs.mkdir()
+    (mylogs / "server.log").write_text("keep\n")  # a log of the user's: a *.log at the top, as Hydra's are
+    assert in_process("eval_main", f"checkpoint={tmp_path / 'nonexistent.ckpt'}", f"hydra.run.dir={mylogs}") == 2
+    assert "nonexistent.ckpt: no such checkpoint file" in capsys.readouterr().err
+    assert sorted(p.name for p in mylogs.iterdir()) == ["server.log"]  # Hydra's files of this run are gone
+    assert (mylogs / "server.log").read_text() == "keep\n"
+    (mylogs / ".hydra").mkdir()
+    (mylogs / ".hydra" / "overrides.yaml").write_text("- an earlier run's overrides\n")
+    (mylogs / "eval.log").write_text("an earlier run's log\n")
+    assert in_process("eval_main", f"checkpoint={tmp_path / 'nonexistent.ckpt'}", f"hydra.run.dir={mylogs}") == 2
+    assert (mylogs / ".hydra" / "overrides.yaml").read_text() == "- an earlier run's overrides\n"  # given back
+    assert sorted(p.name for p in (mylogs / ".hydra").iterdir()) == ["overrides.yaml"]
+    assert sorted(p.name for p in mylogs.iterdir()) == [".hydra", "eval.log", "server.log"]
+
+
+def test_a_second_training_in_a_run_folder_is_refused_before_hydra_writes_there(tmp_path, in_process, capsys):
+    import torch
+
+    run = tmp_path / "run"
+    (run / "checkpoints").mkdir(parents=True)
+    torch.save({"global_step": 7}, run / "checkpoints" / "last.ckpt")  # a run of 7 steps, made here before
+    (run / ".hydra").mkdir()
+    (run / ".hydra" / "overrides.yaml").write_text("- model=viden\n")
+    before = {p.relative_to(run): p.read_bytes() for p in run.rglob("*") if p.is_file()}
+    args = ["experiment=tiny", "data=h5", f"data.path={tmp_path / 'demos.h5'}", f"hydra.run.dir={run}"]
+    assert in_process("train_main", *args) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith(f"train: error: {run / 'checkpoints' / 'last.ckpt'}: holds step 7 and this run starts at")
+    assert "\n" not in err
+    assert {p.relative_to(run): p.read_bytes() for p in run.rglob("*") if p.is_file()} == before  # nothing written
+
+
+def test_without_a_record_only_the_files_of_one_hydra_job_make_a_folder_removable(tmp_path):
+    from viden.runfolder import remove_if_empty
+
+    run = _hydra_run(tmp_path / "run")
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "server.log").write_text("keep\n")
+    assert not remove_if_empty(mine, job="eval") and (mine / "server.log").is_file()
+    assert remove_if_empty(run, job="eval") and not run.exists()

@@ -14,3 +14,9 @@ job:
       exclude_keys: [experiment, hydra.launcher, trainer.max_epochs, paths.log_dir, paths.data_dir, paths.root_dir,
                      data.path, finetune.checkpoint, checkpoint, checkpoints, suite.path, offline.path,
                      artifact, artifact_cache, resume]
+# Records what a run folder holds before Hydra writes there (a failed run then removes only what it made) and runs
+# the task's own check of the folder first (conf/train.yaml sets one); viden.apps.RunFolderGuard.
+callbacks:
+  run_folder:
+    _target_: viden.apps.RunFolderGuard
+    task: ${task_name}

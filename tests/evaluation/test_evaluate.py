@@ -279,3 +279,20 @@ def test_backend_openvino_runs_the_export_in_openvino(tiny_ckpt, scene_folder, t
     row = results["models"]["viden"]
     assert row["backend"] == "openvino" and Path(row["artifact"]) == out / "artifacts" / "m0"
     assert (out / "artifacts" / "m0" / "openvino.yaml").is_file()  # converted once, before the trials
+
+
+@pytest.mark.parametrize(("override", "needle"), [
+    ("workers=-1", "eval: workers=-1, expected a whole number of processes >= 1 (or null: min(2, CPUs))"),
+    ("workers=0", "eval: workers=0, expected a whole number of processes >= 1"),
+    ("runs=0", "eval: runs = 0, expected a whole number from 1 to 1000"),
+])  # fmt: skip
+def test_workers_and_runs_below_one_are_refused_not_run_or_ignored(scene_folder, tmp_path, helpers, override, needle):
+    from viden.errors import ConfigError
+    from viden.evaluation.suites import SuiteError
+
+    cfg = helpers.compose_config("eval", ["checkpoint=straight", "suite=scenes", f"suite.path={scene_folder}",
+                                          "progress=false", "backend=eager", override], tmp_path / "eval")  # fmt: skip
+    with pytest.raises((ConfigError, SuiteError)) as e:
+        evaluate(cfg)
+    assert str(e.value).startswith(needle)
+    assert not (tmp_path / "eval" / "results.json").exists() and not (tmp_path / "eval" / "trials.jsonl").exists()

@@ -9,7 +9,7 @@ import sys
 import lightning as L
 import pytest
 import torch
-from omegaconf import open_dict
+from omegaconf import OmegaConf, open_dict
 
 from viden.training.train import train
 
@@ -160,3 +160,21 @@ def test_a_non_finite_loss_stops_training_with_a_clear_error(tiny_demo_file, tmp
     assert sorted(p.name for p in ckpts.iterdir()) == ["last.ckpt"]  # no "best" of a NaN model
     last = torch.load(ckpts / "last.ckpt", weights_only=True)
     assert last["global_step"] == 2 and all(torch.isfinite(v).all() for v in last["state_dict"].values())
+
+
+def test_resuming_with_another_model_names_the_checkpoint_and_the_field(tmp_path, compose_train, tiny_overrides):
+    from viden.data.normalize import Normalizer
+    from viden.models.io import CheckpointError, save_policy
+    from viden.training.train import check_same_model
+
+    cfg = compose_train(tmp_path, tiny_overrides(tmp_path / "unused.h5", "viden", "logger=none"))
+    model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
+    ckpt = save_policy(tmp_path / "viden.ckpt", Normalizer(), model_cfg, {})
+    check_same_model(ckpt, model_cfg)  # the same model: resumes
+    resume = compose_train(tmp_path, tiny_overrides(tmp_path / "unused.h5", "bc_convmlp", f"checkpoint={ckpt}"))
+    with pytest.raises(CheckpointError) as e:
+        train(resume)
+    assert str(e.value).startswith(
+        f"{ckpt}: holds another model than this run builds: model._target_ is 'viden.models.viden.ViDEN' in the "
+        "checkpoint and 'viden.models.baselines.BCConvMLP' here"
+    )

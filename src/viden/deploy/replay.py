@@ -34,6 +34,7 @@ from viden.deploy.export import latency_stats
 from viden.deploy.runner import PolicyRunner
 from viden.deploy.settings import check_stream_rate, runner_overrides
 from viden.deploy.viewer import log_replay_frame
+from viden.errors import ConfigError
 from viden.runfolder import removes_empty_run_on_failure
 from viden.video import VIDEO_FORMATS, side_by_side, write_video
 from viden.viewer import log_camera, log_walk, recording
@@ -106,7 +107,7 @@ def replay_bag(
         The statistics written to ``replay.json``.
     """
     if video is not None and video not in VIDEO_FORMATS:
-        raise ValueError(f"replay: video={video!r}, expected one of {VIDEO_FORMATS} or null (no video)")
+        raise ConfigError(f"replay: video={video!r}, expected one of {VIDEO_FORMATS} or null (no video)")
     bag, out = Path(bag), Path(out)
     out.mkdir(parents=True, exist_ok=True)
     s = runner.settings
@@ -218,7 +219,7 @@ def replay(cfg) -> dict:
         torch.set_num_threads(int(cfg.threads))
         runner = PolicyRunner.from_checkpoint(cfg.checkpoint, robot=robot, settings=overrides)
     else:
-        raise ValueError("replay: give checkpoint=<ckpt> or artifact=<folder>")
+        raise ConfigError("replay: give checkpoint=<ckpt> or artifact=<folder>")
     t = cfg.topics
     topics = TopicMap(depth=t.depth, odom=t.get("odom"), detections=t.get("detections"), target=t.get("target"))
     height = cfg.get("camera_height") or robot.camera_height

@@ -37,6 +37,7 @@ from typing import Any
 
 import numpy as np
 
+from viden.errors import ConfigError
 from viden.geometry import to_body, to_world
 from viden.scan import depth_scan, path_clearance, without_target
 
@@ -44,7 +45,7 @@ from viden.scan import depth_scan, path_clearance, without_target
 def _check(name: str, values: dict[str, bool], obj) -> None:
     bad = [k for k, ok in values.items() if not ok]
     if bad:
-        raise ValueError(f"{name}: invalid {', '.join(f'{k}={getattr(obj, k)!r}' for k in bad)}")
+        raise ConfigError(f"{name}: invalid {', '.join(f'{k}={getattr(obj, k)!r}' for k in bad)}")
 
 
 @dataclass(frozen=True)
@@ -105,7 +106,7 @@ class Zone:
         if self.polygon is not None:
             poly = tuple((float(x), float(y)) for x, y in self.polygon)
             if len(poly) < 3 or not np.isfinite(poly).all():
-                raise ValueError(f"monitor zone: polygon needs >= 3 finite (x, y) vertices, got {self.polygon!r}")
+                raise ConfigError(f"monitor zone: polygon needs >= 3 finite (x, y) vertices, got {self.polygon!r}")
             object.__setattr__(self, "polygon", poly)
         _check(
             "monitor zone",
@@ -166,11 +167,11 @@ def params_from_dict(cls, d: dict[str, Any] | Any, where: str):
     if isinstance(d, cls):
         return d
     if not isinstance(d, dict):
-        raise ValueError(f"{where}: expected a mapping of {cls.__name__} fields, got {d!r}")
+        raise ConfigError(f"{where}: expected a mapping of {cls.__name__} fields, got {d!r}")
     known = {f.name for f in fields(cls)}
     unknown = sorted(set(d) - known)
     if unknown:
-        raise ValueError(f"{where}: unknown field(s) {unknown}; known: {sorted(known)}")
+        raise ConfigError(f"{where}: unknown field(s) {unknown}; known: {sorted(known)}")
     return cls(**d)
 
 

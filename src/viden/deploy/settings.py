@@ -22,6 +22,7 @@ import numpy as np
 
 from viden.camera import Intrinsics
 from viden.deploy.selection import MonitorParams, SelectionParams, params_from_dict, to_plain
+from viden.errors import ConfigError
 
 # A stream this much slower than the training rate still passes (measured rates jitter, a bag drops frames).
 STREAM_RATE_TOLERANCE = 0.05
@@ -42,9 +43,9 @@ def check_stream_rate(rate_hz: float, stream_hz: float | None, where: str = "run
     if stream_hz is None:
         return
     if not (math.isfinite(stream_hz) and stream_hz > 0):
-        raise ValueError(f"{where}: {stream_hz!r} Hz, expected a positive frame rate")
+        raise ConfigError(f"{where}: {stream_hz!r} Hz, expected a positive frame rate")
     if stream_hz < rate_hz * (1.0 - STREAM_RATE_TOLERANCE):
-        raise ValueError(
+        raise ConfigError(
             f"{where}: the stream gives {stream_hz:g} Hz frames, but the policy was trained on {rate_hz:g} Hz "
             f"demonstrations (rate_hz): its context needs a frame every {1.0 / rate_hz:g} s; feed it "
             f"at least {rate_hz:g} Hz, or train on demonstrations recorded at {stream_hz:g} Hz"
@@ -134,15 +135,15 @@ class RunnerSettings:
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
-            raise ValueError(f"RunnerSettings: invalid {', '.join(f'{k}={getattr(self, k)!r}' for k in bad)}")
+            raise ConfigError(f"RunnerSettings: invalid {', '.join(f'{k}={getattr(self, k)!r}' for k in bad)}")
         if self.beta > self.max_lin / self.rate_hz * (1.0 + 1e-6):
-            raise ValueError(
+            raise ConfigError(
                 f"RunnerSettings: beta={self.beta!r} m per step is more than the robot's max_lin / rate_hz = "
                 f"{self.max_lin!r} / {self.rate_hz!r} = {self.max_lin / self.rate_hz:g} m: its plans would step "
                 "faster than the robot can move; expected at most that"
             )
         if (self.camera.height, self.camera.width) != self.image_size:
-            raise ValueError(
+            raise ConfigError(
                 f"RunnerSettings: camera is {self.camera.width}x{self.camera.height} (W x H), "
                 f"image_size (H, W) is {self.image_size}"
             )
@@ -169,7 +170,7 @@ class RunnerSettings:
         known = set(cls.__dataclass_fields__)
         unknown = sorted(set(d) - known)
         if unknown:
-            raise ValueError(f"RunnerSettings: unknown field(s) {unknown}; known: {sorted(known)}")
+            raise ConfigError(f"RunnerSettings: unknown field(s) {unknown}; known: {sorted(known)}")
         return cls(**d)
 
 
@@ -201,7 +202,7 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
     for key in ("context", "image_size"):
         trained, model = _get(data, key, None), getattr(model_config, key)
         if trained is not None and tuple(np.atleast_1d(trained)) != tuple(np.atleast_1d(model)):
-            raise ValueError(f"run config: data.{key}={trained} but the policy's {key}={model}")
+            raise ConfigError(f"run config: data.{key}={trained} but the policy's {key}={model}")
     rate_hz = float(_get(_get(config, "trained_on", {}), "rate_hz", _get(data, "rate_hz", 10.0)))
     image_size = tuple(int(v) for v in model_config.image_size)
     max_depth = float(_get(data, "max_depth", 10.0))

@@ -27,6 +27,7 @@ from omegaconf import DictConfig, ListConfig, OmegaConf
 from tqdm import tqdm
 
 from viden.deploy.settings import runner_label, runner_overrides
+from viden.errors import ConfigError
 from viden.evaluation.closed_loop import TrialResult, default_workers, run_trials
 from viden.evaluation.journal import JOURNAL, Journal, content_ids, evaluation_key, read_journal, trial_id
 from viden.evaluation.plots import finetune_curve, scene_trajectories, success_bars
@@ -97,7 +98,7 @@ def fine_tuning_minutes(
     """
     if minutes is not None:
         if len(minutes) != len(metas):
-            raise ValueError(f"minutes={list(minutes)} must have one entry per checkpoint ({len(metas)})")
+            raise ConfigError(f"minutes={list(minutes)} must have one entry per checkpoint ({len(metas)})")
         return [None if m is None else float(m) for m in minutes]
     out: list[float | None] = []
     for meta, reference in zip(metas, references or [False] * len(metas)):
@@ -236,7 +237,7 @@ def export_artifacts(
     checkpoint into this run's ``out/artifacts/m<i>``.
     """
     if backend not in BACKENDS:
-        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        raise ConfigError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if backend == "eager":
         return [None] * len(checkpoints)
     options = options or [{}] * len(checkpoints)
@@ -263,21 +264,21 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     checkpoints = [str(c) for c in (cfg.checkpoints or [])] or ([str(cfg.checkpoint)] if cfg.checkpoint else [])
     artifact = str(cfg.artifact) if cfg.get("artifact") else None
     if artifact and checkpoints:
-        raise ValueError("eval: give artifact=<folder> or checkpoint(s), not both")
+        raise ConfigError("eval: give artifact=<folder> or checkpoint(s), not both")
     if not checkpoints and not artifact:
-        raise ValueError(
+        raise ConfigError(
             "eval: give checkpoint=<path|straight|reactive|planner>, checkpoints=[a,b,...] or artifact=<folder>"
         )
     video = str(cfg.get("video", "mp4"))
     if video not in VIDEO_FORMATS:
-        raise ValueError(f"eval: video={video!r}, expected one of {VIDEO_FORMATS}")
+        raise ConfigError(f"eval: video={video!r}, expected one of {VIDEO_FORMATS}")
     precision = str(cfg.get("precision", "fp32"))
     if precision not in ("fp32", "bf16") or (precision != "fp32" and str(cfg.backend) != "openvino"):
-        raise ValueError(f"eval: precision={precision}: expected fp32, or bf16 with backend=openvino")
+        raise ConfigError(f"eval: precision={precision}: expected fp32, or bf16 with backend=openvino")
     robot = instantiate(cfg.robot)
     if artifact:  # one row, run with the options it was exported with
         if cfg.get("rows"):
-            raise ValueError("eval: rows= needs a checkpoint; an artifact=<folder> runs with its exported options")
+            raise ConfigError("eval: rows= needs a checkpoint; an artifact=<folder> runs with its exported options")
         name, exported = artifact_row(artifact, robot)
         checkpoints, options, metas, names = [artifact], [exported], [{}], [name]
     else:
@@ -341,7 +342,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     }
     if suite.kind == "offline":
         if artifact:
-            raise ValueError("eval: the offline suite scores a checkpoint's predictions; give checkpoint=<ckpt>")
+            raise ConfigError("eval: the offline suite scores a checkpoint's predictions; give checkpoint=<ckpt>")
         results["models"] = _offline(cfg, checkpoints, names, labels)
     else:
         for c, meta in zip(checkpoints, metas):
@@ -350,7 +351,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
         for lv in suite.levels:  # before any trial: a start inside an obstacle would count as the policy's failure
             for scene in lv.scenes:
                 check_starts(scene, f"{scene.name} (suite {suite.name}, level {lv.name})", robot.radius)
-        workers = int(cfg.workers) if cfg.workers else default_workers()
+        workers = trial_workers(cfg.get("workers"))
         cache = cfg.get("artifact_cache")
         artifacts = (
             [Path(artifact)]
@@ -417,6 +418,16 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
     return results
 
 
+def trial_workers(value: Any) -> int:
+    """The trial processes of ``workers=``: None = :func:`viden.evaluation.closed_loop.default_workers`, else a
+    whole number >= 1 (``workers=-1`` or ``0`` is refused, not run with one process and recorded as given)."""
+    if value is None:
+        return default_workers()
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ConfigError(f"eval: workers={value!r}, expected a whole number of processes >= 1 (or null: min(2, CPUs))")
+    return value
+
+
 def _merge(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:
     out = dict(base)
     for k, v in over.items():
@@ -438,15 +449,15 @@ def runner_rows(checkpoints: list[str], runner, rows, reference=None) -> tuple[l
     if isinstance(reference, DictConfig):
         reference = OmegaConf.to_container(reference, resolve=True)
     if reference is not None and not isinstance(reference, dict):
-        raise ValueError(f"eval: reference must be a mapping of controller parameters, got {reference!r}")
+        raise ConfigError(f"eval: reference must be a mapping of controller parameters, got {reference!r}")
     if reference and not any(is_reference(c) for c in checkpoints):
-        raise ValueError(f"eval: reference={reference} sets a reference policy's parameters, but no checkpoint is one")
+        raise ConfigError(f"eval: reference={reference} sets a reference policy's parameters, but no checkpoint is one")
     base = runner_overrides(runner)
     rows = OmegaConf.to_container(rows, resolve=True) if isinstance(rows, (DictConfig, ListConfig)) else rows
     rows = list(rows or [{}])
     for i, r in enumerate(rows):
         if not isinstance(r, dict):
-            raise ValueError(f"eval: rows[{i}] must be a mapping of runner options, got {r!r}")
+            raise ConfigError(f"eval: rows[{i}] must be a mapping of runner options, got {r!r}")
     sets = [_merge(base, r) for r in rows]
     pairs = [(c, o) for c in checkpoints for o in ([dict(reference or {})] if is_reference(c) else sets)]
     return [c for c, _ in pairs], [o for _, o in pairs]
@@ -477,11 +488,11 @@ def _offline(cfg: DictConfig, checkpoints: list[str], names: list[str], labels: 
     ablations = list(o.get("ablations") or [])
     unknown = [a for a in ablations if a not in ABLATIONS]
     if unknown:  # before any scoring
-        raise ValueError(f"offline.ablations: unknown {unknown}; expected some of {list(ABLATIONS)}")
+        raise ConfigError(f"offline.ablations: unknown {unknown}; expected some of {list(ABLATIONS)}")
     models = {}
     for ckpt, name, label in zip(checkpoints, names, labels):
         if is_reference(ckpt):
-            raise ValueError(f"offline: the reference policy {ckpt!r} has no trajectory predictions to score")
+            raise ConfigError(f"offline: the reference policy {ckpt!r} has no trajectory predictions to score")
         policy, config = load_policy(ckpt)
         files, demos = held_out_demos(config, o.path)
         args = (policy, config, files, demos, o.steps, o.max_windows, int(o.batch_size), int(cfg.seed))

@@ -14,6 +14,8 @@ import types
 import typing
 from typing import Any
 
+from viden.errors import ConfigError
+
 _SCALARS = (int, float, bool, str, type(None))
 
 
@@ -72,7 +74,7 @@ def check_types(cfg: Any, where: str) -> None:
         accepted = _accepted(hints[key]) if key in hints else None
         if accepted is not None and not _fits(value, accepted):
             expected = " or ".join(dict.fromkeys(_name(a) for a in accepted))
-            raise ValueError(
+            raise ConfigError(
                 f"{where}.{key} = {value!r} ({type(value).__name__}), expected {expected} ({cfg['_target_']})"
             )
 

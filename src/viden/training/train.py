@@ -30,7 +30,8 @@ from hydra.utils import instantiate
 from lightning.pytorch.callbacks import LearningRateMonitor
 from omegaconf import DictConfig, OmegaConf
 
-from viden.models.io import load_policy
+from viden.errors import ConfigError
+from viden.models.io import CheckpointError, checkpoint_model_cfg, load_policy
 from viden.runfolder import code_version, config_key, removes_empty_run_on_failure, write_json
 from viden.training.callbacks import last_checkpoints, refuse_rollback
 from viden.training.config_types import check_types
@@ -59,9 +60,9 @@ def resume_point(folder: Path, key: str) -> tuple[str | None, dict[str, Any] | N
         try:
             record = json.loads(record_path.read_text())
         except (OSError, json.JSONDecodeError) as e:
-            raise ValueError(f"{record_path}: not a run record ({e}); remove it or give the run another folder") from e
+            raise ConfigError(f"{record_path}: not a run record ({e}); remove it or give the run another folder") from e
         if record.get("key") != key:
-            raise ValueError(
+            raise ConfigError(
                 f"{record_path}: field 'key' is {record.get('key')!r}, but this run's configuration has key {key!r}: "
                 "the folder holds another run, and resume=true continues only the same one; give this run another "
                 "folder (hydra.run.dir, hydra.sweep.dir) or remove that one"
@@ -69,7 +70,7 @@ def resume_point(folder: Path, key: str) -> tuple[str | None, dict[str, Any] | N
         if record.get("finished"):
             return None, record
     elif last.is_file():
-        raise ValueError(
+        raise ConfigError(
             f"{folder}: holds {last.name} but no {RUN_RECORD}, so what it was trained with is unknown; "
             f"continue it with checkpoint={last} (without resume=true) or give this run another folder"
         )
@@ -99,6 +100,71 @@ def run_summary(run: str | Path, best: str | Path | None, last: str | Path | Non
     )
 
 
+def _start(cfg: DictConfig) -> tuple[dict[str, Any], str, str | None, str | None, dict[str, Any] | None]:
+    """Where a run starts: (resolved config, its key, run folder, checkpoint to continue from, finished record).
+
+    Raises:
+        ConfigError: ``checkpoint=`` and ``resume=true`` both given, or ``resume=true`` without a run folder, or
+            the run folder holds another configuration's run (:func:`resume_point`).
+    """
+    config = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
+    config.pop("hydra", None)
+    key = run_key(config)
+    out = OmegaConf.select(cfg, "paths.output_dir", throw_on_resolution_failure=False)
+    resume_from, finished = cfg.get("checkpoint"), None
+    if cfg.get("resume"):
+        if resume_from:
+            raise ConfigError("train: give checkpoint=<ckpt> or resume=true, not both (resume=true finds last.ckpt)")
+        if not out:
+            raise ConfigError("train: resume=true needs paths.output_dir, the run folder to continue")
+        resume_from, finished = resume_point(Path(out), key)
+    return config, key, out, (str(resume_from) if resume_from else None), finished
+
+
+def check_run_folder(cfg: DictConfig) -> None:
+    """What :func:`train` refuses about its run folder, checked before Hydra writes its files there (the apps'
+    ``RunFolderGuard`` calls it): another configuration's run with ``resume=true``, and a ``last.ckpt`` of a
+    later step than this run starts from (``viden.training.callbacks.refuse_rollback``). A folder that does not
+    exist yet passes.
+
+    Raises:
+        ConfigError, CheckpointError: naming the folder or checkpoint, as :func:`train` would.
+    """
+    out = OmegaConf.select(cfg, "paths.output_dir", throw_on_resolution_failure=False)
+    if not out or not Path(out).is_dir():
+        return
+    _, _, _, resume_from, finished = _start(cfg)
+    if finished is None:
+        refuse_rollback(_instantiate_dict(cfg.get("callbacks")), resume_from)
+
+
+def _difference(a: Any, b: Any, where: str = "") -> tuple[str, Any, Any] | None:
+    """The first (key path, value in a, value in b) where two plain configs differ, or None."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        for k in sorted(set(a) | set(b), key=str):
+            found = _difference(a.get(k), b.get(k), f"{where}.{k}" if where else str(k))
+            if found:
+                return found
+        return None
+    if isinstance(a, (list, tuple)) and isinstance(b, (list, tuple)) and len(a) == len(b):
+        return next((d for i, (x, y) in enumerate(zip(a, b)) if (d := _difference(x, y, f"{where}[{i}]"))), None)
+    return None if a == b else (where, a, b)
+
+
+def check_same_model(ckpt: str | Path, model_cfg: dict[str, Any]) -> None:
+    """Raises :class:`CheckpointError` naming the checkpoint when it holds another model than ``model_cfg``
+    (a resumed run continues the same model: its weights and optimizer state fit only that one)."""
+    stored = checkpoint_model_cfg(ckpt)
+    found = _difference(stored, model_cfg)
+    if found:
+        field, theirs, ours = found
+        raise CheckpointError(
+            f"{ckpt}: holds another model than this run builds: model.{field} is {theirs!r} in the checkpoint and "
+            f"{ours!r} here; resume with the model= and size settings it was trained with, or start a new run "
+            "(finetune.checkpoint= starts one from its weights)"
+        )
+
+
 @removes_empty_run_on_failure
 def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     """Trains a policy; returns (metrics, objects).
@@ -113,17 +179,8 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
             "last_ckpt", "summary"}: the checkpoints' paths as strings (None when not written) and the run's
             summary line (:func:`run_summary`), which is also logged and printed.
     """
-    config = OmegaConf.to_container(cfg, resolve=True, throw_on_missing=False)
-    config.pop("hydra", None)
-    key = run_key(config)
-    out = OmegaConf.select(cfg, "paths.output_dir", throw_on_resolution_failure=False)
-    resume_from = cfg.get("checkpoint")
+    config, key, out, resume_from, finished = _start(cfg)
     if cfg.get("resume"):
-        if resume_from:
-            raise ValueError("train: give checkpoint=<ckpt> or resume=true, not both (resume=true finds last.ckpt)")
-        if not out:
-            raise ValueError("train: resume=true needs paths.output_dir, the run folder to continue")
-        resume_from, finished = resume_point(Path(out), key)
         if finished is not None:
             summary = f"train: {out} already holds this run, finished: nothing to do. {finished.get('summary', '')}"
             log.info("%s", summary)
@@ -138,6 +195,8 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     for group in ("data", "model", "module", "trainer"):  # a bad override names its key before anything runs
         check_types(config.get(group), group)
     model_cfg = OmegaConf.to_container(cfg.model, resolve=True)
+    if resume_from:
+        check_same_model(resume_from, model_cfg)
 
     log.info("data: %s", cfg.data.get("_target_"))
     datamodule: L.LightningDataModule = instantiate(cfg.data, _convert_="all")
