@@ -162,6 +162,23 @@ def _spoil(path, edit) -> None:
         edit(f)
 
 
+def _claim_frames(f, frames: int, chunk: int = 4096) -> None:
+    """Makes demo_000 claim ``frames`` frames in datasets that were never written (their fill value is all the
+    file holds of them: a few KiB)."""
+    g = f["demo_000"]
+    for name in ("stamp", "pose", "target", "target_visible", "depth"):
+        shape, dtype = g[name].shape[1:], g[name].dtype
+        del g[name]
+        layout = {"chunks": (chunk, *shape), "compression": "gzip"} if frames else {}
+        g.create_dataset(name, shape=(frames, *shape), dtype=dtype, **layout)
+
+
+def _camera(**changed) -> str:
+    import json
+
+    return json.dumps({"fx": 16.0, "fy": 27.7, "cx": 16.0, "cy": 16.0, "width": 32, "height": 32, **changed})
+
+
 @pytest.mark.parametrize(
     ("edit", "needle"),
     [
@@ -171,6 +188,18 @@ def _spoil(path, edit) -> None:
          "demo 'demo_000', field 'target': frame 3 is marked visible but target is [nan, nan], expected finite"),
         (lambda f: f.attrs.__setitem__("rate_hz", np.inf), "rate_hz = inf, expected a positive finite number"),
         (lambda f: [f.__delitem__(k) for k in list(f)], "holds no demos, expected at least one demo group"),
+        (lambda f: f.attrs.__setitem__("camera", _camera(cx=float("nan"))),
+         "Intrinsics.cx is nan, expected a finite number of pixels"),
+        (lambda f: f.attrs.__setitem__("camera", _camera(cy=float("inf"))),
+         "Intrinsics.cy is inf, expected a finite number of pixels"),
+        (lambda f: f.attrs.__setitem__("camera", _camera(width=100000, height=100000)),
+         "Intrinsics.width is 100000, expected 1 to 8192 pixels"),
+        (lambda f: f.attrs.__setitem__("camera", _camera(width=32.5)),
+         "Intrinsics.width is 32.5, expected a whole number of pixels"),
+        (lambda f: _claim_frames(f, 0), "demo 'demo_000', field 'stamp': demo has no frames, expected T >= 1"),
+        (lambda f: _claim_frames(f, 10**11), "field 'stamp': 100000000000 frames, expected at most 10000000"),
+        (lambda f: _claim_frames(f, 10**6),
+         "field 'depth': shape (1000000, 32, 32) claims 2048000000 bytes but the file stores 0 bytes of it"),
     ],
 )  # fmt: skip
 def test_info_and_training_refuse_bad_values_naming_file_demo_field_value(tiny_demo_file, capsys, edit, needle):

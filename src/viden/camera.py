@@ -16,6 +16,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+MAX_IMAGE_SIDE = 8192
+"""Largest width or height of a camera, in pixels (an 8K frame; depth cameras give at most 2K)."""
+
 
 @dataclass(frozen=True)
 class Intrinsics:
@@ -37,10 +40,21 @@ class Intrinsics:
     max_depth: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("fx", "fy", "width", "height", "max_depth"):
+        for name in ("fx", "fy", "cx", "cy", "max_depth"):
             value = getattr(self, name)
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
-                raise ValueError(f"Intrinsics.{name} must be a positive finite number, got {value!r}")
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, float, np.integer, np.floating)):
+                raise ValueError(f"Intrinsics.{name} is {value!r}, expected a finite number")
+            if not math.isfinite(value) or (name not in ("cx", "cy") and not value > 0):
+                kind = "finite number of pixels" if name in ("cx", "cy") else "positive finite number"
+                raise ValueError(f"Intrinsics.{name} is {value!r}, expected a {kind}")
+            object.__setattr__(self, name, float(value))
+        for name in ("width", "height"):
+            value = getattr(self, name)
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)):
+                raise ValueError(f"Intrinsics.{name} is {value!r}, expected a whole number of pixels")
+            if not 1 <= value <= MAX_IMAGE_SIDE:
+                raise ValueError(f"Intrinsics.{name} is {value!r}, expected 1 to {MAX_IMAGE_SIDE} pixels")
+            object.__setattr__(self, name, int(value))
 
     @classmethod
     def from_fov(
@@ -70,19 +84,29 @@ class Intrinsics:
 
     @classmethod
     def from_dict(cls, d: dict) -> Intrinsics:
+        """Intrinsics from their dict (:meth:`to_dict`, as files store them), every field checked.
+
+        Raises:
+            ValueError: ``d`` is not a mapping, lacks a field, or holds one that is not a number (a size that is
+                not a whole number, a NaN / inf focal length or centre, ...), naming the field and the value.
+        """
+        if not isinstance(d, dict):
+            raise ValueError(f"camera intrinsics are {d!r}, expected a mapping of fx, fy, cx, cy, width, height")
         fields = ("fx", "fy", "cx", "cy", "width", "height")
         missing = [f for f in fields if f not in d]
         if missing:
-            raise ValueError(f"camera intrinsics lack field(s) {missing}; got keys {sorted(d)}")
-        return cls(
-            float(d["fx"]),
-            float(d["fy"]),
-            float(d["cx"]),
-            float(d["cy"]),
-            int(d["width"]),
-            int(d["height"]),
-            float(d.get("max_depth", 10.0)),
-        )
+            raise ValueError(f"camera intrinsics lack field(s) {missing}; got keys {sorted(map(str, d))}")
+        values = {}
+        for name in (*fields, "max_depth"):
+            value = d.get(name, 10.0)
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"Intrinsics.{name} is {value!r}, expected a number")
+            if name in ("width", "height"):
+                if not (math.isfinite(value) and value == int(value)):
+                    raise ValueError(f"Intrinsics.{name} is {value!r}, expected a whole number of pixels")
+                value = int(value)
+            values[name] = float(value) if name not in ("width", "height") else value
+        return cls(**values)
 
     def pixel_to_body(self, u: np.ndarray, v: np.ndarray, depth: np.ndarray) -> np.ndarray:
         """Body-frame points (x fwd, y left, z up), relative to the camera centre, of pixels with z-depth.

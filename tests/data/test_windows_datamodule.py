@@ -274,3 +274,20 @@ def test_the_persons_own_body_is_not_an_obstacle_of_the_clearance(tmp_path):
     t = np.array([dm.train_set.sample_ref(i)[1] for i in range(len(dm.train_set))])
     n = np.minimum(8, 23 - t)
     np.testing.assert_allclose(dm.train_set.clearances(), np.hypot(1.0 - 0.05 * n, 0.625), atol=1e-6)
+
+
+def test_a_normaliser_that_cannot_be_fitted_names_the_demo_file(tmp_path):
+    from tests.conftest import make_tiny_demos
+    from viden.data.datamodule import DemoDataModule
+    from viden.demofile.file import DemoFileError, write_demos
+
+    camera, demos = make_tiny_demos(n=4, frames=5, size=16)  # 5 frames: no window has 8 future frames to label
+    path = tmp_path / "short.h5"
+    write_demos(path, demos, camera=camera, rate_hz=10.0, source="fixture")
+    dm = DemoDataModule(path, image_size=(16, 16), context=2, horizon=8, val_fraction=0.0, explore_fraction=None)
+    with pytest.raises(DemoFileError) as e:
+        dm.setup("fit")
+    assert str(e.value) == (
+        f"{path}: the action normaliser cannot be fitted on the 4 training demos' 0 windows: "
+        "Normalizer.fit: no valid (unmasked) waypoint steps to fit on"
+    )

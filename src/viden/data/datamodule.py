@@ -33,7 +33,7 @@ from viden.data.augment import Augment
 from viden.data.dataset import DemoRef, WindowDataset
 from viden.data.normalize import Normalizer
 from viden.data.windows import WindowConfig
-from viden.demofile.file import DemoFile
+from viden.demofile.file import DemoFile, DemoFileError
 
 log = logging.getLogger(__name__)
 
@@ -283,7 +283,7 @@ class DemoDataModule(L.LightningDataModule):
             return
         demos, tasks = self._all_demos()
         if not demos:
-            raise ValueError(f"no demos in {[str(p) for p in self.paths]}")
+            raise DemoFileError(f"{', '.join(str(p) for p in self.paths)}: no demos to train on, expected at least one")
         train, val = split_demos(demos, tasks, self.val_fraction, self.seed)
         task_of = dict(zip(demos, tasks))
         train = mix_explore(train, [task_of[d] for d in train], self.explore_fraction, self.seed)
@@ -299,7 +299,14 @@ class DemoDataModule(L.LightningDataModule):
                 mirrored = waypoints.clone()
                 mirrored[..., 1:3] = -mirrored[..., 1:3]
                 waypoints, mask = torch.cat([waypoints, mirrored]), torch.cat([mask, mask])
-            self.normalizer = Normalizer.fit(waypoints, mask)
+            try:
+                self.normalizer = Normalizer.fit(waypoints, mask)
+            except ValueError as e:  # no steps to fit on, or NaN / inf labels: a property of the demos
+                files = ", ".join(str(p) for p in self.paths)
+                raise DemoFileError(
+                    f"{files}: the action normaliser cannot be fitted on the {len(train)} training demos' "
+                    f"{len(self.train_set)} windows: {e}"
+                ) from e
 
     def _loader(self, ds: WindowDataset, shuffle: bool, sampler=None) -> DataLoader:
         return DataLoader(

@@ -57,6 +57,9 @@ log = logging.getLogger(__name__)
 COMPRESSION = {"compression": "gzip", "compression_opts": 1, "shuffle": True}
 DEMO_ID_RE = re.compile(r"^[A-Za-z0-9_-]+$")
 _RESERVED_ATTRS = tuple(a.name for a in DEMO_ATTRIBUTES)
+MAX_DEMO_FRAMES = 10_000_000  # one demo of 278 hours at 10 Hz; its stamps alone are 80 MB
+MAX_EXPANSION = 1100  # deflate never shrinks data more than about 1032 : 1
+MIN_CHECKED_BYTES = 64 << 20  # datasets claiming less than this are read without looking at their storage
 _REQUIRED = tuple(d for d in DATASETS if d.required)
 _OPTIONAL = tuple(d for d in DATASETS if not d.required)
 
@@ -469,6 +472,16 @@ class DemoFile:
         for spec in _OPTIONAL:
             if spec.name in g:
                 self._check_ds(g[spec.name], did, spec, T)
+        if T < 1:
+            raise DemoFileError(f"{_where(self.path, did, 'stamp')}: demo has no frames, expected T >= 1")
+        if T > MAX_DEMO_FRAMES:
+            raise DemoFileError(
+                f"{_where(self.path, did, 'stamp')}: {T} frames, expected at most {MAX_DEMO_FRAMES} "
+                f"({MAX_DEMO_FRAMES / 36000:.0f} hours at 10 Hz) in one demo"
+            )
+        for spec in DATASETS:
+            if spec.name in g:
+                self._check_stored(g[spec.name], did)
         _check_stamps(g["stamp"][()], self.path, did)
         _check_values(g["pose"][()], g["target"][()], g["target_visible"][()], self.path, did)
         return T
@@ -485,6 +498,24 @@ class DemoFile:
             raise _layout_error(
                 f"{_where(self.path, did, name)}: shape {ds.shape}, expected {shape} "
                 f"(T = len(stamp), depth H x W = camera {self.camera.height} x {self.camera.width})"
+            )
+
+    def _check_stored(self, ds: h5py.Dataset, did: str) -> None:
+        """Refuses a dataset whose shape claims far more data than the file stores for it (nothing is read).
+
+        A dataset that was never written reads back as its fill value at the size its shape claims: a small
+        file could then make a reader allocate terabytes. Data written through deflate is at most about
+        1000 times its stored size, so a claim beyond :data:`MAX_EXPANSION` times the stored bytes is not data.
+        """
+        claimed = int(ds.size) * ds.dtype.itemsize
+        if claimed <= MIN_CHECKED_BYTES:
+            return
+        stored = int(ds.id.get_storage_size())
+        if claimed > MAX_EXPANSION * stored:
+            raise DemoFileError(
+                f"{_where(self.path, did, ds.name.rsplit('/', 1)[-1])}: shape {ds.shape} claims {claimed} bytes but "
+                f"the file stores {stored} bytes of it (the file is {self.path.stat().st_size} bytes); expected "
+                f"data written into it (at most {MAX_EXPANSION} times its stored size); see {DOC}"
             )
 
     # -- access -----------------------------------------------------------------------------------------
