@@ -126,3 +126,39 @@ def test_millimetre_depth_stops_instead_of_being_read_as_metres():
     assert (
         out.stop and out.reason == "depth has dtype uint16, expected float metres (integer millimetres: divide by 1000)"
     )
+
+
+def test_a_now_or_clock_that_gives_no_number_stops_instead_of_turning_the_staleness_check_off():
+    runner = runner_for("go2")
+    for now, reason in (
+        ("abc", "now must be a number of seconds, got 'abc'"),
+        (float("nan"), "non-finite now nan (the clock): the frame's age is unknown"),
+        (float("inf"), "non-finite now inf (the clock): the frame's age is unknown"),
+        ([1.0], "now must be a number of seconds, got [1.0]"),
+    ):
+        out = runner.step(wall_depth(3.0), 1.0, now=now)
+        assert_valid(out, runner)
+        assert out.stop and out.reason == reason
+    runner.clock = lambda: float("nan")  # before: NaN - stamp > max_age is False, so every frame passed as fresh
+    assert runner.step(wall_depth(3.0), 1.0).reason == "non-finite now nan (the clock): the frame's age is unknown"
+    runner.clock = lambda: 11.0
+    assert runner.step(wall_depth(3.0), 1.0).reason.startswith("stale frame: 10.000 s old")
+
+    def broken():
+        raise OSError("no time source")
+
+    runner.clock = broken
+    out = runner.step(wall_depth(3.0), 1.0)
+    assert out.stop and out.reason == "clock failed (OSError: no time source): the frame's age is unknown"
+
+
+def test_step_never_raises_a_failure_of_its_backend_stops(monkeypatch):
+    runner = runner_for("go2")
+
+    def fail(inputs):
+        raise RuntimeError("the accelerator went away")
+
+    monkeypatch.setattr(runner.backend, "plan", fail)
+    out = runner.step(wall_depth(3.0), 1.0)
+    assert_valid(out, runner)
+    assert out.stop and out.reason == "error: RuntimeError: the accelerator went away"

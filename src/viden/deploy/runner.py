@@ -326,12 +326,38 @@ class PolicyRunner:
             (one far behind the previous frame also resets the context and memory), malformed or non-finite
             inputs (any type: the step never raises on them), non-finite outputs and steps slower than
             ``timeout_ms``; else a trajectory within the robot's limits (``safety.clip_steps``: step length
-            beta, yaw rate ``max_ang``, no sideways steps for a non-holonomic robot).
+            beta, yaw rate ``max_ang``, no sideways steps for a non-holonomic robot). A ``now`` (or a ``clock``
+            value) that is not a finite number stops too. It never raises: an error of its own or of the backend
+            is logged and ends in a stop ("error: ...").
         """
         start = time.perf_counter()
+        try:
+            return self._step(start, depth, stamp, target, box, odom, noise, now, rgb_size)
+        except Exception as e:  # a bug or a backend failure: stop rather than leave the robot on its last plan
+            log.exception("runner step failed")
+            return self._stop(f"error: {type(e).__name__}: {e}", start)
+
+    def _step(
+        self,
+        start: float,
+        depth: np.ndarray,
+        stamp: float,
+        target: np.ndarray | None,
+        box: np.ndarray | None,
+        odom: np.ndarray | None,
+        noise: np.ndarray | None,
+        now: float | None,
+        rgb_size: tuple[int, int] | None,
+    ) -> RunnerOutput:
+        """:meth:`step`'s body (``start``: when the step began, ``time.perf_counter()``)."""
         s = self.settings
         if now is None and self.clock is not None:
-            now = float(self.clock())
+            try:
+                now = self.clock()
+            except Exception as e:  # a clock that fails gives no "now": the frame's age is unknown
+                return self._stop(f"clock failed ({type(e).__name__}: {e}): the frame's age is unknown", start)
+            if now is None:
+                return self._stop("clock gave None: the frame's age is unknown", start)
         last = self.buffer.last_stamp
         reason = check_stamp(stamp, last, now, s.max_frame_age)
         if reason and last is not None and _behind(last, stamp) > s.max_frame_age:

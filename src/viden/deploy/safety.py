@@ -26,15 +26,23 @@ def check_stamp(stamp, last_stamp: float | None, now: float | None, max_age: flo
     Args:
         stamp: the frame's stamp (s); anything that is not a real number is a reason.
         last_stamp: the previous accepted frame's stamp, or None.
-        now: the current time on the same clock (s), or None to skip the staleness and future checks.
+        now: the current time on the same clock (s), or None to skip the staleness and future checks; anything
+            else that is not a finite number (a clock giving NaN, a string) is a reason.
         max_age: largest accepted ``now - stamp``, and ``stamp - now`` (s).
     """
     try:
         stamp = float(stamp)
-    except (TypeError, ValueError):
-        return f"stamp must be a number of seconds, got {stamp!r}"
+    except (TypeError, ValueError, OverflowError):
+        return f"stamp must be a number of seconds, got {_short(stamp)}"
     if not math.isfinite(stamp):
         return f"non-finite stamp {stamp}"
+    if now is not None:  # a clock that gives no number must not turn the staleness check off
+        try:
+            now = float(now)
+        except (TypeError, ValueError, OverflowError):
+            return f"now must be a number of seconds, got {_short(now)}"
+        if not math.isfinite(now):
+            return f"non-finite now {now} (the clock): the frame's age is unknown"
     if now is not None and now - stamp > max_age:
         return f"stale frame: {now - stamp:.3f} s old (limit {max_age:.3f} s)"
     if now is not None and stamp - now > max_age:
@@ -42,6 +50,15 @@ def check_stamp(stamp, last_stamp: float | None, now: float | None, max_age: flo
     if last_stamp is not None and stamp <= last_stamp:
         return f"frame stamp {stamp:.3f} not after the previous frame's {last_stamp:.3f}"
     return None
+
+
+def _short(value) -> str:
+    """``repr(value)``, cut to 60 characters (a reason is one short line)."""
+    try:
+        text = repr(value)
+    except Exception:  # a repr that raises: the type is enough
+        text = f"<{type(value).__name__}>"
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def _real_array(name: str, value) -> tuple[np.ndarray | None, str | None]:
