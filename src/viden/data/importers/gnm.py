@@ -31,7 +31,9 @@ from pathlib import Path
 import numpy as np
 
 from viden.camera import Intrinsics
-from viden.demofile.demo import Demo
+from viden.data.importers import fields
+from viden.demofile.demo import TASKS, Demo
+from viden.demofile.layout import DEMO_ATTRIBUTES
 from viden.geometry import to_body
 
 log = logging.getLogger(__name__)
@@ -41,6 +43,7 @@ DEPTH_DIR = "depth"
 SIDECAR = "viden.json"
 SIDECAR_FORMAT, SIDECAR_VERSION = "viden-gnm", 1
 IMAGES_RGB, IMAGES_DEPTH = "rgb", "depth"  # what the sidecar says the JPEGs hold
+RESERVED_ATTRS = tuple(a.name for a in DEMO_ATTRIBUTES)  # a demo's own attributes, not extra ones
 
 _PICKLE_GLOBALS = {  # what pickles of numpy arrays and scalars name, in numpy 1 and 2 and protocols 2 to 5
     *(
@@ -74,18 +77,20 @@ def is_trajectory(folder: Path) -> bool:
 
 
 def read_traj_data(path: Path) -> tuple[np.ndarray, np.ndarray]:
-    """``traj_data.pkl`` -> (position (T, 2) float64, yaw (T,) float64), checked."""
+    """``traj_data.pkl`` -> (position (T, 2) float64, yaw (T,) float64), checked: T >= 1, finite values."""
     try:
         data = _ArrayUnpickler(io.BytesIO(path.read_bytes())).load()
-    except (OSError, pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError) as e:
+    except (OSError, pickle.UnpicklingError, EOFError, ValueError, TypeError, AttributeError, IndexError) as e:
         raise GnmImportError(f"{path}: cannot read the pickle ({e})") from e
+    except (RecursionError, MemoryError) as e:
+        raise GnmImportError(f"{path}: cannot read the pickle ({type(e).__name__})") from e
     if not isinstance(data, dict) or "position" not in data or "yaw" not in data:
-        found = sorted(data) if isinstance(data, dict) else type(data).__name__
+        found = sorted(map(str, data)) if isinstance(data, dict) else type(data).__name__
         raise GnmImportError(f"{path}: holds {found}, expected a dict with 'position' and 'yaw'")
     try:
         position = np.asarray(data["position"], dtype=np.float64)
         yaw = np.asarray(data["yaw"], dtype=np.float64)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, OverflowError) as e:
         raise GnmImportError(f"{path}: field 'position' or 'yaw' is not numeric ({e})") from e
     if yaw.ndim == 2 and yaw.shape[1] == 1:
         yaw = yaw[:, 0]
@@ -93,38 +98,66 @@ def read_traj_data(path: Path) -> tuple[np.ndarray, np.ndarray]:
         raise GnmImportError(f"{path}: field 'yaw' has shape {yaw.shape}, expected (T,) with T >= 1")
     if position.shape != (len(yaw), 2):
         raise GnmImportError(f"{path}: field 'position' has shape {position.shape}, expected ({len(yaw)}, 2)")
+    fields.finite_rows(position, path, "position", GnmImportError)
+    fields.finite_rows(yaw[:, None], path, "yaw", GnmImportError)
     return position, yaw
 
 
 def _read_sidecar(folder: Path, T: int) -> dict | None:
+    """``viden.json`` of a trajectory, every field it holds checked, as plain values (None: there is none)."""
     path = folder / SIDECAR
     if not path.is_file():
         return None
     try:
         side = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
         raise GnmImportError(f"{path}: cannot read JSON ({e})") from e
+    side = fields.mapping(side, path, "(the document)", GnmImportError)
     if side.get("format") != SIDECAR_FORMAT or side.get("version") != SIDECAR_VERSION:
         raise GnmImportError(
-            f"{path}: format {side.get('format')!r} version {side.get('version')!r}, "
+            f"{path}: format {fields.show(side.get('format'))} version {fields.show(side.get('version'))}, "
             f"expected {SIDECAR_FORMAT!r} version {SIDECAR_VERSION}"
         )
-    for key in ("stamp", "target", "target_visible", "bbox"):
-        if key == "bbox" and side.get(key) is None:
-            continue
-        if not isinstance(side.get(key), list) or len(side[key]) != T:
-            n = len(side[key]) if isinstance(side.get(key), list) else side.get(key)
-            raise GnmImportError(f"{path}: field {key!r} has {n!r} entries, expected {T} (one per frame)")
+    err = GnmImportError
+    out: dict = {"stamp": fields.stamps(side.get("stamp"), path, "stamp", err, T)}
+    out["target"] = fields.rows(side.get("target"), path, "target", err, T, 2)
+    visible = fields.sequence(side.get("target_visible"), path, "target_visible", err, T)
+    out["target_visible"] = np.array(
+        [fields.flag(v, path, f"target_visible[{i}]", err) for i, v in enumerate(visible)], bool
+    )
+    unseen = np.flatnonzero(out["target_visible"] & np.isnan(out["target"][:, 0]))
+    if unseen.size:
+        i = int(unseen[0])
+        raise fields.fail(err, path, f"target[{i}]", None, "a target [x, y] where target_visible is true")
+    out["bbox"] = None if side.get("bbox") is None else fields.rows(side["bbox"], path, "bbox", err, T, 4)
     try:
-        side["camera"] = Intrinsics.from_dict(side["camera"])
-    except (KeyError, TypeError, ValueError) as e:
+        out["camera"] = Intrinsics.from_dict(side.get("camera"))
+    except (TypeError, ValueError) as e:
         raise GnmImportError(f"{path}: field 'camera' missing or malformed ({e})") from e
-    return side
+    out["rate_hz"] = fields.number(side.get("rate_hz"), path, "rate_hz", err, positive=True)
+    for key, check in (
+        ("demo_id", fields.demo_id),
+        ("environment", fields.text),
+        ("source", fields.text),
+    ):
+        if side.get(key) is not None:
+            out[key] = check(side[key], path, key, err)
+    if side.get("task") is not None:
+        out["task"] = fields.text(side["task"], path, "task", err, TASKS)
+    if side.get("images") is not None:
+        out["images"] = fields.text(side["images"], path, "images", err, (IMAGES_RGB, IMAGES_DEPTH))
+    out["attrs"] = fields.attrs(side.get("attrs", {}), path, "attrs", err, RESERVED_ATTRS)
+    return out
 
 
-def _nan_rows(rows: list, width: int) -> np.ndarray:
-    """JSON rows with null for 'none' -> (T, width) float32 with NaN rows."""
-    return np.array([[math.nan] * width if r is None else r for r in rows], dtype=np.float32).reshape(-1, width)
+def _stack(frames: list[np.ndarray], paths: list[Path]) -> np.ndarray:
+    """Frames of one trajectory as one array; one of another size than the first is named."""
+    odd = next((i for i, f in enumerate(frames) if f.shape != frames[0].shape), None)
+    if odd is not None:
+        raise GnmImportError(
+            f"{paths[odd]}: a frame of shape {frames[odd].shape}, expected {frames[0].shape} as frame 0"
+        )
+    return np.stack(frames)
 
 
 def _frames(folder: Path, sub: str, suffix: str, T: int) -> list[Path]:
@@ -176,7 +209,8 @@ def read_trajectory(
     has_depth = (folder / DEPTH_DIR).is_dir()
     try:
         if has_depth:
-            depth = np.stack([read_depth_png(p) for p in _frames(folder, DEPTH_DIR, ".png", T)])
+            depth_paths = _frames(folder, DEPTH_DIR, ".png", T)
+            depth = _stack([read_depth_png(p) for p in depth_paths], depth_paths)
         elif allow_missing_depth:
             log.warning("%s: no depth frames (no %s/ folder); importing with zero depth", folder, DEPTH_DIR)
             h, w = read_rgb(jpgs[0]).shape[:2]
@@ -188,7 +222,7 @@ def read_trajectory(
                 "(allow_missing_depth) to import it with zero depth"
             )
         colour = rgb and (side or {}).get("images", IMAGES_RGB) == IMAGES_RGB
-        frames = np.stack([read_rgb(p) for p in jpgs]) if colour else None
+        frames = _stack([read_rgb(p) for p in jpgs], jpgs) if colour else None
     except ImageFileError as e:
         raise GnmImportError(str(e)) from e
     size = (depth.shape[2], depth.shape[1])
@@ -200,10 +234,7 @@ def read_trajectory(
     if np.any(pose[0] != 0):  # odometry w.r.t. the first pose; the yaw stays continuous
         pose = np.c_[to_body(pose[0], position), yaw - yaw[0]]
     if side:
-        stamp = np.asarray(side["stamp"], np.float64)
-        target = _nan_rows(side["target"], 2)
-        visible = np.asarray(side["target_visible"], bool)
-        bbox = None if side.get("bbox") is None else _nan_rows(side["bbox"], 4)
+        stamp, target, visible, bbox = side["stamp"], side["target"], side["target_visible"], side["bbox"]
     else:
         stamp = np.arange(T, dtype=np.float64) / rate
         target, visible, bbox = np.full((T, 2), np.nan, np.float32), np.zeros(T, bool), None

@@ -36,8 +36,11 @@ from pathlib import Path
 
 import numpy as np
 
-from viden.camera import Intrinsics
+from viden.camera import MAX_IMAGE_SIDE, Intrinsics
+from viden.data.importers import fields
 from viden.demofile.demo import TASKS, Demo
+from viden.demofile.file import MAX_DEMO_FRAMES
+from viden.demofile.layout import DEMO_ATTRIBUTES
 from viden.geometry import to_body
 
 log = logging.getLogger(__name__)
@@ -64,6 +67,7 @@ STAMP = "viden.stamp"
 INDEX_COLUMNS = ("timestamp", "frame_index", "episode_index", "index", "task_index")
 TASK_TEXT = {"target": "walk to the person", "explore": "explore; there is no person to reach"}
 EPISODE_COLUMNS = ("episode_index", "tasks", "length", "data/chunk_index", "data/file_index")
+RESERVED_ATTRS = tuple(a.name for a in DEMO_ATTRIBUTES)  # a demo's own attributes, not extra ones
 
 
 class LeRobotImportError(ValueError):
@@ -92,7 +96,7 @@ def _read_json(path: Path) -> dict:
         data = json.loads(path.read_text())
     except FileNotFoundError as e:
         raise LeRobotImportError(f"{path}: missing") from e
-    except (OSError, json.JSONDecodeError) as e:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
         raise LeRobotImportError(f"{path}: cannot read JSON ({e})") from e
     if not isinstance(data, dict):
         raise LeRobotImportError(f"{path}: holds a {type(data).__name__}, expected a JSON object")
@@ -128,15 +132,30 @@ def read_info(root) -> dict:
             raise LeRobotImportError(f"{path}: features has no {key!r} (found {sorted(features)}), expected one")
     _check_feature(path, features, DEPTH, "image", 3, last=1)
     _check_feature(path, features, STATE, "float32", 1, last=3)
+    for i, size in enumerate(features[DEPTH]["shape"][:2]):
+        fields.whole(size, path, f"features.{DEPTH}.shape[{i}]", LeRobotImportError, 1, MAX_IMAGE_SIDE)
     names = features[STATE].get("names")
-    if names is not None and list(names) != ["x", "y", "yaw"]:
-        raise LeRobotImportError(f"{path}: features.{STATE}.names = {names!r}, expected ['x', 'y', 'yaw'] (a pose)")
-    unit = (features[DEPTH].get("info") or {}).get("depth_unit", "mm")
+    if names is not None and names != ["x", "y", "yaw"]:
+        raise LeRobotImportError(
+            f"{path}: features.{STATE}.names = {fields.show(names)}, expected ['x', 'y', 'yaw'] (a pose)"
+        )
+    depth_info = features[DEPTH].get("info") or {}
+    fields.mapping(depth_info, path, f"features.{DEPTH}.info", LeRobotImportError)
+    unit = depth_info.get("depth_unit", "mm")
     if unit != "mm":
-        raise LeRobotImportError(f"{path}: features.{DEPTH}.info.depth_unit = {unit!r}, expected 'mm'")
+        raise LeRobotImportError(f"{path}: features.{DEPTH}.info.depth_unit = {fields.show(unit)}, expected 'mm'")
     template = info.get("data_path", DATA_PATH)
-    if not isinstance(template, str) or "{chunk_index" not in template or "{file_index" not in template:
-        raise LeRobotImportError(f"{path}: data_path = {template!r}, expected a template with chunk and file index")
+    try:
+        ok = isinstance(template, str) and "{chunk_index" in template and "{file_index" in template
+        ok = ok and bool(template.format(chunk_index=0, file_index=0))
+    except (KeyError, IndexError, ValueError, TypeError, AttributeError):
+        ok = False
+    if not ok:
+        raise LeRobotImportError(
+            f"{path}: data_path = {fields.show(template)}, expected a template with {{chunk_index}} and {{file_index}}"
+        )
+    for key in ("total_episodes", "total_frames"):
+        fields.whole(info.get(key), path, key, LeRobotImportError)
     return info
 
 
@@ -158,17 +177,23 @@ def read_episodes(root: Path, info: dict) -> list[Episode]:
     if not files:
         raise LeRobotImportError(f"{root / EPISODES_DIR}: no episode files (chunk-*/file-*.parquet)")
     rows = []
+    template = info.get("data_path", DATA_PATH)
+    err = LeRobotImportError
     for path in files:
         table = _read_parquet(path)
         missing = [c for c in EPISODE_COLUMNS if c not in table.column_names]
         if missing:
             raise LeRobotImportError(f"{path}: columns {missing} missing, expected {list(EPISODE_COLUMNS)}")
-        for r in table.select(list(EPISODE_COLUMNS)).to_pylist():
-            tasks = r["tasks"] or [""]
-            data_file = root / info.get("data_path", DATA_PATH).format(
-                chunk_index=r["data/chunk_index"], file_index=r["data/file_index"]
-            )
-            rows.append(Episode(int(r["episode_index"]), int(r["length"]), str(tasks[0]), data_file))
+        for i, r in enumerate(table.select(list(EPISODE_COLUMNS)).to_pylist()):
+            at = f"row {i}"
+            index = fields.whole(r["episode_index"], path, f"{at}, episode_index", err)
+            length = fields.whole(r["length"], path, f"{at}, length", err, 1, MAX_DEMO_FRAMES)
+            tasks = r["tasks"] if r["tasks"] is not None else []
+            tasks = fields.sequence(tasks, path, f"{at}, tasks", err)
+            task = fields.text(tasks[0], path, f"{at}, tasks[0]", err) if tasks else ""
+            chunk = fields.whole(r["data/chunk_index"], path, f"{at}, data/chunk_index", err)
+            file = fields.whole(r["data/file_index"], path, f"{at}, data/file_index", err)
+            rows.append(Episode(index, length, task, root / template.format(chunk_index=chunk, file_index=file)))
     rows.sort(key=lambda e: e.index)
     indices = [e.index for e in rows]
     if indices != list(range(len(rows))):
@@ -206,41 +231,88 @@ def read_sidecar(root: Path) -> dict | None:
             f"{path}: format {side.get('format')!r} version {side.get('version')!r}, "
             f"expected {SIDECAR_FORMAT!r} version {SIDECAR_VERSION}"
         )
+    err = LeRobotImportError
     try:
-        side["camera"] = Intrinsics.from_dict(side["camera"])
-        side["episodes"] = {int(e["episode_index"]): e for e in side["episodes"]}
-    except (KeyError, TypeError, ValueError) as e:
-        raise LeRobotImportError(f"{path}: camera or episodes missing or malformed ({e})") from e
-    return side
+        camera = Intrinsics.from_dict(side.get("camera"))
+    except (TypeError, ValueError) as e:
+        raise LeRobotImportError(f"{path}: field 'camera' missing or malformed ({e})") from e
+    rate = fields.number(side.get("rate_hz"), path, "rate_hz", err, positive=True)
+    episodes = {}
+    for i, e in enumerate(fields.sequence(side.get("episodes"), path, "episodes", err)):
+        e = fields.mapping(e, path, f"episodes[{i}]", err)
+        record = {"episode_index": fields.whole(e.get("episode_index"), path, f"episodes[{i}].episode_index", err)}
+        for key, check in (("demo_id", fields.demo_id), ("environment", fields.text), ("source", fields.text)):
+            if e.get(key) is not None:
+                record[key] = check(e[key], path, f"episodes[{i}].{key}", err)
+        if e.get("task") is not None:
+            record["task"] = fields.text(e["task"], path, f"episodes[{i}].task", err, TASKS)
+        if e.get("has_bbox") is not None:
+            record["has_bbox"] = fields.flag(e["has_bbox"], path, f"episodes[{i}].has_bbox", err)
+        record["attrs"] = fields.attrs(e.get("attrs", {}), path, f"episodes[{i}].attrs", err, RESERVED_ATTRS)
+        episodes[record["episode_index"]] = record
+    return {**side, "camera": camera, "rate_hz": rate, "episodes": episodes}
 
 
 def _vectors(table, key: str, width: int, where: str, dtype) -> np.ndarray:
-    """A list column of ``table`` as an (N, width) array; a scalar column as (N, 1)."""
+    """A column of ``table`` as an (N, width) array: a list column of ``width`` numbers per row, or (width 1) a
+    scalar column; nulls, other types and rows of another length are refused, naming the field."""
     import pyarrow as pa
+    import pyarrow.compute as pc
 
+    if key not in table.column_names:
+        raise LeRobotImportError(f"{where}: no column {key!r}, expected one ({width} value(s) per frame)")
     col = table.column(key).combine_chunks()
+    values = col
     if pa.types.is_list(col.type) or pa.types.is_fixed_size_list(col.type) or pa.types.is_large_list(col.type):
-        flat = col.flatten().to_numpy(zero_copy_only=False)
-    else:
-        flat = col.to_numpy(zero_copy_only=False)
+        lengths = pc.list_value_length(col).to_numpy(zero_copy_only=False)
+        if col.null_count or (len(lengths) and not (lengths == width).all()):
+            bad = int(np.flatnonzero(~(lengths == width))[0]) if len(lengths) else 0
+            raise LeRobotImportError(
+                f"{where}, frame {bad}, field {key!r}: {col[bad].as_py()!r}, expected {width} values per frame"
+            )
+        values = col.flatten()
+    elif width != 1:
+        raise LeRobotImportError(
+            f"{where}, field {key!r}: type {col.type}, expected a list of {width} values per frame"
+        )
+    numeric = pa.types.is_integer(values.type) or pa.types.is_floating(values.type) or pa.types.is_boolean(values.type)
+    if not numeric:
+        raise LeRobotImportError(f"{where}, field {key!r}: type {col.type}, expected numbers")
+    if values.null_count:
+        raise LeRobotImportError(f"{where}, field {key!r}: {values.null_count} null values, expected numbers")
+    flat = values.to_numpy(zero_copy_only=False)
     if flat.size != len(table) * width:
         raise LeRobotImportError(
             f"{where}, field {key!r}: {flat.size} values for {len(table)} frames, expected {width} per frame"
         )
+    if (
+        np.issubdtype(dtype, np.integer)
+        and flat.dtype.kind == "f"
+        and not (np.isfinite(flat) & (flat == np.round(flat))).all()
+    ):
+        raise LeRobotImportError(f"{where}, field {key!r}: values that are not whole numbers, expected indices")
     return flat.astype(dtype).reshape(len(table), width)
 
 
 def _images(table, key: str, where: str, decode) -> list[np.ndarray]:
+    import pyarrow as pa
+
+    from viden.data.imagefiles import ImageFileError
+
     col = table.column(key).combine_chunks()
-    try:
-        data = col.field("bytes").to_pylist()
-    except (KeyError, AttributeError) as e:  # not a struct, or one without bytes
-        raise LeRobotImportError(f"{where}, field {key!r}: type {col.type}, expected an image {{bytes, path}}") from e
+    if not pa.types.is_struct(col.type) or col.type.get_field_index("bytes") < 0:
+        raise LeRobotImportError(f"{where}, field {key!r}: type {col.type}, expected an image {{bytes, path}}")
+    data = col.field("bytes")
+    if not (pa.types.is_binary(data.type) or pa.types.is_large_binary(data.type)):
+        raise LeRobotImportError(f"{where}, field {key!r}.bytes: type {data.type}, expected PNG bytes")
     out = []
-    for i, b in enumerate(data):
+    for i, b in enumerate(data.to_pylist()):
         if b is None:
             raise LeRobotImportError(f"{where}, frame {i}, field {key!r}: no image bytes (only a path), expected PNG")
-        out.append(decode(b, f"{where}, frame {i}, field {key!r}"))
+        try:
+            out.append(decode(b, f"{where}, frame {i}, field {key!r}"))
+        except ImageFileError as e:
+            raise LeRobotImportError(str(e)) from e
     return out
 
 
@@ -256,7 +328,16 @@ def _episode_demo(table, ep: Episode, info: dict, side: dict | None, rgb: bool, 
     if not np.array_equal(frame_index, np.arange(T)):
         raise LeRobotImportError(f"{where}, field 'frame_index': {frame_index[:5].tolist()}..., expected 0 .. {T - 1}")
     shape = tuple(info["features"][DEPTH]["shape"][:2])
-    depth = np.stack(_images(table, DEPTH, where, decode_depth_png))
+    if DEPTH not in table.column_names:
+        raise LeRobotImportError(f"{where}: no column {DEPTH!r}, expected the depth frames")
+    frames_of = _images(table, DEPTH, where, decode_depth_png)
+    odd = next((i for i, f in enumerate(frames_of) if f.shape != shape), None)
+    if odd is not None:
+        raise LeRobotImportError(
+            f"{where}, field {DEPTH!r}: frames of {frames_of[odd].shape[0]}x{frames_of[odd].shape[1]} pixels "
+            f"(height x width), expected {shape[0]}x{shape[1]} from {INFO_PATH} features.{DEPTH}.shape (frame {odd})"
+        )
+    depth = np.stack(frames_of)
     if depth.shape[1:] != shape:
         raise LeRobotImportError(
             f"{where}, field {DEPTH!r}: frames of {depth.shape[1]}x{depth.shape[2]} pixels (height x width), "
@@ -273,6 +354,8 @@ def _episode_demo(table, ep: Episode, info: dict, side: dict | None, rgb: bool, 
         stamp = _vectors(table, STAMP, 1, where, np.float64)[:, 0]
     else:
         stamp = _vectors(table, "timestamp", 1, where, np.float64)[:, 0]
+    fields.finite_rows(pose, where, POSE if POSE in names else STATE, LeRobotImportError)
+    fields.increasing(stamp, where, STAMP if STAMP in names else "timestamp", LeRobotImportError)
     target = np.full((T, 2), np.nan, np.float32)
     visible = np.zeros(T, bool)
     if TARGET in names and VISIBLE in names:
@@ -283,7 +366,10 @@ def _episode_demo(table, ep: Episode, info: dict, side: dict | None, rgb: bool, 
     if BBOX in names and record.get("has_bbox", True):
         bbox = _vectors(table, BBOX, 4, where, np.float32)
         bbox[(bbox == 0).all(axis=1)] = np.nan
-    frames = np.stack(_images(table, RGB, where, decode_rgb)) if rgb and RGB in names else None
+    colour = _images(table, RGB, where, decode_rgb) if rgb and RGB in names else None
+    if colour is not None and any(f.shape != colour[0].shape for f in colour):
+        raise LeRobotImportError(f"{where}, field {RGB!r}: frames of different sizes, expected one size")
+    frames = np.stack(colour) if colour is not None else None
     inverse = {text: task for task, text in TASK_TEXT.items()}
     task = record.get("task") or inverse.get(ep.task) or ("target" if visible.any() else "explore")
     if task not in TASKS:
@@ -300,7 +386,7 @@ def _episode_demo(table, ep: Episode, info: dict, side: dict | None, rgb: bool, 
         source=str(record.get("source", source)),
         rgb=frames,
         bbox=bbox,
-        attrs=dict(record.get("attrs", {})),
+        attrs=dict(record.get("attrs") or {}),
     )
 
 
@@ -317,14 +403,14 @@ def read_lerobot(root, rgb: bool = False) -> tuple[Intrinsics, float, Iterator[D
     info = read_info(root)
     episodes = read_episodes(root, info)
     side = read_sidecar(root)
-    height, width = info["features"][DEPTH]["shape"][:2]
+    height, width = (int(v) for v in info["features"][DEPTH]["shape"][:2])
     camera = side["camera"] if side else Intrinsics.zed_mini(width, height)
     if (camera.height, camera.width) != (height, width):
         raise LeRobotImportError(
             f"{root / SIDECAR_PATH}: camera {camera.width}x{camera.height}, expected {width}x{height} "
             f"(the depth frames' size in {INFO_PATH})"
         )
-    rate = float(side["rate_hz"]) if side else float(info["fps"])
+    rate = side["rate_hz"] if side else float(info["fps"])
 
     def demos() -> Iterator[Demo]:
         by_file: dict[Path, list[Episode]] = {}
@@ -348,12 +434,15 @@ def import_lerobot(path, out, append: bool = False, overwrite: bool = False, rgb
     An existing ``out`` is refused unless ``append`` (add the demos; camera and rate must match) or
     ``overwrite``. ``rgb`` also imports the colour frames.
     """
-    from viden.demofile.file import DemoWriter, check_out_path
+    from viden.demofile.file import DemoFileError, DemoWriter, check_out_path
 
     check_out_path(out, append, overwrite)
     camera, rate, demos = read_lerobot(path, rgb=rgb)
     source = f"lerobot:{Path(path).name}"
     with DemoWriter(out, camera, rate, source=source, append=append, overwrite=overwrite) as writer:
         for demo in demos:
-            writer.add(demo)
+            try:
+                writer.add(demo)
+            except DemoFileError as e:  # a value the checks above let through: name the dataset it came from
+                raise LeRobotImportError(f"{Path(path)}: demo {demo.demo_id!r} cannot be written: {e}") from e
     return writer.frames_written

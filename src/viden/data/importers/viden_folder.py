@@ -36,6 +36,7 @@ import numpy as np
 
 from viden.camera import Intrinsics
 from viden.data.imagefiles import depth_from_8bit
+from viden.data.importers import fields
 from viden.data.importers.gnm import TRAJ_FILE as GNM_TRAJ_FILE
 from viden.data.importers.gnm import read_trajectory
 from viden.demofile.demo import Demo
@@ -69,7 +70,7 @@ def demo_folders(root) -> list[Path]:
 def _read_json(path: Path):
     try:
         return json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as e:
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as e:
         raise FolderImportError(f"{path}: cannot read JSON ({e})") from e
 
 
@@ -86,6 +87,15 @@ def _imread(path: Path, flags: int) -> np.ndarray:
     if img is None:
         raise FolderImportError(f"{path}: cannot decode image")
     return img
+
+
+def _stack(frames: list[np.ndarray], paths: list[Path]) -> np.ndarray:
+    """Frames of one demo as one array; one of another size than the first is named."""
+    odd = next((i for i, f in enumerate(frames) if f.shape != frames[0].shape), None)
+    if odd is not None:
+        shape, first = frames[odd].shape, frames[0].shape
+        raise FolderImportError(f"{paths[odd]}: a frame of shape {shape}, expected {first} as frame 0")
+    return np.stack(frames)
 
 
 def read_folder(
@@ -115,27 +125,29 @@ def read_folder(
     traj_file = next((folder / f for f in TRAJ_FILES if (folder / f).is_file()), None)
     if traj_file is None:
         raise FolderImportError(f"{folder}: no {' or '.join(TRAJ_FILES)}")
-    traj = _read_json(traj_file)
-    try:
-        pos = np.asarray(traj["odom_frame"]["position"], dtype=np.float64)
-        yaw = np.asarray(traj["odom_frame"]["yaw"], dtype=np.float64)
-    except (KeyError, TypeError, ValueError) as e:
-        raise FolderImportError(f"{traj_file}: field odom_frame.position / .yaw missing or malformed ({e})") from e
-    T = len(yaw)
-    if pos.shape != (T, 2):
-        raise FolderImportError(f"{traj_file}: odom_frame.position has shape {pos.shape}, expected ({T}, 2)")
+    err = FolderImportError
+    traj = fields.mapping(_read_json(traj_file), traj_file, "(the document)", err)
+    odom = fields.mapping(traj.get("odom_frame"), traj_file, "odom_frame", err)
+    yaw_list = fields.sequence(odom.get("yaw"), traj_file, "odom_frame.yaw", err)
+    T = len(yaw_list)
+    if T < 1:
+        raise fields.fail(err, traj_file, "odom_frame.yaw", yaw_list, "one yaw per frame, at least one frame")
+    yaw = np.array([fields.number(v, traj_file, f"odom_frame.yaw[{i}]", err) for i, v in enumerate(yaw_list)])
+    positions = fields.sequence(odom.get("position"), traj_file, "odom_frame.position", err, T)
+    pos = np.stack([fields.vector(p, traj_file, f"odom_frame.position[{i}]", err, 2) for i, p in enumerate(positions)])
     meta_file = folder / "metadata.json"
-    meta = _read_json(meta_file) if meta_file.is_file() else {}
-    rate = float(meta.get("sync_rate", 0) or 0)
-    if rate <= 0:
-        raise FolderImportError(f"{meta_file}: sync_rate = {meta.get('sync_rate')!r}, expected a positive rate in Hz")
+    meta = fields.mapping(_read_json(meta_file), meta_file, "(the document)", err) if meta_file.is_file() else {}
+    rate = fields.number(meta.get("sync_rate"), meta_file, "sync_rate", err, positive=True)
+    demonstrator = meta.get("demonstrator", "unknown")
+    if not isinstance(demonstrator, (str, int, float)) or isinstance(demonstrator, bool):
+        raise fields.fail(err, meta_file, "demonstrator", demonstrator, "a name (a string)")
 
     later = (folder / "visual_data" / "depth").is_dir()
     rgb_paths = _frames(folder, "rgb" if (folder / "visual_data" / "rgb").is_dir() else "", T)
     rgb_size = _imread(rgb_paths[0], cv2.IMREAD_COLOR).shape[1::-1]
     if later:
         depth_paths = _frames(folder, "depth", T)
-        depth = depth_from_8bit(np.stack([_imread(p, cv2.IMREAD_GRAYSCALE) for p in depth_paths]))
+        depth = depth_from_8bit(_stack([_imread(p, cv2.IMREAD_GRAYSCALE) for p in depth_paths], depth_paths))
         size = (depth.shape[2], depth.shape[1])
     elif allow_missing_depth:
         log.warning("%s: no depth frames (early layout); importing with zero depth", folder)
@@ -155,21 +167,20 @@ def read_folder(
     bbox = None
     target_file = folder / "traj_target_data.json"
     if target_file.is_file():
-        records = _read_json(target_file)
-        if len(records) != T:
-            raise FolderImportError(f"{target_file}: {len(records)} records, expected {T} (one per frame)")
+        records = fields.sequence(_read_json(target_file), target_file, "(the document)", err, T)
         bbox = np.full((T, 4), np.nan, np.float32)
         sx, sy = size[0] / rgb_size[0], size[1] / rgb_size[1]
         for i, r in enumerate(records):
-            p = np.asarray(r.get("position", [0, 0, 0]), dtype=np.float64)
-            if p.shape != (3,):
-                raise FolderImportError(f"{target_file}: record {i} position {p.tolist()}, expected [x, y, z]")
+            r = fields.mapping(r, target_file, f"[{i}]", err)
+            p = fields.vector(r.get("position", [0, 0, 0]), target_file, f"[{i}].position", err, 3)
             if np.any(p != 0):
                 target[i], visible[i] = p[:2], True
             b = r.get("bbox2d")
-            if b is not None and len(b) == 4 and np.any(np.asarray(b, dtype=np.float64) != 0):
-                bbox[i] = np.asarray(b, dtype=np.float64) * [sx, sy, sx, sy]
-    rgb_frames = np.stack([_imread(p, cv2.IMREAD_COLOR)[..., ::-1] for p in rgb_paths]) if rgb else None
+            if b is not None and len(fields.sequence(b, target_file, f"[{i}].bbox2d", err)):
+                b = fields.vector(b, target_file, f"[{i}].bbox2d", err, 4)
+                if np.any(b != 0):
+                    bbox[i] = b * [sx, sy, sx, sy]
+    rgb_frames = _stack([_imread(p, cv2.IMREAD_COLOR)[..., ::-1] for p in rgb_paths], rgb_paths) if rgb else None
     demo = Demo(
         demo_id=re.sub(r"[^A-Za-z0-9_-]", "_", folder.name) or "demo",
         depth=depth,
@@ -182,7 +193,7 @@ def read_folder(
         source=f"viden-folder:{folder.name}",
         rgb=rgb_frames,
         bbox=bbox,
-        attrs={"depth_missing": not later, "demonstrator": str(meta.get("demonstrator", "unknown"))},
+        attrs={"depth_missing": not later, "demonstrator": str(demonstrator)},
     )
     return cam, demo
 
@@ -212,7 +223,7 @@ def import_folder(
     cam, demo, rate = _read(folders[0], rate_hz, **kwargs)
     source = f"viden-folder:{Path(path).name}"
     with DemoWriter(out, cam, round(rate, 6), source=source, append=append, overwrite=overwrite) as writer:
-        writer.add(demo)
+        _add(writer, demo, folders[0])
         for folder in folders[1:]:
             cam, demo, rate = _read(folder, rate_hz, **kwargs)
             if cam != writer.camera or not np.isclose(rate, writer.rate_hz):
@@ -220,8 +231,18 @@ def import_folder(
                     f"{folder}: camera {cam.to_dict()} at {rate} Hz differs from the first demo's "
                     f"{writer.camera.to_dict()} at {writer.rate_hz} Hz; import them into separate files"
                 )
-            writer.add(demo)
+            _add(writer, demo, folder)
     return writer.frames_written
+
+
+def _add(writer, demo: Demo, folder: Path) -> None:
+    """``writer.add(demo)``; a demo the writer refuses (a value no layout check above caught) names its folder."""
+    from viden.demofile.file import DemoFileError
+
+    try:
+        writer.add(demo)
+    except DemoFileError as e:
+        raise FolderImportError(f"{folder}: its demo cannot be written: {e}") from e
 
 
 def _rate(demo: Demo) -> float:
