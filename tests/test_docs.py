@@ -109,3 +109,11 @@ def test_nothing_points_outside_the_repository():
             if any(not (allowed and line.startswith(REALDATA, m.start())) for m in OUTSIDE.finditer(line)):
                 found.append(f"{rel}:{n}: {line.strip()[:100]}")
     assert not found, "references outside the repository (point to a page in docs/ instead):\n" + "\n".join(found)
+
+
+def test_every_test_the_reliability_page_names_exists():
+    text = (REPO / "docs" / "reliability.md").read_text()
+    named = re.findall(r"`(tests/[\w/]+\.py)::(test_\w+)`", text)
+    assert len(named) >= 20
+    missing = [f"{f}::{t}" for f, t in named if f"\ndef {t}(" not in (REPO / f).read_text()]
+    assert missing == []

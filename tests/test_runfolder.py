@@ -129,3 +129,19 @@ def test_without_a_record_only_the_files_of_one_hydra_job_make_a_folder_removabl
     (mine / "server.log").write_text("keep\n")
     assert not remove_if_empty(mine, job="eval") and (mine / "server.log").is_file()
     assert remove_if_empty(run, job="eval") and not run.exists()
+
+
+def test_in_a_sweep_a_failed_job_gives_its_folder_back_and_a_new_job_folder_goes(tmp_path):
+    from viden.runfolder import clean_failed_run, record_sweep_before
+
+    sweep = tmp_path / "sweep"
+    old = _hydra_run(sweep / "0_model=viden")
+    (old / ".hydra" / "overrides.yaml").write_text("- model=viden\n")
+    record_sweep_before(sweep)  # as the apps' callback does before the sweep's first job
+    (old / ".hydra" / "overrides.yaml").write_text("- model=bc_convmlp\n")  # what Hydra writes for the new job
+    (old / "train.log").write_text("refused\n")
+    clean_failed_run(old)
+    assert (old / ".hydra" / "overrides.yaml").read_text() == "- model=viden\n" and not (old / "train.log").exists()
+    new = _hydra_run(sweep / "1_model=bc_convmlp")  # made by its job: removed like a single run's
+    clean_failed_run(new)
+    assert not new.exists() and old.is_dir()
