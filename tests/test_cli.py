@@ -113,10 +113,70 @@ def test_show_refuses_an_image_type_it_cannot_write(tiny_demo_file, capsys):
     )
 
 
+def test_show_never_replaces_a_picture_unless_forced_and_never_writes_through_a_link(tiny_demo_file, capsys):
+    out = tiny_demo_file.with_name("mine.png")
+    out.write_bytes(b"my own picture")
+    assert main(["show", str(tiny_demo_file), "--demo", "0", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == (
+        f"viden show: error: {out}: is an existing file and would be replaced by the picture; refused "
+        "(pass --force to replace it, or give another --out)"
+    )
+    assert out.read_bytes() == b"my own picture"
+    assert main(["show", str(tiny_demo_file), "--demo", "0", "--out", str(out), "--force"]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    kept = tiny_demo_file.with_name("kept.txt")
+    kept.write_text("not a picture\n")
+    link = tiny_demo_file.with_name("link.png")
+    link.symlink_to(kept)
+    for extra in ([], ["--force"]):
+        assert main(["show", str(tiny_demo_file), "--demo", "0", "--out", str(link), *extra]) == 2
+        assert f"{link}: is a symbolic link (to {kept}); refused even with --force" in capsys.readouterr().err
+    assert kept.read_text() == "not a picture\n" and link.is_symlink()
+    dangling = tiny_demo_file.with_name("dangling.gif")
+    dangling.symlink_to(tiny_demo_file.with_name("nowhere.gif"))
+    assert main(["show", str(tiny_demo_file), "--demo", "0", "--out", str(dangling), "--force"]) == 2
+    assert not tiny_demo_file.with_name("nowhere.gif").exists()
+    left = sorted(p.name for p in tiny_demo_file.parent.iterdir())
+    assert left == ["dangling.gif", "kept.txt", "link.png", "mine.png", "tiny.h5"]  # no temporary file left
+
+
+def test_show_keeps_an_existing_default_picture_beside_the_demo_file(tiny_demo_file, capsys):
+    default = tiny_demo_file.with_name("tiny_demo_000.png")  # <file stem>_<demo id>.png
+    assert main(["show", str(tiny_demo_file), "--demo", "0"]) == 0
+    assert capsys.readouterr().out.strip() == f"{default}: demo 0 of {tiny_demo_file}"
+    default.write_bytes(b"edited by hand")
+    assert main(["show", str(tiny_demo_file), "--demo", "0"]) == 2
+    assert f"{default}: is an existing file and would be replaced" in capsys.readouterr().err
+    assert default.read_bytes() == b"edited by hand"
+    default.unlink()
+    default.symlink_to(tiny_demo_file)  # a link at the default path to the demo file itself
+    before = tiny_demo_file.read_bytes()
+    assert main(["show", str(tiny_demo_file), "--demo", "0", "--force"]) == 2
+    assert "is a symbolic link" in capsys.readouterr().err and tiny_demo_file.read_bytes() == before
+
+
 def _spoil(path, edit) -> None:
     """Edits a demo file in place with h5py, past the writer's checks (as another tool might write it)."""
     with h5py.File(path, "r+") as f:
         edit(f)
+
+
+def _claim_frames(f, frames: int, chunk: int = 4096) -> None:
+    """Makes demo_000 claim ``frames`` frames in datasets that were never written (their fill value is all the
+    file holds of them: a few KiB)."""
+    g = f["demo_000"]
+    for name in ("stamp", "pose", "target", "target_visible", "depth"):
+        shape, dtype = g[name].shape[1:], g[name].dtype
+        del g[name]
+        layout = {"chunks": (chunk, *shape), "compression": "gzip"} if frames else {}
+        g.create_dataset(name, shape=(frames, *shape), dtype=dtype, **layout)
+
+
+def _camera(**changed) -> str:
+    import json
+
+    return json.dumps({"fx": 16.0, "fy": 27.7, "cx": 16.0, "cy": 16.0, "width": 32, "height": 32, **changed})
 
 
 @pytest.mark.parametrize(
@@ -128,6 +188,18 @@ def _spoil(path, edit) -> None:
          "demo 'demo_000', field 'target': frame 3 is marked visible but target is [nan, nan], expected finite"),
         (lambda f: f.attrs.__setitem__("rate_hz", np.inf), "rate_hz = inf, expected a positive finite number"),
         (lambda f: [f.__delitem__(k) for k in list(f)], "holds no demos, expected at least one demo group"),
+        (lambda f: f.attrs.__setitem__("camera", _camera(cx=float("nan"))),
+         "Intrinsics.cx is nan, expected a finite number of pixels"),
+        (lambda f: f.attrs.__setitem__("camera", _camera(cy=float("inf"))),
+         "Intrinsics.cy is inf, expected a finite number of pixels"),
+        (lambda f: f.attrs.__setitem__("camera", _camera(width=100000, height=100000)),
+         "Intrinsics.width is 100000, expected 1 to 8192 pixels"),
+        (lambda f: f.attrs.__setitem__("camera", _camera(width=32.5)),
+         "Intrinsics.width is 32.5, expected a whole number of pixels"),
+        (lambda f: _claim_frames(f, 0), "demo 'demo_000', field 'stamp': demo has no frames, expected T >= 1"),
+        (lambda f: _claim_frames(f, 10**11), "field 'stamp': 100000000000 frames, expected at most 10000000"),
+        (lambda f: _claim_frames(f, 10**6),
+         "field 'depth': shape (1000000, 32, 32) claims 2048000000 bytes but the file stores 0 bytes of it"),
     ],
 )  # fmt: skip
 def test_info_and_training_refuse_bad_values_naming_file_demo_field_value(tiny_demo_file, capsys, edit, needle):

@@ -126,6 +126,14 @@ def test_nothing_points_outside_the_repository():
     assert not found, "references outside the repository (point to a page in docs/ instead):\n" + "\n".join(found)
 
 
+def test_every_test_the_reliability_page_names_exists():
+    text = (REPO / "docs" / "reliability.md").read_text()
+    named = re.findall(r"`(tests/[\w/]+\.py)::(test_\w+)`", text)
+    assert len(named) >= 20
+    missing = [f"{f}::{t}" for f, t in named if f"\ndef {t}(" not in (REPO / f).read_text()]
+    assert missing == []
+
+
 # --- results from files -------------------------------------------------------------------------------------
 README = REPO / "README.md"
 RESULTS = REPO / "docs" / "results"

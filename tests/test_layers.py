@@ -10,7 +10,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "viden"
 
 LAYERS = [  # bottom first; a module may import its own layer and the ones below
     {"geometry", "camera", "keys", "detection", "scan", "scanmemory", "demofile", "trusted", "video", "viewer"}
-    | {"runfolder"},
+    | {"runfolder", "errors"},
     {"sim"},
     {"demos"},
     {"data"},
