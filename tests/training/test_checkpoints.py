@@ -125,7 +125,9 @@ def test_the_interrupt_checkpoint_is_never_behind_the_one_on_disk_nor_written_be
     cb = CheckpointOnInterrupt(str(tmp_path))
     torch.save({"global_step": 5}, cb.path)
     saved = []
-    trainer = SimpleNamespace(state=SimpleNamespace(fn="fit"), global_step=0, save_checkpoint=saved.append)
+    single = SimpleNamespace(broadcast=lambda obj, src=0: obj)  # one process: rank 0's reading is its own
+    trainer = SimpleNamespace(state=SimpleNamespace(fn="fit"), global_step=0, save_checkpoint=saved.append,
+                              is_global_zero=True, strategy=single)  # fmt: skip
     cb.on_exception(trainer, None, FileNotFoundError("data"))  # before on_train_start: a failed resume / setup
     cb.on_train_start(trainer, None)
     trainer.global_step = 3

@@ -103,14 +103,17 @@ class CheckpointOnInterrupt(L.Callback):
         if isinstance(exception, NonFiniteLossError):
             log.info("stopped by a non-finite loss: %s not written", self.path)
             return
-        on_disk = _step_on_disk(self.path)
+        # Every rank of a DDP run stops here; saving is collective, so all follow rank 0's reading of the file
+        # (another rank may read it while rank 0 writes it).
+        on_disk = trainer.strategy.broadcast(_step_on_disk(self.path) if trainer.is_global_zero else None)
         if on_disk is not None and on_disk > trainer.global_step:
             log.warning(
                 "stopped by %s at step %d: %s holds step %d, kept", name, trainer.global_step, self.path, on_disk
             )
             return
-        trainer.save_checkpoint(self.path)
-        log.info("training stopped by %s at step %d: saved %s", name, trainer.global_step, self.path)
+        trainer.save_checkpoint(self.path)  # written by rank 0
+        if trainer.is_global_zero:
+            log.info("training stopped by %s at step %d: saved %s", name, trainer.global_step, self.path)
 
     def state_dict(self) -> dict[str, Any]:
         return {}

@@ -6,7 +6,9 @@
 - Validation, with the EMA weights: the loss, and trajectories sampled with fixed per-batch noise,
   denormalised to metres and scored (ADE, FDE, final heading error) twice: with each sample's own goal
   (``val/ade`` ...) and with every goal masked (``val/ade_masked`` ...). A few trajectories are plotted
-  for loggers that take images (TensorBoard, W&B; CSV gets none).
+  for loggers that take images (TensorBoard, W&B; CSV gets none). Under DDP every logged figure is the mean over
+  the ranks (``sync_dist``), and the EMA weights, updated on every rank from the same averaged gradients, are the
+  same on all.
 - Normaliser: at ``setup("fit")`` the policy adopts ``trainer.datamodule.normalizer`` (fitted on the
   training split) unless ``adopt_normalizer`` is False; a resumed run then restores the saved one.
 - Checkpoints carry ``checkpoint["viden"]`` (see ``viden.models.io``): the resolved config and the
@@ -112,7 +114,8 @@ class PolicyModule(L.LightningModule):
                 f"{self.current_epoch}, batch {batch_idx}): training stopped before the weights become non-finite; "
                 "check the demo files (`viden info <file>`) and the learning rate (module.optimizer.lr)"
             )
-        self.log("train/loss", loss, prog_bar=True, batch_size=batch[keys.WAYPOINTS].shape[0])
+        # sync_dist: under DDP the logged loss is the mean over the ranks' batches, the loss of the global batch
+        self.log("train/loss", loss, prog_bar=True, batch_size=batch[keys.WAYPOINTS].shape[0], sync_dist=True)
         return loss
 
     def optimizer_step(self, *args: Any, **kwargs: Any) -> None:

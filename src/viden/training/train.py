@@ -15,6 +15,9 @@ code that ran it, and, once it has ended, its metrics and checkpoints. With ``re
 already holds the finished run of the same configuration does nothing, and one that was killed continues from its
 ``checkpoints/last.ckpt``: a sweep with a fixed folder (``hydra.sweep.dir``) started again with the same command
 skips the trainings that are done (``docs/training.md#resumable-sweeps``).
+
+With several processes (``trainer=ddp``) every rank runs ``train(cfg)``; only rank 0 writes ``run.json`` and prints
+the summary line (``viden.training.distributed``).
 """
 
 from __future__ import annotations
@@ -34,6 +37,7 @@ from viden.models.io import load_policy
 from viden.runfolder import code_version, config_key, removes_empty_run_on_failure, write_json
 from viden.training.callbacks import last_checkpoints, refuse_rollback
 from viden.training.config_types import check_types
+from viden.training.distributed import is_rank_zero, refuse_relaunch_in_sweep, trainer_overrides
 
 log = logging.getLogger(__name__)
 
@@ -127,7 +131,8 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
         if finished is not None:
             summary = f"train: {out} already holds this run, finished: nothing to do. {finished.get('summary', '')}"
             log.info("%s", summary)
-            print(summary)
+            if is_rank_zero():
+                print(summary)
             metrics = {k: float(v) for k, v in (finished.get("metrics") or {}).items()}
             objects = {k: finished.get(k) for k in ("best_ckpt", "last_ckpt", "summary")}
             return metrics, dict(objects, cfg=cfg, skipped=True)
@@ -157,10 +162,12 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     callbacks = _instantiate_dict(cfg.get("callbacks"))
     if not loggers:  # LearningRateMonitor refuses to run without a logger
         callbacks = [c for c in callbacks if not isinstance(c, LearningRateMonitor)]
-    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False)
+    overrides = trainer_overrides(cfg.trainer)
+    trainer: L.Trainer = instantiate(cfg.trainer, callbacks=callbacks, logger=loggers or False, **overrides)
+    refuse_relaunch_in_sweep(trainer)
     refuse_rollback(callbacks, resume_from)
     record = {"key": key, "code": code_version(), "started": time.strftime("%Y-%m-%dT%H:%M:%S"), "finished": False}
-    if out:
+    if out and is_rank_zero():  # one writer; the other ranks of a DDP run only read it (resume=true)
         write_json(Path(out) / RUN_RECORD, record)
 
     trainer.fit(module, datamodule=datamodule, ckpt_path=resume_from)
@@ -178,12 +185,13 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     objects["last_ckpt"] = str(last[0]) if last else None
     run = OmegaConf.select(cfg, "paths.output_dir", throw_on_resolution_failure=False) or trainer.default_root_dir
     objects["summary"] = run_summary(run, objects["best_ckpt"], objects["last_ckpt"], metrics.get("best_val_ade"))
-    if out and not trainer.interrupted:
+    if out and not trainer.interrupted and trainer.is_global_zero:
         record.update(
             finished=True, metrics=metrics, best_ckpt=objects["best_ckpt"], last_ckpt=objects["last_ckpt"],
             summary=objects["summary"],
         )  # fmt: skip
         write_json(Path(out) / RUN_RECORD, record)
     log.info("%s", objects["summary"])
-    print(objects["summary"])  # the run's outcome, for people at the terminal
+    if trainer.is_global_zero:
+        print(objects["summary"])  # the run's outcome, for people at the terminal
     return metrics, objects
