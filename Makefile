@@ -2,6 +2,7 @@
 #   make demo     synthesize demos -> train a quick ViDEN -> evaluate closed-loop (Table I) -> print the table
 #   make replay   replay the sample bag (data/samples/) through an exported runner -> video + latency JSON
 #   make test     run the default (fast) test suite
+#   make test-gpu run the tests that need a CUDA GPU (they skip without one)
 SHELL := /bin/bash
 PYTHON ?= python3
 VENV ?= .venv
@@ -13,7 +14,7 @@ TORCH_CONSTRAINT ?= -c constraints.txt
 DEMO_DIR ?= outputs/demo
 REPLAY_DIR ?= outputs/replay
 
-.PHONY: install demo replay test test-slow lint bench clean-demo
+.PHONY: install demo replay test test-slow test-gpu lint bench clean-demo
 
 install: $(STAMP)
 
@@ -34,10 +35,14 @@ replay: $(STAMP)
 	$(PY) -m viden.deploy.sample replay --checkpoint $(DEMO_DIR)/train/checkpoints/last.ckpt --out $(REPLAY_DIR)
 
 test: $(STAMP)
-	$(PY) -m pytest -m "not slow" -q --durations=15
+	$(PY) -m pytest -m "not slow and not gpu" -q --durations=15
 
 test-slow: $(STAMP)
-	$(PY) -m pytest -m slow -q
+	$(PY) -m pytest -m "slow and not gpu" -q
+
+# With a CUDA build of torch (README: installing with a GPU); without CUDA every test here skips.
+test-gpu: $(STAMP)
+	$(PY) -m pytest -m gpu -q -rs
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check .
