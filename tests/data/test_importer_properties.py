@@ -265,6 +265,8 @@ def test_a_gnm_sidecar_field_of_the_wrong_kind_names_file_field_and_value(gnm_da
          "metadata.json: field 'sync_rate' is 'ten', expected a positive finite number"),
         ("metadata.json", lambda d: d.update(sync_rate=float("nan")),
          "metadata.json: field 'sync_rate' is nan, expected a positive finite number"),
+        ("metadata.json", lambda d: d.update(sync_rate=1e302),  # finite, but its stamps would underflow to 0
+         "metadata.json: field 'sync_rate' is 1e+302, expected a number from 0.1 to 1000"),
         ("traj_robot_data.json", lambda d: d.update(odom_frame=[1, 2]),
          "traj_robot_data.json: field 'odom_frame' is [1, 2], expected a mapping (a JSON object)"),
         ("traj_robot_data.json", lambda d: d["odom_frame"].update(yaw=5),

@@ -34,10 +34,20 @@ def _is_number(value: Any) -> bool:
     return isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, (bool, np.bool_))
 
 
-def number(value: Any, path: Any, field: str, error: type[Exception], positive: bool = False) -> float:
-    """A finite real number (bools and strings refused); with ``positive`` one > 0."""
-    if not _is_number(value) or not math.isfinite(value) or (positive and not value > 0):
+def number(
+    value: Any,
+    path: Any,
+    field: str,
+    error: type[Exception],
+    positive: bool = False,
+    span: tuple[float, float] | None = None,
+) -> float:
+    """A finite real number (bools and strings refused); with ``positive`` one > 0; with ``span`` one in it."""
+    ok = _is_number(value) and math.isfinite(value) and (not positive or value > 0)
+    if not ok:
         raise fail(error, path, field, value, "a positive finite number" if positive else "a finite number")
+    if span is not None and not span[0] <= value <= span[1]:
+        raise fail(error, path, field, value, f"a number from {span[0]:g} to {span[1]:g}")
     return float(value)
 
 

@@ -45,6 +45,7 @@ log = logging.getLogger(__name__)
 
 TRAJ_FILES = ("traj_robot_data.json", "traj_data.json")  # later, early layout
 FOLDER_FILES = (*TRAJ_FILES, GNM_TRAJ_FILE)  # what makes a folder one demo: a ViDEN or a GNM / ViNT layout
+RATE_SPAN_HZ = (0.1, 1000.0)  # a camera frame rate outside this is not one (and its stamps would over- or underflow)
 
 
 class FolderImportError(ValueError):
@@ -137,7 +138,7 @@ def read_folder(
     pos = np.stack([fields.vector(p, traj_file, f"odom_frame.position[{i}]", err, 2) for i, p in enumerate(positions)])
     meta_file = folder / "metadata.json"
     meta = fields.mapping(_read_json(meta_file), meta_file, "(the document)", err) if meta_file.is_file() else {}
-    rate = fields.number(meta.get("sync_rate"), meta_file, "sync_rate", err, positive=True)
+    rate = fields.number(meta.get("sync_rate"), meta_file, "sync_rate", err, positive=True, span=RATE_SPAN_HZ)
     demonstrator = meta.get("demonstrator", "unknown")
     if not isinstance(demonstrator, (str, int, float)) or isinstance(demonstrator, bool):
         raise fields.fail(err, meta_file, "demonstrator", demonstrator, "a name (a string)")
