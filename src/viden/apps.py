@@ -49,30 +49,26 @@ def conf_dir() -> Path:
     )
 
 
-def project_errors() -> tuple[type[BaseException], ...]:
-    """The exceptions that are refusals of the project's own: the ``viden`` tool's (``viden.cli``) and those of
-    checkpoints, scenes, suites, artifacts, loaded configs and the run's configuration."""
-    from viden.cli import _user_errors
-    from viden.deploy.artifact import ArtifactError
-    from viden.deploy.export import NotExportableError
-    from viden.errors import ConfigError
-    from viden.evaluation.suites import SuiteError
-    from viden.models.io import CheckpointError
-    from viden.sim.scene import SceneError
-    from viden.training.module import NonFiniteLossError
-    from viden.trusted import UntrustedConfigError
+PROJECT_ERRORS = (
+    ("viden.models.io", "CheckpointError"),
+    ("viden.sim.scene", "SceneError"),
+    ("viden.evaluation.suites", "SuiteError"),
+    ("viden.trusted", "UntrustedConfigError"),
+    ("viden.deploy.artifact", "ArtifactError"),
+    ("viden.deploy.export", "NotExportableError"),
+    ("viden.errors", "ConfigError"),
+    ("viden.training.module", "NonFiniteLossError"),
+)
+"""(module, class) of the refusals of the entry points besides those of the ``viden`` tool (``viden.cli``)."""
 
-    return (
-        *_user_errors(),
-        CheckpointError,
-        SceneError,
-        SuiteError,
-        UntrustedConfigError,
-        ArtifactError,
-        NotExportableError,
-        ConfigError,
-        NonFiniteLossError,
-    )
+
+def project_errors() -> tuple[type[BaseException], ...]:
+    """The exceptions that are refusals of the project's own: the ``viden`` tool's (``viden.cli.USER_ERRORS``)
+    and those of checkpoints, scenes, suites, artifacts, loaded configs and the run's configuration; only the
+    classes of modules this process has imported (no other could have been raised)."""
+    from viden.cli import USER_ERRORS, UserError, error_classes
+
+    return (UserError, FileNotFoundError, *error_classes(USER_ERRORS + PROJECT_ERRORS, loaded_only=True))
 
 
 def _refusal(e: BaseException) -> BaseException | None:
