@@ -168,9 +168,12 @@ def test_max_scenes_asks_the_generator_for_no_more_scenes(monkeypatch):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("target", sorted(__import__("viden.evaluation.suites").evaluation.suites.FIRST_SCENES_FIXED))
-def test_the_first_scenes_of_these_generators_do_not_depend_on_n(target):
+def test_the_first_scenes_of_these_generators_do_not_depend_on_n():
     from hydra.utils import get_method
 
-    make = get_method(target)
-    assert make(seed=0, n=1) == make(seed=0, n=2)[:1]
+    from viden.evaluation.suites import FIRST_SCENES_FIXED
+
+    assert len(FIRST_SCENES_FIXED) == 11
+    for target in sorted(FIRST_SCENES_FIXED):
+        make = get_method(target)
+        assert make(seed=0, n=1) == make(seed=0, n=2)[:1], target
