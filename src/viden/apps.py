@@ -63,12 +63,16 @@ PROJECT_ERRORS = (
 
 
 def project_errors() -> tuple[type[BaseException], ...]:
-    """The exceptions that are refusals of the project's own: the ``viden`` tool's (``viden.cli.USER_ERRORS``)
-    and those of checkpoints, scenes, suites, artifacts, loaded configs and the run's configuration; only the
-    classes of modules this process has imported (no other could have been raised)."""
-    from viden.cli import USER_ERRORS, UserError, error_classes
+    """The exceptions that are refusals of the project's own: the ``viden`` tool's (``viden.cli._user_errors``)
+    and those of checkpoints, scenes, suites, artifacts, loaded configs and the run's configuration
+    (:data:`PROJECT_ERRORS`: only the classes of modules this process has imported, since no other could have
+    been raised, and importing Lightning to look would cost seconds)."""
+    import importlib
 
-    return (UserError, FileNotFoundError, *error_classes(USER_ERRORS + PROJECT_ERRORS, loaded_only=True))
+    from viden.cli import _user_errors
+
+    loaded = (getattr(importlib.import_module(m), name) for m, name in PROJECT_ERRORS if m in sys.modules)
+    return (*_user_errors(), *loaded)
 
 
 def _refusal(e: BaseException) -> BaseException | None:

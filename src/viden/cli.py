@@ -372,33 +372,28 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-USER_ERRORS = (
-    ("viden.data.exporters.output", "ExportError"),
-    ("viden.data.imagefiles", "ImageFileError"),
-    ("viden.data.importers.gnm", "GnmImportError"),
-    ("viden.data.importers.lerobot", "LeRobotImportError"),
-    ("viden.data.importers.rosbag", "BagImportError"),
-    ("viden.data.importers.rosmsg", "MessageError"),
-    ("viden.data.importers.viden_folder", "FolderImportError"),
-    ("viden.demofile.file", "DemoFileError"),
-)
-"""(module, class) of the errors the data commands report as a user's: one line, exit code 2."""
-
-
-def error_classes(names: tuple[tuple[str, str], ...], loaded_only: bool = False) -> tuple[type[BaseException], ...]:
-    """The classes of ``(module, class)`` names; with ``loaded_only`` only those of modules already imported (an
-    error of a module that was never imported cannot have been raised, and importing it costs time)."""
-    import importlib
-
-    return tuple(
-        getattr(importlib.import_module(module), name)
-        for module, name in names
-        if not loaded_only or module in sys.modules
-    )
-
-
 def _user_errors() -> tuple[type[BaseException], ...]:
-    return (UserError, *error_classes(USER_ERRORS), FileNotFoundError)
+    from viden.data.exporters.output import ExportError
+    from viden.data.imagefiles import ImageFileError
+    from viden.data.importers.gnm import GnmImportError
+    from viden.data.importers.lerobot import LeRobotImportError
+    from viden.data.importers.rosbag import BagImportError
+    from viden.data.importers.rosmsg import MessageError
+    from viden.data.importers.viden_folder import FolderImportError
+    from viden.demofile.file import DemoFileError
+
+    return (
+        UserError,
+        DemoFileError,
+        BagImportError,
+        MessageError,
+        FolderImportError,
+        GnmImportError,
+        LeRobotImportError,
+        ImageFileError,
+        ExportError,
+        FileNotFoundError,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
