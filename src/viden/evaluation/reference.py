@@ -89,6 +89,14 @@ def _output(full: np.ndarray, settings: RunnerSettings, target: np.ndarray | Non
     )
 
 
+def _seen_target(target, box, depth: np.ndarray, settings: RunnerSettings) -> np.ndarray | None:
+    """The target given, else the detector's box located in the depth (as the runner's ``locate``), else None."""
+    if target is None and box is not None:
+        est = target_from_box(box, depth, settings.camera.scaled(depth.shape[1], depth.shape[0]))
+        target = None if est is None else est.position
+    return target
+
+
 class StraightPolicy:
     """Plans ``execute`` waypoints straight ahead, ``beta`` metres apart (max speed x frame period).
 
@@ -168,10 +176,7 @@ class GoalOnlyPolicy:
         """
         s = self.settings
         pose = np.zeros(3) if odom is None else np.asarray(odom, dtype=np.float64)
-        if target is None and box is not None:
-            depth = np.asarray(depth, dtype=np.float32)
-            est = target_from_box(box, depth, s.camera.scaled(depth.shape[1], depth.shape[0]))
-            target = None if est is None else est.position
+        target = _seen_target(target, box, np.asarray(depth, dtype=np.float32), s)
         if target is not None:
             self._last = to_world(pose, np.asarray(target, dtype=np.float64))
         goal = to_body(pose, self._last) if self._last is not None else np.array([s.beta * s.horizon, 0.0])
@@ -242,9 +247,7 @@ class ReactivePolicy:
     ) -> RunnerOutput:
         """Plans from a depth frame (metres, at the settings' camera resolution), a target or a box, odometry."""
         depth = np.asarray(depth, dtype=np.float32)
-        if target is None and box is not None:
-            est = target_from_box(box, depth, self.settings.camera.scaled(depth.shape[1], depth.shape[0]))
-            target = None if est is None else est.position
+        target = _seen_target(target, box, depth, self.settings)
         plan = self.controller.step(depth, float(stamp), target, odom)
         return _output(plan.waypoints, self.settings, None if target is None else np.asarray(target, np.float32))
 
