@@ -9,7 +9,6 @@ selection:                  # how one of K candidates is chosen (SelectionParams
   margin: 0.1               # m beyond the robot's radius that the executed path keeps to every depth point
   min_height: 0.05          # m above the floor: lower depth points are floor
   max_height: 1.5           # m: higher ones are overhangs the robot passes under
-  history: 0                # past frames' scans kept (moved by odometry) besides the current one
   target_clearance: 0.6     # m: depth points this close to the target are the person, not an obstacle
   hysteresis: 0.3           # m of goal distance a candidate on the other side of the previous choice pays
   commit_steps: 0           # all rejected: 0 stops; N > 0 drives the clearest if its first N waypoints keep the radius
@@ -19,3 +18,8 @@ monitor:                    # collision monitor on the executed trajectory (Moni
   slowdown: {ahead: 0.6, behind: 0.0, side: 0.1}
   min_points: 3             # depth points inside a zone that trigger it
   slowdown_ratio: 0.5       # speed factor inside the slow-down zone
+  escape_s: 0.0             # s blocked during which the robot turns in place toward open space before it stops
+  escape_reach: 2.0         # m of free travel along a bearing that counts as open
+# Seconds of depth scan points that selection and the monitor remember, moved by odometry (0 = the current frame
+# only): a wall that has left the camera's view as the robot turns round its end still counts.
+memory_s: 0.0

@@ -66,7 +66,7 @@ class ScanMemory:
             self.reset()
         self._pose = pose
         self._scans.append((float(stamp), to_world(pose, pts)))
-        self._scans = [(t, q) for t, q in self._scans if stamp - t <= self.memory_s]
+        self._scans = [(t, q) for t, q in self._scans if 0 <= stamp - t <= self.memory_s]  # none from the future
         kept = np.concatenate([q for _, q in self._scans])
         return to_body(pose, kept) if len(kept) else np.zeros((0, 2))
 

@@ -129,14 +129,14 @@ def compose(config_name: str, overrides: list[str], output_dir: Path):
 
 @pytest.fixture(scope="session")
 def k4(tiny_ckpt, go2, tmp_path_factory):
-    """The tiny checkpoint exported with 4 candidates, ONNX + OpenVINO (converted at export): (policy, settings,
-    folder); the candidates tests of ONNX Runtime and OpenVINO share it."""
+    """The tiny checkpoint exported with 4 candidates and 2 s of obstacle memory, ONNX + OpenVINO (converted at
+    export): (policy, settings, folder); the candidates tests of ONNX Runtime and OpenVINO share it."""
     from viden.deploy.export import export_artifact
     from viden.deploy.settings import settings_from_config
     from viden.models.io import load_policy
 
     policy, config = load_policy(tiny_ckpt)
-    settings = settings_from_config(config, policy.config, go2, candidates=4, timeout_ms=1e6)
+    settings = settings_from_config(config, policy.config, go2, candidates=4, memory_s=2.0, timeout_ms=1e6)
     out = tmp_path_factory.mktemp("k4")
     export_artifact(policy, settings, out, formats=("onnx", "openvino"), optimize=False)
     return policy, settings, out

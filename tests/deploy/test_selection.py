@@ -12,14 +12,15 @@ from viden.camera import Intrinsics
 from viden.deploy.runner import PolicyRunner
 from viden.deploy.selection import (
     MonitorParams,
-    ScanHistory,
     SelectionParams,
     Zone,
     monitor,
+    open_bearing,
     path_clearance,
     points_in_polygon,
     retime,
     select,
+    turn_in_place,
 )
 from viden.deploy.settings import RunnerSettings
 
@@ -132,12 +133,20 @@ def test_retime_follows_the_same_path_slower():
     np.testing.assert_allclose(retime(wp, 1.0), wp, atol=1e-6)
 
 
-def test_scan_history_moves_past_points_by_odometry():
-    h = ScanHistory(history=1)
-    h.add(np.array([[2.0, 0.0]]), np.array([0.0, 0.0, 0.0]))
-    pts = h.add(np.zeros((0, 2)), np.array([1.0, 0.0, math.pi / 2]))  # 1 m on, turned left
-    np.testing.assert_allclose(pts, [[0.0, -1.0]], atol=1e-9)  # the old point is now 1 m to the right
-    assert len(h.add(np.zeros((0, 2)), None)) == 0  # without odometry only the current scan
+def test_the_most_open_bearing_is_beside_a_wall_ahead_on_the_goals_side():
+    wall = np.stack([np.full(201, 0.5), np.linspace(-1.0, 1.0, 201)], axis=-1)  # 0.5 m ahead, 2 m wide
+    bearing, free = open_bearing(wall, R + 0.1, goal=np.array([3.0, 0.5]))
+    # straight on is blocked at 0.5 m, 80 degrees at about 0.3 m; 90 degrees to either side passes the wall's
+    # edge-on line at 0.5 m > 0.45 m, and the goal is to the left
+    assert bearing == pytest.approx(math.pi / 2) and free == 2.0
+    assert open_bearing(wall, R + 0.1, goal=np.array([3.0, -0.5]))[0] == pytest.approx(-math.pi / 2)
+    assert open_bearing(np.zeros((0, 2)), R, goal=None) == (0.0, 2.0)  # nothing seen: straight on
+
+
+def test_a_turn_in_place_stays_put_and_turns_at_the_rate_limit():
+    wp = turn_in_place(-0.5, 8, 0.15)
+    np.testing.assert_allclose(wp[:, :2], 0.0)
+    np.testing.assert_allclose(wp[:, 2], [-0.15, -0.3, -0.45, -0.5, -0.5, -0.5, -0.5, -0.5], atol=1e-6)
 
 
 def test_bad_parameters_name_their_field():
@@ -149,6 +158,16 @@ def test_bad_parameters_name_their_field():
         RunnerSettings(selection={"radius": 1.0})
     with pytest.raises(ValueError, match="candidates=0"):
         RunnerSettings(candidates=0)
+    with pytest.raises(ValueError, match=r"memory_s=-1"):
+        RunnerSettings(memory_s=-1.0)
+    with pytest.raises(ValueError, match="escape_s=nan"):
+        MonitorParams(escape_s=float("nan"))
+
+
+def test_the_former_selection_history_loads_at_zero_and_names_memory_s_otherwise():
+    assert RunnerSettings(selection={"history": 0, "margin": 0.2}).selection.margin == 0.2  # earlier artifacts
+    with pytest.raises(ValueError, match=r"selection\.history=2.*runner\.memory_s"):
+        RunnerSettings(selection={"history": 2})
 
 
 # ---- through the runner, on rendered depth ------------------------------------------------------------------------
@@ -185,10 +204,16 @@ def wall_image(distance: float, half_width: float, camera: Intrinsics) -> np.nda
     return img
 
 
-def runner(k: int, monitor_on: bool = False, plans=None) -> PolicyRunner:
+def runner(k: int, monitor_on: bool = False, plans=None, memory_s: float = 0.0, escape_s: float = 0.0) -> PolicyRunner:
     camera = Intrinsics.zed_mini(32, 32)
     s = RunnerSettings(
-        context=0, image_size=(32, 32), camera=camera, candidates=k, monitor={"enabled": monitor_on}, timeout_ms=1e6
+        context=0,
+        image_size=(32, 32),
+        camera=camera,
+        candidates=k,
+        monitor={"enabled": monitor_on, "escape_s": escape_s},
+        memory_s=memory_s,
+        timeout_ms=1e6,
     )
     plans = np.stack([straight(32), arc(+1, 32), arc(-1, 32)]) if plans is None else plans
     return PolicyRunner(FixedPlans(plans), s)
@@ -231,6 +256,78 @@ def test_runner_monitor_stops_at_a_close_wall_and_slows_near_one():
     np.testing.assert_allclose(out.waypoints[:, 0], 0.05 * np.arange(1, 17), atol=1e-6)
 
 
+# ---- the obstacle memory and the way out of a stop -----------------------------------------------------------------
+
+NO_DEPTH = np.zeros((32, 32), np.float32)  # every pixel invalid: nothing seen
+
+
+def turned_round_a_wall(memory_s: float, dt: float = 0.1, step: float = 0.3):
+    """A K = 3 runner that sees a wall 1 m ahead (0.3 m to each side), then turns left by ``step`` rad a frame
+    for four frames seeing nothing: the wall ends up to its right, out of the 90-degree view. Returns the runner,
+    the last output and the last pose."""
+    r = runner(3, memory_s=memory_s)
+    r.step(wall_image(1.0, 0.3, r.settings.camera), 0.0, odom=np.zeros(3))
+    for i in range(1, 5):
+        pose = np.array([0.0, 0.0, step * i])
+        out = r.step(NO_DEPTH, dt * i, odom=pose)
+    return r, out, pose
+
+
+def test_a_wall_that_has_left_the_view_still_blocks_a_candidate_through_it():
+    from viden.geometry import to_body
+
+    r, out, pose = turned_round_a_wall(memory_s=6.0)
+    first = wall_image(1.0, 0.3, r.settings.camera)
+    seen = r.scans  # the wall's points as the first frame saw them, moved into the body frame now
+    wall = obstacle_points_of(first, r.settings)
+    np.testing.assert_allclose(out.points, to_body(pose, wall), atol=1e-6)
+    assert (np.abs(np.degrees(np.arctan2(out.points[:, 1], out.points[:, 0]))) > 45).all()  # out of the view
+    assert out.rejected.tolist() == [False, False, True]  # the right turn runs through the remembered wall
+    assert seen.memory_s == 6.0
+    _, forgetful, _ = turned_round_a_wall(memory_s=0.0)  # today's runner: the wall is forgotten
+    assert len(forgetful.points) == 0 and not forgetful.rejected.any()
+
+
+def test_a_remembered_point_older_than_memory_s_does_not_count():
+    _, out, _ = turned_round_a_wall(memory_s=0.35)  # the wall was seen 0.4 s ago
+    assert len(out.points) == 0 and not out.rejected.any()
+    _, out, _ = turned_round_a_wall(memory_s=0.45)
+    assert len(out.points) > 0 and out.rejected[2]
+
+
+def test_an_odometry_jump_clears_the_memory():
+    r = runner(3, memory_s=6.0)
+    r.step(wall_image(1.0, 0.3, r.settings.camera), 0.0, odom=np.zeros(3))
+    assert len(r.step(NO_DEPTH, 0.1, odom=np.array([0.05, 0.0, 0.0])).points) > 0
+    out = r.step(NO_DEPTH, 0.2, odom=np.array([2.0, 0.0, 0.0]))  # a 2 m jump: a reset or a relocalisation
+    assert len(out.points) == 0 and not out.rejected.any()
+    _, out, _ = turned_round_a_wall(memory_s=6.0, step=0.6)  # a 0.6 rad turn in 0.1 s is a jump too
+    assert len(out.points) == 0
+
+
+def test_a_blocked_runner_turns_toward_open_space_for_escape_s_then_stops():
+    r = runner(1, monitor_on=True, plans=straight(32)[None], escape_s=0.25)
+    close = wall_image(0.45, 3.0, r.settings.camera)  # across the whole view, in the stop zone
+    max_turn = r.settings.max_ang * r.settings.frame_dt
+    for i in range(3):  # blocked at 0.0, 0.1 and 0.2 s: turning
+        out = r.step(close, 0.1 * i, odom=np.zeros(3))
+        assert out.escape and not out.stop and out.reason.startswith("escape: monitor:")
+        np.testing.assert_allclose(out.waypoints[:, :2], 0.0, atol=1e-6)
+        np.testing.assert_allclose(np.abs(out.waypoints[:3, 2]), max_turn * np.arange(1, 4), atol=1e-5)
+    out = r.step(close, 0.3, odom=np.zeros(3))  # 0.3 s blocked >= escape_s: the stop is reported
+    assert out.stop and not out.escape and "still blocked after turning toward open space for 0.25 s" in out.reason
+    assert not r.step(wall_image(3.0, 0.3, r.settings.camera), 0.4, odom=np.zeros(3)).stop  # a way on again
+    assert r.step(close, 0.5, odom=np.zeros(3)).escape  # a new block turns again
+    plain = runner(1, monitor_on=True, plans=straight(32)[None])  # escape_s = 0: today's monitor
+    assert plain.step(close, 0.0).stop
+
+
+def obstacle_points_of(depth: np.ndarray, s: RunnerSettings) -> np.ndarray:
+    from viden.deploy.selection import obstacle_points
+
+    return obstacle_points(depth, s.camera, s.camera_height, s.camera_pitch, s.selection)
+
+
 def test_k1_without_monitor_is_the_plain_runner():
     r = runner(1, plans=arc(+1, 32)[None])
     out = r.step(wall_image(1.0, 0.5, r.settings.camera), 0.0)
@@ -252,6 +349,16 @@ def test_exported_candidates_agree_with_eager(k4):
         assert not np.allclose(a.candidates[0], a.candidates[1])  # four different samples
     with pytest.raises(ValueError, match=r"export again with runner\.candidates=1"):
         PolicyRunner.from_artifact(folder, "onnx", threads=1, settings={"candidates": 1})
+
+
+def test_the_artifact_records_its_obstacle_memory(k4):
+    import yaml
+
+    _, settings, folder = k4
+    saved = yaml.safe_load((folder / "runner.yaml").read_text())["settings"]
+    assert saved["memory_s"] == settings.memory_s == 2.0 and "history" not in saved["selection"]
+    loaded = PolicyRunner.from_artifact(folder, "onnx", threads=1)
+    assert loaded.settings.memory_s == 2.0 and loaded.scans.memory_s == 2.0
 
 
 def _planner_inputs(settings, d: int, k: int, seed: int = 0) -> dict[str, np.ndarray]:
@@ -313,3 +420,8 @@ def test_row_labels_name_the_runner_options():
     assert runner_label({"candidates": 8}) == " + selection (K=8)"
     assert runner_label({"candidates": 8, "selection": {"commit_steps": 5}}) == " + selection (K=8, fallback 5)"
     assert runner_label({"candidates": 8, "monitor": {"enabled": True}}) == " + selection (K=8) + monitor"
+    assert (
+        runner_label({"candidates": 8, "memory_s": 6.0, "monitor": {"enabled": True, "escape_s": 3.0}})
+        == " + selection (K=8) + monitor (memory 6 s, escape 3 s)"
+    )
+    assert runner_label({"candidates": 8, "memory_s": 3.0}) == " + selection (K=8, memory 3 s)"

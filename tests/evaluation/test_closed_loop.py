@@ -191,3 +191,38 @@ def test_goal_only_reaches_a_human_in_the_open_and_collides_where_an_obstacle_is
     assert run_trial(reference_policy("goal_only", go2), _trial(scenes.straight_ahead()), go2).outcome == "success"
     r = run_trial(reference_policy("goal_only", go2), _trial(scenes.blocked(time_limit=20.0)), go2)
     assert r.outcome == "collision" and r.collided_with == "obstacle"  # where reactive and planner go round
+
+
+class _StraightPlans:
+    """A backend whose every plan is straight ahead at the Go2's full speed, whatever it sees."""
+
+    name = "straight"
+
+    def __init__(self):
+        from viden.deploy.backends import PLANNER_INPUTS
+
+        self.planner_inputs = PLANNER_INPUTS
+
+    def encode(self, depth, target, target_seen):
+        return np.zeros((len(depth), 4), np.float32), np.zeros((len(depth), 4), np.float32)
+
+    def plan(self, inputs):
+        k, h = inputs["noise"].shape[:2]
+        x = 0.1 * np.arange(1, h + 1)
+        plans = np.stack([x, np.zeros(h), np.zeros(h)], axis=-1)
+        return np.zeros((k, h, 4), np.float32), np.repeat(plans[None], k, axis=0).astype(np.float32)
+
+
+@pytest.mark.parametrize("escape_s", [0.0, 2.0])
+def test_the_monitors_way_out_turns_in_place_and_the_trial_counts_it(go2, scenes, escape_s):
+    from viden.deploy.runner import PolicyRunner
+    from viden.deploy.settings import RunnerSettings
+
+    settings = RunnerSettings(monitor={"enabled": True, "escape_s": escape_s}, memory_s=6.0, timeout_ms=1e6)
+    r = run_trial(PolicyRunner(_StraightPlans(), settings), _trial(scenes.blocked(time_limit=6.0)), go2)
+    assert r.outcome == "timeout" and r.min_clearance > go2.radius  # the stop zone holds it before the crate
+    assert r.row()["escapes"] == r.escapes
+    if escape_s == 0:  # today's monitor: it stops facing the crate and stays
+        assert r.escapes == 0 and r.stops > 30 and abs(r.trajectory[-1, 2]) < 0.05
+    else:  # it turns away for up to 2 s of being blocked (20 frames), then drives on where it faces
+        assert 0 < r.escapes <= 20 and abs(r.trajectory[-1, 2]) > 0.5

@@ -57,7 +57,7 @@ def test_cells_and_summaries():
     s = _results()["models"]["viden"]["levels"]
     assert s["easy"] == {"successes": 2, "trials": 2, "rate": 1.0, "rate_low": 0.3424, "rate_high": 1.0,
                          "collisions": 0, "fence_hits": 0, "timeouts": 0, "mean_time_to_goal": 5.0,
-                         "mean_path_length": 4.0, "mean_min_clearance": None}  # fmt: skip
+                         "mean_path_length": 4.0, "mean_min_clearance": None, "escaped_trials": 0}  # fmt: skip
     assert (s["hard"]["rate_low"], s["hard"]["rate_high"]) == (0.0, 0.6576)  # 0/2
     assert (s["hard"]["successes"], s["hard"]["collisions"], s["hard"]["timeouts"], s["hard"]["rate"]) == (0, 1, 1, 0)
     assert s["hard"]["fence_hits"] == 1

@@ -24,6 +24,7 @@ buffered frames.
 from __future__ import annotations
 
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,9 +37,9 @@ from viden.demos.target import target_from_box
 from viden.deploy.backends import MEMORY_INPUTS, OBSERVATION_INPUTS, Backend, memory_input_names
 from viden.deploy.context import ContextBuffer, DetectionMemory, Frame, MemoryInputs, deploy_goal
 from viden.deploy.safety import check_inputs, check_outputs, check_stamp, clip_steps
-from viden.deploy.selection import ScanHistory, monitor, obstacle_points, select
+from viden.deploy.selection import monitor, obstacle_points, open_bearing, select, turn_in_place
 from viden.deploy.settings import RunnerSettings
-from viden.scan import depth_scan
+from viden.scan import depth_scan, without_target
 from viden.scanmemory import ScanMemory, SearchState
 
 log = logging.getLogger(__name__)
@@ -61,7 +62,10 @@ class RunnerOutput:
         chosen: the index of the executed candidate (0 with K = 1; None on a stop).
         rejected: (K,) bool, candidates refused by the clearance check (None with K = 1).
         speed: the collision monitor's speed factor (1.0 = not slowed, 0.0 = stopped by it).
-        points: (N, 2) the body-frame obstacle points that selection and the monitor used (None when unused).
+        points: (N, 2) the body-frame obstacle points that selection and the monitor used (None when unused):
+            the current scan and, with ``settings.memory_s`` > 0, the remembered ones.
+        escape: the runner was blocked and turns in place toward open space instead of stopping
+            (``settings.monitor.escape_s``); ``reason`` says why it was blocked.
     """
 
     waypoints: np.ndarray
@@ -78,6 +82,7 @@ class RunnerOutput:
     rejected: np.ndarray | None = None
     speed: float = 1.0
     points: np.ndarray | None = None
+    escape: bool = False
 
 
 class PolicyRunner:
@@ -121,7 +126,7 @@ class PolicyRunner:
         self.seed, self.clock = seed, clock
         self.buffer = ContextBuffer(settings.context_offsets(), tolerance=0.5 * settings.frame_dt)
         self.memory = DetectionMemory(settings.memory_max_age)
-        self.scans = ScanHistory(settings.selection.history)
+        self.scans = ScanMemory(settings.memory_s)  # what selection and the monitor score against
         spec = settings.memory_inputs
         self.obstacles = ScanMemory(spec.memory_s) if spec is not None and spec.raster else None
         self.search = SearchState(spec.search_distance) if spec is not None and spec.search else None
@@ -202,6 +207,7 @@ class PolicyRunner:
             if part is not None:
                 part.reset()
         self._side = 0
+        self._blocked_since: float | None = None  # the stamp at which every way on became blocked
         self.rng = np.random.default_rng(self.seed)
         self._stopping = None  # the reason of the stop in progress (logged once, not every frame)
 
@@ -337,6 +343,32 @@ class PolicyRunner:
             target=target,
         )
 
+    def _blocked(
+        self, reason: str, stamp: float, points: np.ndarray, goal: np.ndarray | None, start: float, target
+    ) -> RunnerOutput:
+        """Every way on is blocked (``reason``): the way out of a stop while ``monitor.escape_s`` lasts (a turn in
+        place toward :func:`~viden.deploy.selection.open_bearing`), then the stop."""
+        s, m = self.settings, self.settings.monitor
+        if self._blocked_since is None:
+            self._blocked_since = stamp
+        if not (m.enabled and stamp - self._blocked_since < m.escape_s):
+            if m.enabled and m.escape_s > 0:
+                reason += f" (still blocked after turning toward open space for {m.escape_s:g} s)"
+            return self._stop(reason, start, target)
+        bearing, free = open_bearing(points, s.radius + s.selection.margin, goal, m.escape_reach)
+        full = clip_steps(turn_in_place(bearing, s.horizon, s.max_ang * s.frame_dt), s.beta, None, s.holonomic)
+        log.debug("runner blocked (%s): turning %+.0f deg", reason, math.degrees(bearing))
+        return RunnerOutput(
+            waypoints=full[: s.execute],
+            full=full,
+            stop=False,
+            reason=f"escape: {reason}; turning {math.degrees(bearing):+.0f} deg toward {free:.1f} m of open space",
+            latency_ms=(time.perf_counter() - start) * 1e3,
+            target=target,
+            speed=0.0,
+            escape=True,
+        )
+
     def step(
         self,
         depth: np.ndarray,
@@ -405,7 +437,7 @@ class PolicyRunner:
             # future). Its context and memory are of no use; forgetting them lets the next frames through.
             self.buffer.reset()
             self.memory.reset()
-            for part in (self.obstacles, self.search):
+            for part in (self.scans, self.obstacles, self.search):
                 if part is not None:
                     part.reset()
             reason += "; the clock jumped back: context and memory reset"
@@ -452,19 +484,20 @@ class PolicyRunner:
         chosen, rejected, points, speed = 0, None, None, 1.0
         if k > 1 or s.monitor.enabled:
             near = tgt if seen else (mem.target if mem.valid else None)
-            points = self.scans.add(
-                obstacle_points(x[0] * s.max_depth, s.camera, s.camera_height, s.camera_pitch, s.selection, near),
-                odom,
-            )
+            scan = obstacle_points(x[0] * s.max_depth, s.camera, s.camera_height, s.camera_pitch, s.selection, near)
+            points = without_target(self.scans.add(stamp, scan, odom), near, s.selection.target_clearance)
         if k > 1:
             choice = select(
                 fulls[:, : s.execute, :2], points, goal if goal_mask < 0.5 else None, s.radius, s.selection, self._side
             )
             rejected = choice.rejected
             if choice.index is None:
-                out = self._stop(
+                out = self._blocked(
                     f"selection: all {k} candidates pass within {s.radius + s.selection.margin:.2f} m of an obstacle "
                     f"(best clearance {float(choice.clearance.max()):.2f} m)",
+                    stamp,
+                    points,
+                    goal if goal_mask < 0.5 else None,
                     start,
                     target,
                 )
@@ -475,7 +508,7 @@ class PolicyRunner:
         if s.monitor.enabled:
             full, why, speed = monitor(full, points, s.radius, s.monitor)
             if why:
-                out = self._stop(why, start, target)
+                out = self._blocked(why, stamp, points, goal if goal_mask < 0.5 else None, start, target)
                 out.candidates, out.rejected, out.speed, out.points = (fulls if k > 1 else None), rejected, 0.0, points
                 return out
         action = actions[chosen]
@@ -485,6 +518,7 @@ class PolicyRunner:
         if self._stopping is not None:
             log.info("runner resumes after stops (%s)", self._stopping)
             self._stopping = None
+        self._blocked_since = None
         return RunnerOutput(
             waypoints=full[: s.execute],
             full=full,

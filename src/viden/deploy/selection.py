@@ -5,10 +5,11 @@ samples, runs them through the planner as one batch and :func:`select` keeps one
 sample (K = 1, the default, which skips all of this). No learning is involved:
 
 - **Obstacle points.** The current depth frame becomes a robot-frame scan (``viden.scan.depth_scan``: per
-  image column the nearest point between ``min_height`` and ``max_height`` above the floor), optionally with
-  the scans of the last ``history`` frames moved into the current body frame by odometry
-  (:class:`ScanHistory`). Points within ``target_clearance`` of the target (the person's own body) are
-  dropped, or the approach itself would be refused.
+  image column the nearest point between ``min_height`` and ``max_height`` above the floor). With
+  ``runner.memory_s`` > 0 the scans of the last ``memory_s`` seconds are kept too, moved into the current body
+  frame by odometry (``viden.scanmemory.ScanMemory``, the same memory ViDEN-M's obstacle raster is made of), so
+  that a wall that has left the 90-degree view still counts. Points within ``target_clearance`` of the target
+  (the person's own body) are dropped, or the approach itself would be refused.
 - **Rejection.** A candidate whose executed path (the polyline from the robot through its executed
   waypoints) passes within ``radius + margin`` of a point is rejected.
 - **Preference.** Among the rest the one whose last executed waypoint is nearest the intermediate goal wins;
@@ -27,6 +28,12 @@ about to be executed, on the same points: a polygon ``stop`` zone around the foo
 the slow-down zone re-times the trajectory to ``slowdown_ratio`` of its speed (the same path, each waypoint
 ``ratio`` as far along it). Zones are rectangles in the body frame given by how far they reach beyond the
 footprint ahead, behind and to each side, or explicit polygons.
+
+**A way out of a stop** (``monitor.escape_s`` > 0): when every candidate is rejected or the stop zone is
+triggered, the runner first turns the robot in place toward the most open bearing of the points it holds
+(:func:`open_bearing`: the free distance along each bearing, ties to the one nearest the goal) for up to
+``escape_s`` seconds of being blocked, and only then reports the stop. A turn in place cannot bring a round
+footprint nearer anything, and the turned camera shows the policy another view.
 """
 
 from __future__ import annotations
@@ -38,7 +45,7 @@ from typing import Any
 import numpy as np
 
 from viden.errors import ConfigError
-from viden.geometry import to_body, to_world
+from viden.geometry import wrap_angle
 from viden.scan import depth_scan, path_clearance, without_target
 
 
@@ -55,7 +62,6 @@ class SelectionParams:
     Attributes:
         margin: clearance beyond the robot's radius that a candidate's executed path must keep to every point.
         min_height, max_height: the band above the floor whose depth points are obstacles.
-        history: past frames whose scans are kept, moved by odometry, besides the current one (0 = current only).
         target_clearance: points this close to the target are its body, not obstacles.
         hysteresis: metres of goal distance a candidate on the other side of the previous choice pays.
         commit_steps: when every candidate is rejected, the waypoints of the clearest one that must keep the bare
@@ -65,7 +71,6 @@ class SelectionParams:
     margin: float = 0.1
     min_height: float = 0.05
     max_height: float = 1.5
-    history: int = 0
     target_clearance: float = 0.6
     hysteresis: float = 0.3
     commit_steps: int = 0
@@ -77,7 +82,6 @@ class SelectionParams:
                 "margin": math.isfinite(self.margin) and self.margin >= 0,
                 "min_height": math.isfinite(self.min_height),
                 "max_height": math.isfinite(self.max_height) and self.max_height > self.min_height,
-                "history": isinstance(self.history, int) and 0 <= self.history <= 100,
                 "target_clearance": math.isfinite(self.target_clearance) and self.target_clearance >= 0,
                 "hysteresis": math.isfinite(self.hysteresis) and self.hysteresis >= 0,
                 "commit_steps": isinstance(self.commit_steps, int)
@@ -136,6 +140,9 @@ class MonitorParams:
         slowdown: the slow-down zone (default: 0.6 m ahead, 0.1 m to each side beyond the footprint).
         min_points: points inside a zone that trigger it (fewer are noise).
         slowdown_ratio: the speed factor inside the slow-down zone, in (0, 1].
+        escape_s: seconds of being blocked (every candidate rejected, or the stop zone triggered) during which
+            the robot turns in place toward the most open bearing before the stop is reported (0: stop at once).
+        escape_reach: metres along a bearing beyond which it counts as open (:func:`open_bearing`).
     """
 
     enabled: bool = False
@@ -143,6 +150,8 @@ class MonitorParams:
     slowdown: Zone = field(default_factory=lambda: Zone(ahead=0.6, behind=0.0, side=0.1))
     min_points: int = 3
     slowdown_ratio: float = 0.5
+    escape_s: float = 0.0
+    escape_reach: float = 2.0
 
     def __post_init__(self):
         for name in ("stop", "slowdown"):
@@ -155,6 +164,8 @@ class MonitorParams:
                 "enabled": isinstance(self.enabled, bool),
                 "min_points": isinstance(self.min_points, int) and self.min_points >= 1,
                 "slowdown_ratio": math.isfinite(self.slowdown_ratio) and 0 < self.slowdown_ratio <= 1,
+                "escape_s": math.isfinite(self.escape_s) and self.escape_s >= 0,
+                "escape_reach": math.isfinite(self.escape_reach) and self.escape_reach > 0,
             },
             self,
         )
@@ -227,34 +238,6 @@ def retime(waypoints: np.ndarray, ratio: float) -> np.ndarray:
 # ---- the obstacle points ------------------------------------------------------------------------------------------
 
 
-class ScanHistory:
-    """The last ``history + 1`` depth scans, kept in the odometry frame and returned in the current body frame.
-
-    Args:
-        history: past scans kept besides the current one.
-    """
-
-    def __init__(self, history: int = 0):
-        self.history = int(history)
-        self.reset()
-
-    def reset(self) -> None:
-        self._scans: list[np.ndarray] = []  # odometry-frame points, oldest first
-
-    def add(self, body_points: np.ndarray, odom: np.ndarray | None) -> np.ndarray:
-        """Adds the current scan (body frame) and returns every kept point in the current body frame.
-
-        Without odometry nothing is kept (a past scan cannot be moved), only the current scan is returned.
-        """
-        pts = np.asarray(body_points, np.float64).reshape(-1, 2)
-        if odom is None or self.history == 0:
-            self._scans = []
-            return pts
-        pose = np.asarray(odom, np.float64)
-        self._scans = [*self._scans, to_world(pose, pts)][-(self.history + 1) :]
-        return to_body(pose, np.concatenate(self._scans))
-
-
 def obstacle_points(
     depth_m: np.ndarray,
     camera,
@@ -279,7 +262,8 @@ class Choice:
     Attributes:
         index: the chosen candidate, or None when every one was rejected.
         rejected: (K,) bool, a candidate's executed path comes too close to a point.
-        clearance: (K,) metres from each executed path to the nearest point (inf without points).
+        clearance: (K,) metres from each executed path to the nearest point, exact up to radius + margin (beyond
+            it, the nearest of the points within that distance of the paths' bounding box; inf without any).
         side: the chosen candidate's side (+1 left, -1 right, 0 on the line) for the next call's hysteresis.
         fallback: every candidate was rejected and ``index`` is the clearest one, driven because its first
             ``commit_steps`` waypoints keep the bare radius.
@@ -290,6 +274,16 @@ class Choice:
     clearance: np.ndarray
     side: int
     fallback: bool = False
+
+
+def near_paths(paths: np.ndarray, points: np.ndarray, reach: float) -> np.ndarray:
+    """The (M, 2) points within ``reach`` of the bounding box of the (K, n, 2) paths and the origin: the only ones
+    that can come within ``reach`` of a path, so that clearance checks against remembered points (thousands, most of
+    them behind the robot) cost what the points near the way ahead cost."""
+    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    flat = np.concatenate([np.asarray(paths, np.float64).reshape(-1, 2), np.zeros((1, 2))])
+    low, high = flat.min(axis=0) - reach, flat.max(axis=0) + reach
+    return pts[((pts >= low) & (pts <= high)).all(axis=1)]
 
 
 def sides(paths: np.ndarray, goal: np.ndarray | None) -> np.ndarray:
@@ -324,7 +318,7 @@ def select(
         ``commit_steps`` waypoints come within ``radius`` of a point.
     """
     paths = np.asarray(paths, np.float64)
-    clearance = path_clearance(paths, points)
+    clearance = path_clearance(paths, near_paths(paths, points, radius + params.margin))
     rejected = clearance < radius + params.margin
     ends = paths[:, -1]
     aim = np.asarray(goal, np.float64)[:2] if goal is not None else ends.mean(axis=0)
@@ -356,3 +350,46 @@ def monitor(
     if params.slowdown.count(points, radius) >= params.min_points:
         return retime(waypoints, params.slowdown_ratio), None, params.slowdown_ratio
     return waypoints, None, 1.0
+
+
+# ---- the way out of a stop ----------------------------------------------------------------------------------------
+
+
+def open_bearing(
+    points: np.ndarray, clearance: float, goal: np.ndarray | None, reach: float = 2.0, bins: int = 36
+) -> tuple[float, float]:
+    """The most open bearing around the robot: where a body of half-width ``clearance`` travels furthest.
+
+    For each of ``bins`` bearings (every 10 degrees by default, from straight behind) the free distance is how
+    far along it the nearest point within ``clearance`` of the ray lies (``reach`` when none is nearer). The
+    largest free distance wins; among equals, the bearing nearest the goal's (straight ahead without a goal).
+
+    Args:
+        points: (N, 2) body-frame obstacle points (the current scan and the remembered ones).
+        clearance: the footprint radius plus the margin (m).
+        goal: (2,) body-frame goal, or None.
+        reach: free distance beyond which a bearing counts as fully open (m).
+        bins: bearings tried.
+
+    Returns:
+        (bearing in rad in [-pi, pi), its free distance in m).
+    """
+    theta = -math.pi + 2 * math.pi * np.arange(bins) / bins
+    u = np.stack([np.cos(theta), np.sin(theta)])  # (2, B)
+    pts = np.asarray(points, np.float64).reshape(-1, 2)
+    along, lateral = pts @ u, np.abs(pts[:, :1] * u[1] - pts[:, 1:] * u[0])  # (N, B) each
+    blocking = (along > 0) & (lateral < clearance)
+    free = np.minimum(np.where(blocking, along, np.inf).min(axis=0, initial=np.inf), reach)
+    aim = 0.0 if goal is None or not np.hypot(*goal[:2]) > 1e-6 else math.atan2(goal[1], goal[0])
+    off = np.abs(wrap_angle(theta - aim))
+    best = np.flatnonzero(free >= free.max() - 1e-9)
+    j = int(best[np.argmin(off[best])])
+    return float(theta[j]), float(free[j])
+
+
+def turn_in_place(bearing: float, n: int, max_turn: float) -> np.ndarray:
+    """(n, 3) float32 waypoints that stay at the origin and turn toward ``bearing`` by at most ``max_turn`` rad a
+    step (then hold it)."""
+    k = np.arange(1, n + 1)
+    yaw = np.sign(bearing) * np.minimum(k * max_turn, abs(bearing))
+    return np.stack([np.zeros(n), np.zeros(n), yaw], axis=-1).astype(np.float32)

@@ -83,6 +83,8 @@ class RunnerSettings:
         candidates: K plans sampled per frame as one batch (1 = the paper: one sample, no selection).
         selection: how one of K > 1 candidates is chosen (``viden.deploy.selection.SelectionParams``).
         monitor: the collision monitor (``viden.deploy.selection.MonitorParams``; off by default).
+        memory_s: seconds of depth scan points that selection and the monitor remember, moved by odometry
+            (``viden.scanmemory.ScanMemory``); 0 = the current frame's only.
         memory_inputs: ViDEN-M's memory inputs (``viden.scanmemory.MemorySpec``: the obstacle raster's
             ``memory_s`` and grid, the search distance), the policy's own; None = the paper's inputs.
     """
@@ -112,10 +114,12 @@ class RunnerSettings:
     candidates: int = 1
     selection: SelectionParams = field(default_factory=SelectionParams)
     monitor: MonitorParams = field(default_factory=MonitorParams)
+    memory_s: float = 0.0
     memory_inputs: MemorySpec | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "image_size", tuple(int(v) for v in self.image_size))
+        object.__setattr__(self, "selection", _without_history(self.selection))
         if isinstance(self.camera, dict):
             object.__setattr__(self, "camera", Intrinsics.from_dict(self.camera))
         object.__setattr__(self, "selection", params_from_dict(SelectionParams, self.selection, "runner.selection"))
@@ -139,6 +143,10 @@ class RunnerSettings:
             "camera_height": math.isfinite(self.camera_height) and self.camera_height > 0,
             "camera_pitch": math.isfinite(self.camera_pitch),
             "candidates": isinstance(self.candidates, int) and 1 <= self.candidates <= 256,
+            "memory_s": isinstance(self.memory_s, (int, float))
+            and not isinstance(self.memory_s, bool)
+            and math.isfinite(self.memory_s)
+            and 0 <= self.memory_s <= 60,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -183,6 +191,21 @@ class RunnerSettings:
 
 
 _MISSING = object()
+
+
+def _without_history(selection: Any) -> Any:
+    """A ``selection`` mapping without the former ``history`` (past frames' scans), which ``memory_s`` (seconds)
+    replaced: 0, what every earlier artifact records unless it was changed, is dropped; another value is refused
+    with the field to use instead."""
+    if not isinstance(selection, Mapping) or "history" not in selection:
+        return selection
+    rest = {k: v for k, v in selection.items() if k != "history"}
+    if selection["history"]:
+        raise ConfigError(
+            f"runner.selection.history={selection['history']!r}: past scans are now kept by seconds, not frames; "
+            "set runner.memory_s instead (history / rate_hz seconds) and drop selection.history"
+        )
+    return rest
 
 
 def _get(cfg: dict, key: str, default: Any, none_ok: bool = False) -> Any:
@@ -264,11 +287,18 @@ def runner_overrides(options: Any, keep_defaults: bool = True) -> dict[str, Any]
 
 
 def runner_label(options: dict[str, Any]) -> str:
-    """A row suffix naming the runner options beyond the paper: "", " + selection (K=8)", " + monitor" ..."""
+    """A row suffix naming the runner options beyond the paper: "", " + selection (K=8)", " + monitor",
+    " + selection (K=8) + monitor (memory 6 s, escape 3 s)" ..."""
     parts = []
-    if int(options.get("candidates", 1) or 1) > 1:
+    k = int(options.get("candidates", 1) or 1)
+    if k > 1:
         steps = int((options.get("selection") or {}).get("commit_steps", 0) or 0)
-        parts.append(f"selection (K={int(options['candidates'])}" + (f", fallback {steps})" if steps else ")"))
-    if (options.get("monitor") or {}).get("enabled"):
-        parts.append("monitor")
+        parts.append(f"selection (K={k}" + (f", fallback {steps})" if steps else ")"))
+    monitor = options.get("monitor") or {}
+    memory, escape = float(options.get("memory_s", 0) or 0), float(monitor.get("escape_s", 0) or 0)
+    if monitor.get("enabled"):
+        extras = ([f"memory {memory:g} s"] if memory else []) + ([f"escape {escape:g} s"] if escape else [])
+        parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
+    elif memory and k > 1:
+        parts[-1] = parts[-1][:-1] + f", memory {memory:g} s)"
     return "".join(f" + {p}" for p in parts)

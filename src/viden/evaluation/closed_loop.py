@@ -52,7 +52,8 @@ class TrialResult:
         time: seconds simulated; time_to_goal: the same on success, else None.
         path_length: metres driven. min_clearance: closest approach to an obstacle (m, centre to surface).
         final_distance: robot centre to the human's centre at the end (m).
-        frames: camera frames run. stops: frames on which the runner stopped.
+        frames: camera frames run. stops: frames on which the runner stopped. escapes: frames on which it was
+            blocked and turned in place toward open space instead (``runner.monitor.escape_s``).
         trajectory: (frames + 1, 3) world poses.
         gif: file name of the rollout video, MP4 or GIF (in the ``gifs`` folder), or None.
         trace: what the rerun viewer shows of the trial, when it was asked for; else None.
@@ -73,6 +74,7 @@ class TrialResult:
     frames: int
     stops: int
     trajectory: np.ndarray
+    escapes: int = 0
     gif: str | None = None
     trace: TrialTrace | None = None
 
@@ -123,7 +125,7 @@ def run_trial(
     k = int(getattr(s, "candidates", 1))
     shape = (s.horizon, 4) if k == 1 else (k, s.horizon, 4)  # one start noise per candidate plan
     held = noise_rng.standard_normal(shape).astype(np.float32) if noise == "episode" else None
-    n, stops, done = 0, 0, False
+    n, stops, escapes, done = 0, 0, 0, False
     while not done:
         box = obs["box"] if obs["detected"] else None
         out = policy.step(
@@ -138,6 +140,7 @@ def run_trial(
         if trace is not None:
             trace.add(info["time"], obs["depth"], box, out)
         stops += int(out.stop)
+        escapes += int(getattr(out, "escape", False))
         action = np.zeros((s.execute, 3)) if out.stop else np.asarray(out.waypoints, np.float64)
         obs, _, terminated, truncated, info = env.step(action)
         n += 1
@@ -163,6 +166,7 @@ def run_trial(
         final_distance=float(info["distance_to_target"]),
         frames=n,
         stops=stops,
+        escapes=escapes,
         trajectory=np.array(env.trajectory),
         gif=video,
         trace=None if trace is None else trace.finish(),

@@ -13,7 +13,9 @@
                             "levels": {level: {"successes", "trials", "rate", "rate_low", "rate_high"
                                                (the rate's 95 % Wilson score interval), "collisions",
                                                "fence_hits" (collisions with the arena's fence), "timeouts",
-                                               "mean_time_to_goal", "mean_path_length", "mean_min_clearance"}},
+                                               "mean_time_to_goal", "mean_path_length", "mean_min_clearance",
+                                               "escaped_trials" (trials in which the runner turned out of a
+                                               block: ``runner.monitor.escape_s``)}},
                             "offline": {...} (offline suites)}},
      "trials": [per-trial rows, see TrialResult.row], "wall_s": float, "trials_per_s": float,
      "workers": int, "backend": "eager" | "onnx" | "openvino" (asked for; baselines run eagerly under "onnx" and
@@ -84,6 +86,7 @@ def level_summary(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "mean_time_to_goal": mean("time_to_goal", ok),
         "mean_path_length": mean("path_length", rows),
         "mean_min_clearance": mean("min_clearance", rows),
+        "escaped_trials": sum(r.get("escapes", 0) > 0 for r in rows),
     }
 
 

@@ -58,6 +58,7 @@ LEVEL_FIELDS = (
     "mean_time_to_goal",
     "mean_path_length",
     "mean_min_clearance",
+    "escaped_trials",
 )
 VIEWS = ("table", "failures", "sources")
 ROW_NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
