@@ -190,3 +190,38 @@ def test_replay_of_a_real_bag_without_depth_says_what_it_has(realdata, artifact,
     topics = TopicMap(depth="/camera/depth", odom="/husky_velocity_controller/odom")
     with pytest.raises(ValueError, match=r"depth topic '/camera/depth' not in the bag; its topics: .*/imu/data"):
         replay_bag(runner, bag, topics, tmp_path)
+
+
+@pytest.mark.parametrize("with_odometry", [True, False])
+def test_replay_feeds_the_bags_odometry_into_viden_ms_obstacle_memory(bag, tmp_path, with_odometry):
+    """The bag's wall is 6.0 - 0.2 k m ahead at depth frame k (k = 0, 2, ..., 22) while the odometry has moved
+    0.04 k m: at the last frame (x = 0.88 m) the wall of frame k lies 7.12 - 0.16 k - 2.0 m ahead, and the raster
+    (rows of 0.25 m from 2 m behind, 4 m ahead) holds one row per frame within reach. Without odometry only
+    the current frame's wall is there."""
+    import torch
+
+    from viden.camera import Intrinsics
+    from viden.data.normalize import Normalizer
+    from viden.deploy.settings import RunnerSettings
+    from viden.models.viden import ViDEN, VidenConfig
+    from viden.scanmemory import MemorySpec, RasterGrid
+
+    spec = MemorySpec(memory_s=2.0, grid=RasterGrid(ahead=4.0, behind=2.0, side=3.0, cell=0.25))
+    torch.manual_seed(0)
+    config = VidenConfig(context=2, image_size=(32, 32), token_dim=32, cnn_channels=(8, 16, 16, 32), target_dim=16,
+                         n_layers=2, n_heads=2, unet_channels=(16, 32), step_embed_dim=16, memory_inputs=spec,
+                         raster_channels=(8, 8, 16, 16))  # fmt: skip
+    policy = ViDEN(config, Normalizer(torch.tensor([0.0, 0.0]), torch.tensor([0.1, 0.1]), 0.1)).eval()
+    settings = RunnerSettings(context=2, image_size=(32, 32), camera=Intrinsics.zed_mini(32, 32), camera_height=0.4,
+                              memory_inputs=spec, timeout_ms=1e9)  # fmt: skip
+    runner = PolicyRunner.from_policy(policy, settings, warmup=False)
+    rasters: list[np.ndarray] = []
+    plan = runner.backend.plan
+    runner.backend.plan = lambda inputs: (rasters.append(inputs["scan_raster"][0, 0]), plan(inputs))[1]
+    topics = TOPICS if with_odometry else TopicMap(depth="/depth", target="/target")
+    stats = replay_bag(runner, bag, topics, tmp_path, camera_height=0.4, video=None)
+    assert stats["frames"] == N_FRAMES == len(rasters) and stats["stops"] == 0
+    rows = set(np.flatnonzero(rasters[-1].any(axis=1)).tolist())
+    ahead = [7.12 - 0.16 * k for k in range(0, 2 * N_FRAMES, 2)]  # + 2 m behind: metres from the raster's edge
+    expected = {int(x // 0.25) for x in ahead if x < 6.0} if with_odometry else {int(3.6 // 0.25)}
+    assert rows == expected
