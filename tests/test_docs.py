@@ -180,6 +180,7 @@ def test_a_summary_edited_by_hand_leaves_the_pages_stale(tmp_path):
     for page, text in collect(results, pages).items():
         page.write_text(text)
     assert collect(results, pages) == {}
+
     # the first summary with a success to take back (a row such as goal_only's indoor one has none)
     def has_success(p) -> bool:
         return any(v["successes"] for v in json.loads(p.read_text())["levels"].values())
