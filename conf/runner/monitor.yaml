@@ -1,6 +1,7 @@
 # Candidate selection (K = 8) and the collision monitor's stop and slow-down zones, scored against the depth
-# points of the last 6 s (the operator's obstacle memory), with a way out of a stop: up to 3 s of turning in
-# place toward open space before the stop is reported.
+# points of the last 6 s (the operator's obstacle memory). The way out of a stop (monitor.escape_s, turning in
+# place toward open space) stays off: measured on suite=stress it added collisions on the narrow level
+# (docs/findings/safety-memory.md).
 defaults:
   - default
   - _self_
@@ -9,4 +10,3 @@ candidates: 8
 memory_s: 6.0
 monitor:
   enabled: true
-  escape_s: 3.0

@@ -305,6 +305,19 @@ def test_an_odometry_jump_clears_the_memory():
     assert len(out.points) == 0
 
 
+def test_with_a_memory_points_where_the_person_was_last_seen_are_obstacles():
+    """The person seen 1.2 m ahead beside a wall 1 m ahead: the wall is dropped as the person's body. Next frame the
+    person is gone (walked behind it): the paper's runner drops the wall by the remembered target still, the runner
+    with a memory keeps it and refuses the straight candidate."""
+    wall = wall_image(1.0, 0.3, Intrinsics.zed_mini(32, 32))
+    for memory_s, blocked in ((0.0, False), (6.0, True)):
+        r = runner(3, memory_s=memory_s)
+        seen = r.step(wall, 0.0, target=np.array([1.2, 0.0]), odom=np.zeros(3))
+        assert len(seen.points) == 0 and not seen.rejected.any()  # the person's body
+        gone = r.step(wall, 0.1, odom=np.zeros(3))
+        assert bool(gone.rejected[0]) is blocked and (len(gone.points) > 0) is blocked
+
+
 def test_a_blocked_runner_turns_toward_open_space_for_escape_s_then_stops():
     r = runner(1, monitor_on=True, plans=straight(32)[None], escape_s=0.25)
     close = wall_image(0.45, 3.0, r.settings.camera)  # across the whole view, in the stop zone

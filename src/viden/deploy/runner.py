@@ -483,7 +483,10 @@ class PolicyRunner:
         fulls = np.stack([clip_steps(p, s.beta, s.max_ang * s.frame_dt, s.holonomic) for p in plans])
         chosen, rejected, points, speed = 0, None, None, 1.0
         if k > 1 or s.monitor.enabled:
-            near = tgt if seen else (mem.target if mem.valid else None)
+            # The person's body is not an obstacle where the person is seen now. Where the person was seen last is
+            # no place to drop points from when a memory keeps them: a person who walked behind a wall leaves its
+            # end there, not a body (the paper's runner, without memory, drops them there too).
+            near = tgt if seen else (mem.target if mem.valid and s.memory_s == 0 else None)
             scan = obstacle_points(x[0] * s.max_depth, s.camera, s.camera_height, s.camera_pitch, s.selection, near)
             points = without_target(self.scans.add(stamp, scan, odom), near, s.selection.target_clearance)
         if k > 1:

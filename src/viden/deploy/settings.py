@@ -84,7 +84,8 @@ class RunnerSettings:
         selection: how one of K > 1 candidates is chosen (``viden.deploy.selection.SelectionParams``).
         monitor: the collision monitor (``viden.deploy.selection.MonitorParams``; off by default).
         memory_s: seconds of depth scan points that selection and the monitor remember, moved by odometry
-            (``viden.scanmemory.ScanMemory``); 0 = the current frame's only.
+            (``viden.scanmemory.ScanMemory``); 0 = the current frame's only. With a memory, points near the last
+            seen (not the current) target are kept: the person has moved on from there.
         memory_inputs: ViDEN-M's memory inputs (``viden.scanmemory.MemorySpec``: the obstacle raster's
             ``memory_s`` and grid, the search distance), the policy's own; None = the paper's inputs.
     """
