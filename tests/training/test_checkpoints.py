@@ -81,6 +81,43 @@ def test_finetune_starts_from_ema_weights_and_normalizer(tiny_demo_file, tmp_pat
     _, objects = train(compose_train(tmp_path / "b", tiny_overrides(tiny_demo_file, "viden", *more)))
     for (k, a), b in zip(objects["policy"].state_dict().items(), pretrained.state_dict().values()):
         torch.testing.assert_close(a, b, msg=k)  # lr = 0: still the pretrained EMA weights and normaliser
+    _, config = load_policy(objects["last_ckpt"])
+    parent = load_policy(source)[1]
+    from viden.deploy.artifact import sha256
+
+    assert config["finetuned_from"] == {  # what it was fine-tuned from, and that one's demos
+        "checkpoint": str(tmp_path / "src.ckpt"), "sha256": sha256(tmp_path / "src.ckpt"),
+        "trained_on": parent["trained_on"],
+    }  # fmt: skip
+    assert config["trained_on"]["demo_files"][0]["name"] == "tiny.h5"  # and on what
+
+
+@pytest.mark.parametrize(
+    "change, needle",
+    [
+        ({"rate_hz": 15.0}, r"at 10 Hz \(tiny\.h5\), data\.path's demos are at 15 Hz \(other\.h5\)"),
+        ({"fov": 60.0}, r"camera of 90\.0 x .* degrees \(tiny\.h5\), data\.path's demos on one of 60\.0 x"),
+    ],
+)
+def test_a_finetune_on_demos_of_another_rate_or_camera_is_refused_before_training(
+    tiny_demo_file, tmp_path, compose_train, tiny_overrides, change, needle
+):
+    from tests.conftest import make_tiny_demos
+    from viden.camera import Intrinsics
+    from viden.demofile.file import write_demos
+    from viden.errors import ConfigError
+
+    train(compose_train(tmp_path / "a", tiny_overrides(tiny_demo_file, "viden", "logger=none", "trainer.max_steps=1")))
+    source = tmp_path / "a" / "run" / "checkpoints" / "last.ckpt"
+    camera, demos = make_tiny_demos()
+    if "fov" in change:
+        camera = Intrinsics.from_fov(camera.width, camera.height, hfov_deg=change["fov"], vfov_deg=change["fov"])
+    other = tmp_path / "other.h5"
+    write_demos(other, demos, camera=camera, rate_hz=change.get("rate_hz", 10.0), source="fixture")
+    more = ["logger=none", "trainer.max_steps=1", f"+finetune.checkpoint={source}"]
+    with pytest.raises(ConfigError, match=needle):
+        train(compose_train(tmp_path / "b", tiny_overrides(other, "viden", *more)))
+    assert not list((tmp_path / "b").rglob("*.ckpt"))  # nothing trained, nothing written
 
 
 def test_a_failed_resume_leaves_the_good_checkpoint_byte_identical(

@@ -31,7 +31,7 @@ from torch import Tensor, nn
 from viden import keys
 from viden.models.io import checkpoint_meta
 from viden.training.metrics import trajectory_errors
-from viden.training.record import training_record
+from viden.training.record import check_finetune_data, training_record
 
 log = logging.getLogger(__name__)
 
@@ -103,6 +103,8 @@ class PolicyModule(L.LightningModule):
             context = window.context if window is not None else data.get("context", 0)
             spacing = window.spacing if window is not None else data.get("spacing", 1)
             self.run_config["trained_on"] = training_record(dm.paths, context, spacing)
+            if self.run_config.get("finetuned_from"):  # before any step: the new demos fit the starting checkpoint
+                check_finetune_data(self.run_config["finetuned_from"], self.run_config["trained_on"])
 
     # ---- training ----
 

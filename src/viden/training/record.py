@@ -11,11 +11,16 @@ base and camera of its demonstrations and which files and code made it::
      "camera": {fx, fy, cx, cy, width, height, max_depth} | None (of every file; None when they differ),
      "context": int (C, past frames besides the current one), "spacing": int (frames between context frames),
      "version": str (viden's), "git_commit": str | None (of the source tree, when it is a git checkout)}
+
+A fine-tuned run also records ``config["finetuned_from"]``: ``{"checkpoint": str, "sha256": str, "trained_on":
+<the starting checkpoint's record or None>}``, and :func:`check_finetune_data` refuses new demos whose frame rate or
+camera field of view differ from what the starting checkpoint was trained on, before any step is trained.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import subprocess
 from collections.abc import Sequence
 from pathlib import Path
@@ -24,6 +29,7 @@ from typing import Any
 import viden
 from viden.demofile.file import DemoFile
 from viden.deploy.artifact import sha256
+from viden.errors import ConfigError
 
 log = logging.getLogger(__name__)
 
@@ -73,3 +79,45 @@ def training_record(paths: Sequence[str | Path], context: int, spacing: int) -> 
         "version": viden.__version__,
         "git_commit": git_commit(),
     }
+
+
+def _fov_deg(camera: dict[str, Any]) -> tuple[float, float]:
+    """(horizontal, vertical) field of view in degrees of an ``Intrinsics.to_dict()``."""
+    return tuple(math.degrees(2 * math.atan(camera[n] / (2 * camera[f]))) for n, f in (("width", "fx"), ("height", "fy")))
+
+
+def finetune_record(checkpoint: str | Path, parent_config: dict[str, Any]) -> dict[str, Any]:
+    """``config["finetuned_from"]`` of a run that starts from ``checkpoint`` (whose run config is ``parent_config``)."""
+    return {"checkpoint": str(checkpoint), "sha256": sha256(checkpoint), "trained_on": parent_config.get("trained_on")}
+
+
+def check_finetune_data(finetuned_from: dict[str, Any], trained_on: dict[str, Any], fov_tol_deg: float = 1.0) -> None:
+    """Raises :class:`ConfigError` when the new demos (``trained_on``, this run's record) were recorded at another
+    frame rate, or with a camera of another field of view, than the demos of the checkpoint fine-tuning starts from
+    (``finetuned_from["trained_on"]``): its waypoints are one per frame of that rate, and its depth CNN learned that
+    camera's geometry. A starting checkpoint without a record (written before records existed) is not checked."""
+    parent, ckpt = finetuned_from.get("trained_on"), finetuned_from.get("checkpoint")
+    if not parent:
+        log.warning("finetune.checkpoint=%s records no demo files: the new demos' rate and camera are not checked", ckpt)
+        return
+
+    def files(record):
+        return ", ".join(f["name"] for f in record.get("demo_files", [])) or "?"
+
+    rate, new_rate = parent.get("rate_hz"), trained_on.get("rate_hz")
+    if rate is not None and new_rate is not None and not math.isclose(rate, new_rate, rel_tol=1e-6):
+        raise ConfigError(
+            f"finetune: finetune.checkpoint={ckpt} was trained on demos at {rate:g} Hz ({files(parent)}), data.path's "
+            f"demos are at {new_rate:g} Hz ({files(trained_on)}): its waypoints are one per frame, so fine-tuning needs "
+            "demos at the same rate (resample them: viden import-folder --rate, or record at that rate)"
+        )
+    cam, new_cam = parent.get("camera"), trained_on.get("camera")
+    if cam and new_cam:
+        fov, new_fov = _fov_deg(cam), _fov_deg(new_cam)
+        if max(abs(a - b) for a, b in zip(fov, new_fov)) > fov_tol_deg:
+            raise ConfigError(
+                f"finetune: finetune.checkpoint={ckpt} was trained on a camera of {fov[0]:.1f} x {fov[1]:.1f} degrees "
+                f"({files(parent)}), data.path's demos on one of {new_fov[0]:.1f} x {new_fov[1]:.1f} degrees "
+                f"({files(trained_on)}): its depth network learned the first camera's geometry; fine-tune on demos "
+                "from the same camera (or one of the same field of view)"
+            )

@@ -39,6 +39,7 @@ from viden.runfolder import code_version, config_key, removes_empty_run_on_failu
 from viden.training.callbacks import last_checkpoints, refuse_rollback
 from viden.training.config_types import check_types
 from viden.training.distributed import is_rank_zero, refuse_relaunch_in_sweep, trainer_overrides
+from viden.training.record import finetune_record
 
 log = logging.getLogger(__name__)
 
@@ -210,8 +211,9 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
     log.info("policy: %s, %.2f M parameters", type(policy).__name__, n_params / 1e6)
     init_ckpt = OmegaConf.select(cfg, "finetune.checkpoint")
     if init_ckpt:
-        pretrained, _ = load_policy(init_ckpt, ema=True)
+        pretrained, parent = load_policy(init_ckpt, ema=True)
         policy.load_state_dict(pretrained.state_dict())  # weights and normaliser
+        config["finetuned_from"] = finetune_record(init_ckpt, parent)  # checked against the new demos in setup
         log.info("fine-tuning from %s (its normaliser is kept)", init_ckpt)
     module_factory = instantiate(cfg.module, _convert_="all")
     extra = {"adopt_normalizer": False} if init_ckpt else {}
