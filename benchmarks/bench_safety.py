@@ -21,7 +21,6 @@ from __future__ import annotations
 import tempfile
 import time
 
-import numpy as np
 import torch
 
 from viden.data.normalize import Normalizer

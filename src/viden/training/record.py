@@ -83,7 +83,8 @@ def training_record(paths: Sequence[str | Path], context: int, spacing: int) -> 
 
 def _fov_deg(camera: dict[str, Any]) -> tuple[float, float]:
     """(horizontal, vertical) field of view in degrees of an ``Intrinsics.to_dict()``."""
-    return tuple(math.degrees(2 * math.atan(camera[n] / (2 * camera[f]))) for n, f in (("width", "fx"), ("height", "fy")))
+    pairs = (("width", "fx"), ("height", "fy"))
+    return tuple(math.degrees(2 * math.atan(camera[n] / (2 * camera[f]))) for n, f in pairs)
 
 
 def finetune_record(checkpoint: str | Path, parent_config: dict[str, Any]) -> dict[str, Any]:
@@ -98,7 +99,7 @@ def check_finetune_data(finetuned_from: dict[str, Any], trained_on: dict[str, An
     camera's geometry. A starting checkpoint without a record (written before records existed) is not checked."""
     parent, ckpt = finetuned_from.get("trained_on"), finetuned_from.get("checkpoint")
     if not parent:
-        log.warning("finetune.checkpoint=%s records no demo files: the new demos' rate and camera are not checked", ckpt)
+        log.warning("finetune.checkpoint=%s records no demo files: the new demos' rate, camera are not checked", ckpt)
         return
 
     def files(record):
@@ -108,8 +109,8 @@ def check_finetune_data(finetuned_from: dict[str, Any], trained_on: dict[str, An
     if rate is not None and new_rate is not None and not math.isclose(rate, new_rate, rel_tol=1e-6):
         raise ConfigError(
             f"finetune: finetune.checkpoint={ckpt} was trained on demos at {rate:g} Hz ({files(parent)}), data.path's "
-            f"demos are at {new_rate:g} Hz ({files(trained_on)}): its waypoints are one per frame, so fine-tuning needs "
-            "demos at the same rate (resample them: viden import-folder --rate, or record at that rate)"
+            f"demos are at {new_rate:g} Hz ({files(trained_on)}): its waypoints are one per frame, so fine-tuning "
+            "needs demos at the same rate (re-import them at it: viden import-bag --rate, or record at it)"
         )
     cam, new_cam = parent.get("camera"), trained_on.get("camera")
     if cam and new_cam:
