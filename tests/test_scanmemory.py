@@ -56,3 +56,21 @@ def test_the_raster_puts_each_point_in_its_cell():
     assert r[8, 15] == r[31, 31] == r[0, 0] == 1.0  # x = 0.1: row (0.1 + 2) // 0.25; y = 0.1: col (4 - 0.1) // 0.25
     with pytest.raises(ValueError, match="cell"):
         RasterGrid(cell=float("inf"))
+
+
+def test_a_held_scan_outlives_memory_s_until_the_robot_has_moved_hold_m():
+    from viden.scanmemory import ScanMemory
+
+    wall = np.array([[1.0, 0.0]])
+    for hold_m, kept in ((0.0, False), (0.5, True)):
+        m = ScanMemory(1.0, hold_m=hold_m)
+        m.add(0.0, wall, np.zeros(3))
+        for i in range(1, 31):  # 3 s turning on the spot, 0.1 rad a frame: no travel
+            pts = m.add(0.1 * i, np.zeros((0, 2)), np.array([0.0, 0.0, 0.1 * i]))
+        assert (len(pts) == 1) is kept
+    m = ScanMemory(1.0, hold_m=0.5)
+    m.add(0.0, wall, np.zeros(3))
+    for i in range(1, 21):  # then 0.6 m on in 2 s: older than 1 s and moved more than 0.5 m since
+        pts = m.add(0.1 * i, np.zeros((0, 2)), np.array([0.03 * i, 0.0, 0.0]))
+    assert len(pts) == 0
+    assert len(ScanMemory(0.0, hold_m=0.5).add(0.0, wall, np.zeros(3))) == 1  # no memory: the current frame only

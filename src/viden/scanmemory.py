@@ -33,18 +33,26 @@ class ScanMemory:
     Args:
         memory_s: how long points are kept (s); 0 keeps the current frame's only.
         jump_m, jump_rad: an odometry step beyond either clears the memory (see :data:`JUMP_M`).
+        hold_m: with ``memory_s`` > 0, a scan older than ``memory_s`` is still kept while the robot has travelled
+            at most this far (m, summed over the odometry steps) since it was taken: odometry drifts with travel,
+            not with time, and a robot that turns on the spot must not forget the obstacle it turned from
+            (0: time alone decides, as for the operator's controller and ViDEN-M's raster).
     """
 
-    def __init__(self, memory_s: float, jump_m: float = JUMP_M, jump_rad: float = JUMP_RAD):
+    def __init__(self, memory_s: float, jump_m: float = JUMP_M, jump_rad: float = JUMP_RAD, hold_m: float = 0.0):
         if not math.isfinite(memory_s) or memory_s < 0:
             raise ValueError(f"ScanMemory.memory_s must be a finite number of seconds >= 0, got {memory_s!r}")
+        if not math.isfinite(hold_m) or hold_m < 0:
+            raise ValueError(f"ScanMemory.hold_m must be a finite number of metres >= 0, got {hold_m!r}")
         self.memory_s, self.jump_m, self.jump_rad = float(memory_s), float(jump_m), float(jump_rad)
+        self.hold_m = float(hold_m) if memory_s > 0 else 0.0
         self.reset()
 
     def reset(self) -> None:
         """Forgets every point."""
-        self._scans: list[tuple[float, np.ndarray]] = []  # (stamp, (N, 2) odometry-frame points), oldest first
+        self._scans: list[tuple[float, float, np.ndarray]] = []  # (stamp, travel, (N, 2) odometry-frame points)
         self._pose: np.ndarray | None = None
+        self._travel = 0.0  # metres travelled since the memory was last cleared
 
     def add(self, stamp: float, points: np.ndarray, pose: np.ndarray | None) -> np.ndarray:
         """Adds a frame's scan and returns every kept point in the current body frame.
@@ -64,11 +72,18 @@ class ScanMemory:
         pose = np.asarray(pose, dtype=np.float64)
         if self._pose is not None and _jumped(self._pose, pose, self.jump_m, self.jump_rad):
             self.reset()
+        if self._pose is not None:
+            self._travel += math.hypot(pose[0] - self._pose[0], pose[1] - self._pose[1])
         self._pose = pose
-        self._scans.append((float(stamp), to_world(pose, pts)))
-        self._scans = [(t, q) for t, q in self._scans if 0 <= stamp - t <= self.memory_s]  # none from the future
-        kept = np.concatenate([q for _, q in self._scans])
+        self._scans.append((float(stamp), self._travel, to_world(pose, pts)))
+        self._scans = [(t, d, q) for t, d, q in self._scans if self._keeps(stamp - t, self._travel - d)]
+        kept = np.concatenate([q for _, _, q in self._scans])
         return to_body(pose, kept) if len(kept) else np.zeros((0, 2))
+
+    def _keeps(self, age: float, travelled: float) -> bool:
+        """Whether a scan ``age`` seconds old, taken ``travelled`` metres ago, is kept (none from the future: a clock
+        that jumped back)."""
+        return age >= 0 and (age <= self.memory_s or (self.hold_m > 0 and travelled <= self.hold_m))
 
 
 def _jumped(a: np.ndarray, b: np.ndarray, jump_m: float, jump_rad: float) -> bool:

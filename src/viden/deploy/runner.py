@@ -126,7 +126,7 @@ class PolicyRunner:
         self.seed, self.clock = seed, clock
         self.buffer = ContextBuffer(settings.context_offsets(), tolerance=0.5 * settings.frame_dt)
         self.memory = DetectionMemory(settings.memory_max_age)
-        self.scans = ScanMemory(settings.memory_s)  # what selection and the monitor score against
+        self.scans = ScanMemory(settings.memory_s, hold_m=settings.memory_hold_m)  # selection's and the monitor's
         spec = settings.memory_inputs
         self.obstacles = ScanMemory(spec.memory_s) if spec is not None and spec.raster else None
         self.search = SearchState(spec.search_distance) if spec is not None and spec.search else None

@@ -86,6 +86,8 @@ class RunnerSettings:
         memory_s: seconds of depth scan points that selection and the monitor remember, moved by odometry
             (``viden.scanmemory.ScanMemory``); 0 = the current frame's only. With a memory, points near the last
             seen (not the current) target are kept: the person has moved on from there.
+        memory_hold_m: with ``memory_s`` > 0, older points are still kept until the robot has travelled this far
+            since they were seen (``ScanMemory.hold_m``; 0 = time alone decides).
         memory_inputs: ViDEN-M's memory inputs (``viden.scanmemory.MemorySpec``: the obstacle raster's
             ``memory_s`` and grid, the search distance), the policy's own; None = the paper's inputs.
     """
@@ -116,6 +118,7 @@ class RunnerSettings:
     selection: SelectionParams = field(default_factory=SelectionParams)
     monitor: MonitorParams = field(default_factory=MonitorParams)
     memory_s: float = 0.0
+    memory_hold_m: float = 0.0
     memory_inputs: MemorySpec | None = None
 
     def __post_init__(self):
@@ -148,6 +151,9 @@ class RunnerSettings:
             and not isinstance(self.memory_s, bool)
             and math.isfinite(self.memory_s)
             and 0 <= self.memory_s <= 60,
+            "memory_hold_m": isinstance(self.memory_hold_m, (int, float))
+            and math.isfinite(self.memory_hold_m)
+            and self.memory_hold_m >= 0,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
