@@ -438,3 +438,5 @@ def test_row_labels_name_the_runner_options():
         == " + selection (K=8) + monitor (memory 6 s, escape 3 s)"
     )
     assert runner_label({"candidates": 8, "memory_s": 3.0}) == " + selection (K=8, memory 3 s)"
+    options = {"candidates": 8, "memory_s": 6.0, "memory_hold_m": 0.5, "monitor": {"enabled": True, "escape_s": 3.0}}
+    assert runner_label(options) == " + selection (K=8) + monitor (memory 6 s, hold 0.5 m, escape 3 s)"

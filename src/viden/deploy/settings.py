@@ -303,8 +303,10 @@ def runner_label(options: dict[str, Any]) -> str:
         parts.append(f"selection (K={k}" + (f", fallback {steps})" if steps else ")"))
     monitor = options.get("monitor") or {}
     memory, escape = float(options.get("memory_s", 0) or 0), float(monitor.get("escape_s", 0) or 0)
+    hold = float(options.get("memory_hold_m", 0) or 0) if memory else 0.0
     if monitor.get("enabled"):
-        extras = ([f"memory {memory:g} s"] if memory else []) + ([f"escape {escape:g} s"] if escape else [])
+        extras = [f"memory {memory:g} s"] if memory else []
+        extras += ([f"hold {hold:g} m"] if hold else []) + ([f"escape {escape:g} s"] if escape else [])
         parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
     elif memory and k > 1:
         parts[-1] = parts[-1][:-1] + f", memory {memory:g} s)"
