@@ -1,12 +1,14 @@
 # Candidate selection (K = 8) and the collision monitor's stop and slow-down zones, scored against the depth
-# points of the last 6 s (the operator's obstacle memory). The way out of a stop (monitor.escape_s, turning in
-# place toward open space) stays off: measured on suite=stress it added collisions on the narrow level
-# (docs/findings/safety-memory.md).
+# points of the last 6 s (the operator's obstacle memory), held until the robot has travelled 0.5 m since they
+# were seen, with a way out of a stop: up to 3 s of turning in place toward open space before the stop is
+# reported. What each part does on suite=stress: docs/findings/safety-memory.md.
 defaults:
   - default
   - _self_
 
 candidates: 8
 memory_s: 6.0
+memory_hold_m: 0.5
 monitor:
   enabled: true
+  escape_s: 3.0

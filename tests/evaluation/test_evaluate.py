@@ -10,10 +10,10 @@ import pytest
 from viden.evaluation.run import evaluate
 
 LEVEL_KEYS = {"successes", "trials", "rate", "rate_low", "rate_high", "collisions", "fence_hits", "timeouts",
-              "mean_time_to_goal", "mean_path_length", "mean_min_clearance"}  # fmt: skip
+              "mean_time_to_goal", "mean_path_length", "mean_min_clearance", "escaped_trials"}  # fmt: skip
 ROW_KEYS = {"model", "level", "scene", "run", "seed", "outcome", "collided_with", "success", "collision", "timeout",
             "time", "time_to_goal", "path_length", "min_clearance", "final_distance", "frames", "stops",
-            "gif"}  # fmt: skip
+            "escapes", "gif"}  # fmt: skip
 
 
 @pytest.fixture(scope="module")

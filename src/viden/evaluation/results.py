@@ -58,9 +58,18 @@ LEVEL_FIELDS = (
     "mean_time_to_goal",
     "mean_path_length",
     "mean_min_clearance",
-    "escaped_trials",
 )
+OPTIONAL_LEVEL_FIELDS = ("escaped_trials",)
+"""Level fields a summary carries where its ``results.json`` has them (evaluations since the way out of a stop)."""
 VIEWS = ("table", "failures", "sources")
+
+
+def _level_fields(level: dict[str, Any]) -> dict[str, Any]:
+    """A level's summary fields: every one of :data:`LEVEL_FIELDS`, and those of :data:`OPTIONAL_LEVEL_FIELDS` that
+    the level has."""
+    return {f: level.get(f) for f in LEVEL_FIELDS} | {f: level[f] for f in OPTIONAL_LEVEL_FIELDS if f in level}
+
+
 ROW_NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
 BLOCK = re.compile(r"^<!-- results:(?P<suite>[\w.-]+)(?: (?P<view>\w+))? -->\n.*?^<!-- /results -->$", re.M | re.S)
 ABSENT = "—"
@@ -129,7 +138,7 @@ def row_summary(
         "label": label or model,
         "model": name,
         "paper": paper,
-        "levels": {lv: {f: m["levels"][lv].get(f) for f in LEVEL_FIELDS} for lv in results["levels"]},
+        "levels": {lv: _level_fields(m["levels"][lv]) for lv in results["levels"]},
         "command": command.strip(),
         "checkpoint": _portable(str(m.get("checkpoint", ""))),
         "checkpoint_sha256": m.get("checkpoint_sha256"),
