@@ -84,6 +84,7 @@ nav:
           - findings/stress-suite.md
           - findings/hard-level.md
       - Deployment:
+          - findings/safety-memory.md
           - findings/candidate-selection.md
           - findings/k8-latency.md
           - findings/backends.md
