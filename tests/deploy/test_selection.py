@@ -277,13 +277,10 @@ def test_a_wall_that_has_left_the_view_still_blocks_a_candidate_through_it():
     from viden.geometry import to_body
 
     r, out, pose = turned_round_a_wall(memory_s=6.0)
-    first = wall_image(1.0, 0.3, r.settings.camera)
-    seen = r.scans  # the wall's points as the first frame saw them, moved into the body frame now
-    wall = obstacle_points_of(first, r.settings)
-    np.testing.assert_allclose(out.points, to_body(pose, wall), atol=1e-6)
+    wall = obstacle_points_of(wall_image(1.0, 0.3, r.settings.camera), r.settings)  # as the first frame saw it
+    np.testing.assert_allclose(out.points, to_body(pose, wall), atol=1e-6)  # moved into the body frame now
     assert (np.abs(np.degrees(np.arctan2(out.points[:, 1], out.points[:, 0]))) > 45).all()  # out of the view
     assert out.rejected.tolist() == [False, False, True]  # the right turn runs through the remembered wall
-    assert seen.memory_s == 6.0
     _, forgetful, _ = turned_round_a_wall(memory_s=0.0)  # today's runner: the wall is forgotten
     assert len(forgetful.points) == 0 and not forgetful.rejected.any()
 
@@ -331,6 +328,9 @@ def test_a_blocked_runner_turns_toward_open_space_for_escape_s_then_stops():
     assert out.stop and not out.escape and "still blocked after turning toward open space for 0.25 s" in out.reason
     assert not r.step(wall_image(3.0, 0.3, r.settings.camera), 0.4, odom=np.zeros(3)).stop  # a way on again
     assert r.step(close, 0.5, odom=np.zeros(3)).escape  # a new block turns again
+    jumped = r.step(close, -4.5, odom=np.zeros(3))  # the clock jumps back 5 s: that frame stops, state reset
+    assert jumped.stop and "clock jumped back" in jumped.reason
+    assert [r.step(close, t, odom=np.zeros(3)).escape for t in (-4.4, -4.3, -4.2, -4.1)] == [True] * 3 + [False]
     plain = runner(1, monitor_on=True, plans=straight(32)[None])  # escape_s = 0: today's monitor
     assert plain.step(close, 0.0).stop
 

@@ -440,6 +440,7 @@ class PolicyRunner:
             for part in (self.scans, self.obstacles, self.search):
                 if part is not None:
                     part.reset()
+            self._blocked_since = None  # a block's time is measured on the clock it began on
             reason += "; the clock jumped back: context and memory reset"
         reason = reason or check_inputs(depth, target, box, odom, rgb_size)
         if reason:

@@ -152,6 +152,7 @@ class RunnerSettings:
             and math.isfinite(self.memory_s)
             and 0 <= self.memory_s <= 60,
             "memory_hold_m": isinstance(self.memory_hold_m, (int, float))
+            and not isinstance(self.memory_hold_m, bool)
             and math.isfinite(self.memory_hold_m)
             and self.memory_hold_m >= 0,
         }
