@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from viden.camera import Intrinsics
+from viden.scan import FreeView
 from viden.scanmemory import RasterGrid, ScanMemory, window_points
 
 
@@ -74,3 +76,17 @@ def test_a_held_scan_outlives_memory_s_until_the_robot_has_moved_hold_m():
         pts = m.add(0.1 * i, np.zeros((0, 2)), np.array([0.03 * i, 0.0, 0.0]))
     assert len(pts) == 0
     assert len(ScanMemory(0.0, hold_m=0.5).add(0.0, wall, np.zeros(3))) == 1  # no memory: the current frame only
+
+
+def test_points_the_camera_sees_through_are_forgotten_for_good_and_the_rest_kept():
+    camera = Intrinsics.zed_mini(32, 32)
+    floor = FreeView(camera, 0.0, near=np.full(32, 0.5), far=np.full(32, 5.0))  # the floor seen 0.5-5 m ahead
+    mem = ScanMemory(memory_s=6.0)
+    mem.add(0.0, [[1.5, 0.0], [1.0, 2.0], [0.3, 0.0], [6.0, 0.0]], np.zeros(3))
+    # seen through: (1.5, 0); out of the view, under it and beyond what it sees: kept. This frame's point is new.
+    out = mem.add(0.1, [[4.0, 0.0]], np.zeros(3), view=floor, clear_margin=0.15)
+    np.testing.assert_allclose(out, [[1.0, 2.0], [0.3, 0.0], [6.0, 0.0], [4.0, 0.0]])
+    np.testing.assert_allclose(mem.add(0.2, np.zeros((0, 2)), np.zeros(3)), out)  # gone for good
+    # the robot 1 m on: (4, 0), now 3 m ahead, is in the free interval too
+    out = mem.add(0.3, np.zeros((0, 2)), np.array([1.0, 0.0, 0.0]), view=floor, clear_margin=0.15)
+    np.testing.assert_allclose(out, [[0.0, 2.0], [-0.7, 0.0], [5.0, 0.0]])

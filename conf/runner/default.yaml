@@ -23,4 +23,7 @@ monitor:                    # collision monitor on the executed trajectory (Moni
 # Seconds of depth scan points that selection and the monitor remember, moved by odometry (0 = the current frame
 # only): a wall that has left the camera's view as the robot turns round its end still counts.
 memory_s: 0.0
-memory_hold_m: 0.0          # with memory_s > 0: older points are kept until the robot has moved this far since
+memory_hold_m: 0.0          # with memory_s > 0: older points are kept until the robot has moved this far (m) since
+                            # they were seen
+memory_clear_m: 0.0         # with memory_s > 0: remembered points the current depth frame sees through by more
+                            # than this (m) are forgotten: inside the view the current frame decides (0 = off)

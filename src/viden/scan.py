@@ -16,6 +16,7 @@ can run it on its own depth stream.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -42,10 +43,25 @@ def depth_scan(
     Returns:
         (K, 2) float64 body-frame (x forward, y left) points, K <= W (columns without an obstacle give none).
     """
+    valid, x, y, height = _project(depth, intrinsics, camera_height, camera_pitch, "depth_scan")
+    h, w = valid.shape
+    hit = valid & (height >= min_height) & (height <= max_height)
+    fwd = np.where(hit, x, np.inf)  # (H, W)
+    row = np.argmin(fwd, axis=0)  # (W,) nearest obstacle pixel per column
+    cols = np.arange(w)
+    keep = np.isfinite(fwd[row, cols])
+    return np.stack([x[row, cols], np.broadcast_to(y, (h, w))[row, cols]], axis=-1)[keep]
+
+
+def _project(
+    depth: np.ndarray, intrinsics: Intrinsics, camera_height: float, camera_pitch: float, caller: str
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Every pixel in the body frame: ((H, W) valid, (H, W) x forward, (1, W) or (H, W) y left, (H, W) height above
+    the floor), metres."""
     depth = np.asarray(depth, dtype=np.float64)
     h, w = depth.shape
     if (w, h) != (intrinsics.width, intrinsics.height):
-        raise ValueError(f"depth_scan: depth is {w}x{h}, intrinsics are {intrinsics.width}x{intrinsics.height}")
+        raise ValueError(f"{caller}: depth is {w}x{h}, intrinsics are {intrinsics.width}x{intrinsics.height}")
     u = np.arange(w) + 0.5
     v = np.arange(h)[:, None] + 0.5
     valid = np.isfinite(depth) & (depth > 0)
@@ -56,13 +72,62 @@ def depth_scan(
     if camera_pitch:
         c, s = math.cos(camera_pitch), math.sin(camera_pitch)
         x, z = c * x + s * z, -s * x + c * z
-    height = z + camera_height
+    return valid, x, y, z + camera_height
+
+
+@dataclass(frozen=True)
+class FreeView:
+    """Where one depth frame shows the obstacle band empty: per image column, the forward distances (body x, m)
+    between ``near`` (the nearest thing the column sees: the floor at the image's lower edge, or an obstacle) and
+    ``far`` (its nearest obstacle, or without one its farthest floor pixel). A floor pixel's ray crosses the whole
+    band on its way down, so between the two an obstacle of the band would have been seen; nearer than ``near`` lies
+    what passes under the camera's view, beyond ``far`` what the obstacle hides. A column without a valid pixel shows
+    nothing (``near`` = inf, ``far`` = -inf).
+
+    Attributes:
+        intrinsics: the camera of the frame (its columns).
+        camera_pitch: its downward tilt (rad).
+        near, far: (W,) metres.
+    """
+
+    intrinsics: Intrinsics
+    camera_pitch: float
+    near: np.ndarray
+    far: np.ndarray
+
+    def sees_through(self, points: np.ndarray, margin: float) -> np.ndarray:
+        """(N,) bool: which body-frame ``points`` (N, 2) this frame sees through, at least ``margin`` m inside its
+        free interval. A point is placed in the column its floor-plan bearing falls in (at the camera's height when
+        the camera is pitched); the two edge columns, partly outside the view, see through nothing."""
+        pts = np.asarray(points, np.float64).reshape(-1, 2)
+        k = self.intrinsics
+        depth = pts[:, 0] * math.cos(self.camera_pitch)  # z-depth of a point at the camera's height
+        ahead = depth > 1e-3
+        u = k.cx - k.fx * pts[:, 1] / np.where(ahead, depth, 1.0)
+        col = np.floor(np.where(ahead, u, -1.0)).astype(np.int64)
+        inside = ahead & (col >= 1) & (col <= k.width - 2)
+        out = np.zeros(len(pts), bool)
+        j, x = col[inside], pts[inside, 0]
+        out[inside] = (x > self.near[j] + margin) & (x < self.far[j] - margin)
+        return out
+
+
+def free_view(
+    depth: np.ndarray,
+    intrinsics: Intrinsics,
+    camera_height: float,
+    camera_pitch: float = 0.0,
+    min_height: float = 0.05,
+    max_height: float = 1.5,
+) -> FreeView:
+    """The :class:`FreeView` of one depth frame (the arguments are :func:`depth_scan`'s)."""
+    valid, x, _, height = _project(depth, intrinsics, camera_height, camera_pitch, "free_view")
     hit = valid & (height >= min_height) & (height <= max_height)
-    fwd = np.where(hit, x, np.inf)  # (H, W)
-    row = np.argmin(fwd, axis=0)  # (W,) nearest obstacle pixel per column
-    cols = np.arange(w)
-    keep = np.isfinite(fwd[row, cols])
-    return np.stack([x[row, cols], np.broadcast_to(y, (h, w))[row, cols]], axis=-1)[keep]
+    floor = valid & (height < min_height)
+    obstacle = np.where(hit, x, np.inf).min(axis=0)
+    far = np.where(np.isfinite(obstacle), obstacle, np.where(floor, x, -np.inf).max(axis=0))
+    near = np.where(valid, x, np.inf).min(axis=0)
+    return FreeView(intrinsics, float(camera_pitch), near, far)
 
 
 def free_distance(points: np.ndarray, headings: np.ndarray, radius: float, max_range: float = 10.0) -> np.ndarray:

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from viden.geometry import to_body, to_world, wrap_angle
+from viden.scan import FreeView
 
 JUMP_M, JUMP_RAD = 1.0, 0.5
 """An odometry step larger than this between two frames (m, rad) is a jump: the memory is cleared."""
@@ -54,13 +55,23 @@ class ScanMemory:
         self._pose: np.ndarray | None = None
         self._travel = 0.0  # metres travelled since the memory was last cleared
 
-    def add(self, stamp: float, points: np.ndarray, pose: np.ndarray | None) -> np.ndarray:
+    def add(
+        self,
+        stamp: float,
+        points: np.ndarray,
+        pose: np.ndarray | None,
+        view: FreeView | None = None,
+        clear_margin: float = 0.0,
+    ) -> np.ndarray:
         """Adds a frame's scan and returns every kept point in the current body frame.
 
         Args:
             stamp: the frame's time (s).
             points: (N, 2) this frame's scan points in its body frame.
             pose: (3,) the odometry pose at this frame; None = motion unknown (only this frame's points are kept).
+            view: what this frame shows free (``viden.scan.free_view``); the remembered points it sees through, by
+                more than ``clear_margin`` m, are forgotten for good: the camera looks through where drift and noise
+                put them, or where a person walked. None keeps them all (time and travel alone decide).
 
         Returns:
             (M, 2) float64 points in the current body frame, this frame's last.
@@ -75,6 +86,8 @@ class ScanMemory:
         if self._pose is not None:
             self._travel += math.hypot(pose[0] - self._pose[0], pose[1] - self._pose[1])
         self._pose = pose
+        if view is not None:
+            self._scans = [(t, d, q[~view.sees_through(to_body(pose, q), clear_margin)]) for t, d, q in self._scans]
         self._scans.append((float(stamp), self._travel, to_world(pose, pts)))
         self._scans = [(t, d, q) for t, d, q in self._scans if self._keeps(stamp - t, self._travel - d)]
         kept = np.concatenate([q for _, _, q in self._scans])

@@ -162,6 +162,8 @@ def test_bad_parameters_name_their_field():
         RunnerSettings(memory_s=-1.0)
     with pytest.raises(ValueError, match="escape_s=nan"):
         MonitorParams(escape_s=float("nan"))
+    with pytest.raises(ValueError, match=r"memory_clear_m=-0\.1"):
+        RunnerSettings(memory_clear_m=-0.1)
 
 
 def test_the_former_selection_history_loads_at_zero_and_names_memory_s_otherwise():
@@ -204,7 +206,22 @@ def wall_image(distance: float, half_width: float, camera: Intrinsics) -> np.nda
     return img
 
 
-def runner(k: int, monitor_on: bool = False, plans=None, memory_s: float = 0.0, escape_s: float = 0.0) -> PolicyRunner:
+def floor_image(camera: Intrinsics, height: float = 0.28) -> np.ndarray:
+    """z-depth of the bare floor seen by a level camera ``height`` m up (0 above the horizon and beyond max_depth)."""
+    v = np.arange(camera.height)[:, None] + 0.5
+    below = v > camera.cy
+    z = np.where(below, height * camera.fy / np.where(below, v - camera.cy, 1.0), 0.0)
+    return np.broadcast_to(np.where(z <= camera.max_depth, z, 0.0), (camera.height, camera.width)).astype(np.float32)
+
+
+def runner(
+    k: int,
+    monitor_on: bool = False,
+    plans=None,
+    memory_s: float = 0.0,
+    escape_s: float = 0.0,
+    memory_clear_m: float = 0.0,
+) -> PolicyRunner:
     camera = Intrinsics.zed_mini(32, 32)
     s = RunnerSettings(
         context=0,
@@ -213,6 +230,7 @@ def runner(k: int, monitor_on: bool = False, plans=None, memory_s: float = 0.0, 
         candidates=k,
         monitor={"enabled": monitor_on, "escape_s": escape_s},
         memory_s=memory_s,
+        memory_clear_m=memory_clear_m,
         timeout_ms=1e6,
     )
     plans = np.stack([straight(32), arc(+1, 32), arc(-1, 32)]) if plans is None else plans
@@ -261,11 +279,11 @@ def test_runner_monitor_stops_at_a_close_wall_and_slows_near_one():
 NO_DEPTH = np.zeros((32, 32), np.float32)  # every pixel invalid: nothing seen
 
 
-def turned_round_a_wall(memory_s: float, dt: float = 0.1, step: float = 0.3):
+def turned_round_a_wall(memory_s: float, dt: float = 0.1, step: float = 0.3, memory_clear_m: float = 0.0):
     """A K = 3 runner that sees a wall 1 m ahead (0.3 m to each side), then turns left by ``step`` rad a frame
     for four frames seeing nothing: the wall ends up to its right, out of the 90-degree view. Returns the runner,
     the last output and the last pose."""
-    r = runner(3, memory_s=memory_s)
+    r = runner(3, memory_s=memory_s, memory_clear_m=memory_clear_m)
     r.step(wall_image(1.0, 0.3, r.settings.camera), 0.0, odom=np.zeros(3))
     for i in range(1, 5):
         pose = np.array([0.0, 0.0, step * i])
@@ -313,6 +331,25 @@ def test_with_a_memory_points_where_the_person_was_last_seen_are_obstacles():
         assert len(seen.points) == 0 and not seen.rejected.any()  # the person's body
         gone = r.step(wall, 0.1, odom=np.zeros(3))
         assert bool(gone.rejected[0]) is blocked and (len(gone.points) > 0) is blocked
+
+
+def test_a_remembered_wall_the_camera_now_sees_through_is_forgotten_with_memory_clear_m():
+    """A wall 1 m ahead, then the bare floor where it stood (a person who walked off, or points that drift and noise
+    put in a gap): with memory_clear_m the current frame decides inside its view and the straight way is open."""
+    camera = Intrinsics.zed_mini(32, 32)
+    floor = floor_image(camera)
+    assert 0.45 < 0.28 * camera.fy / (31.5 - camera.cy) < 0.55  # the floor seen from 0.5 m ahead, past the wall's 1 m
+    for memory_clear_m, blocked in ((0.0, True), (0.15, False)):
+        r = runner(3, memory_s=6.0, memory_clear_m=memory_clear_m)
+        r.step(wall_image(1.0, 0.3, camera), 0.0, odom=np.zeros(3))
+        out = r.step(floor, 0.1, odom=np.zeros(3))
+        assert bool(out.rejected[0]) is blocked and (len(out.points) > 0) is blocked
+        assert len(r.step(NO_DEPTH, 0.2, odom=np.zeros(3)).points) == (len(out.points) if blocked else 0)  # for good
+    # out of the view the memory still counts: turned round the wall's end, the floor ahead clears nothing of it
+    r, _, pose = turned_round_a_wall(memory_s=6.0, memory_clear_m=0.15)
+    out = r.step(floor, 0.5, odom=pose)
+    wall = obstacle_points_of(wall_image(1.0, 0.3, camera), r.settings)
+    assert len(out.points) == len(wall) == 10 and out.rejected.tolist() == [False, False, True]
 
 
 def test_a_blocked_runner_turns_toward_open_space_for_escape_s_then_stops():
@@ -440,3 +477,6 @@ def test_row_labels_name_the_runner_options():
     assert runner_label({"candidates": 8, "memory_s": 3.0}) == " + selection (K=8, memory 3 s)"
     options = {"candidates": 8, "memory_s": 6.0, "memory_hold_m": 0.5, "monitor": {"enabled": True, "escape_s": 3.0}}
     assert runner_label(options) == " + selection (K=8) + monitor (memory 6 s, hold 0.5 m, escape 3 s)"
+    options["memory_clear_m"] = 0.15
+    label = " + selection (K=8) + monitor (memory 6 s, hold 0.5 m, view-cleared 0.15 m, escape 3 s)"
+    assert runner_label(options) == label

@@ -39,7 +39,7 @@ from viden.deploy.context import ContextBuffer, DetectionMemory, Frame, MemoryIn
 from viden.deploy.safety import check_inputs, check_outputs, check_stamp, clip_steps
 from viden.deploy.selection import monitor, obstacle_points, open_bearing, select, turn_in_place
 from viden.deploy.settings import RunnerSettings
-from viden.scan import depth_scan, without_target
+from viden.scan import depth_scan, free_view, without_target
 from viden.scanmemory import ScanMemory, SearchState
 
 log = logging.getLogger(__name__)
@@ -488,8 +488,14 @@ class PolicyRunner:
             # no place to drop points from when a memory keeps them: a person who walked behind a wall leaves its
             # end there, not a body (the paper's runner, without memory, drops them there too).
             near = tgt if seen else (mem.target if mem.valid and s.memory_s == 0 else None)
-            scan = obstacle_points(x[0] * s.max_depth, s.camera, s.camera_height, s.camera_pitch, s.selection, near)
-            points = without_target(self.scans.add(stamp, scan, odom), near, s.selection.target_clearance)
+            depth_m = x[0] * s.max_depth
+            scan = obstacle_points(depth_m, s.camera, s.camera_height, s.camera_pitch, s.selection, near)
+            view = None
+            if s.memory_s > 0 and s.memory_clear_m > 0:  # inside the view the current frame decides
+                sel = s.selection
+                view = free_view(depth_m, s.camera, s.camera_height, s.camera_pitch, sel.min_height, sel.max_height)
+            points = self.scans.add(stamp, scan, odom, view, s.memory_clear_m)
+            points = without_target(points, near, s.selection.target_clearance)
         if k > 1:
             choice = select(
                 fulls[:, : s.execute, :2], points, goal if goal_mask < 0.5 else None, s.radius, s.selection, self._side

@@ -88,6 +88,9 @@ class RunnerSettings:
             seen (not the current) target are kept: the person has moved on from there.
         memory_hold_m: with ``memory_s`` > 0, older points are still kept until the robot has travelled this far
             since they were seen (``ScanMemory.hold_m``; 0 = time alone decides).
+        memory_clear_m: with ``memory_s`` > 0 and this > 0, a remembered point that the current depth frame sees
+            through by more than this margin (m) is forgotten (``viden.scan.FreeView``): what the camera shows now
+            decides inside its view, the memory only outside it (0 = remembered points are kept regardless).
         memory_inputs: ViDEN-M's memory inputs (``viden.scanmemory.MemorySpec``: the obstacle raster's
             ``memory_s`` and grid, the search distance), the policy's own; None = the paper's inputs.
     """
@@ -119,6 +122,7 @@ class RunnerSettings:
     monitor: MonitorParams = field(default_factory=MonitorParams)
     memory_s: float = 0.0
     memory_hold_m: float = 0.0
+    memory_clear_m: float = 0.0
     memory_inputs: MemorySpec | None = None
 
     def __post_init__(self):
@@ -155,6 +159,10 @@ class RunnerSettings:
             and not isinstance(self.memory_hold_m, bool)
             and math.isfinite(self.memory_hold_m)
             and self.memory_hold_m >= 0,
+            "memory_clear_m": isinstance(self.memory_clear_m, (int, float))
+            and not isinstance(self.memory_clear_m, bool)
+            and math.isfinite(self.memory_clear_m)
+            and self.memory_clear_m >= 0,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -305,9 +313,12 @@ def runner_label(options: dict[str, Any]) -> str:
     monitor = options.get("monitor") or {}
     memory, escape = float(options.get("memory_s", 0) or 0), float(monitor.get("escape_s", 0) or 0)
     hold = float(options.get("memory_hold_m", 0) or 0) if memory else 0.0
+    clear = float(options.get("memory_clear_m", 0) or 0) if memory else 0.0
     if monitor.get("enabled"):
         extras = [f"memory {memory:g} s"] if memory else []
-        extras += ([f"hold {hold:g} m"] if hold else []) + ([f"escape {escape:g} s"] if escape else [])
+        extras += [f"hold {hold:g} m"] if hold else []
+        extras += [f"view-cleared {clear:g} m"] if clear else []
+        extras += [f"escape {escape:g} s"] if escape else []
         parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
     elif memory and k > 1:
         parts[-1] = parts[-1][:-1] + f", memory {memory:g} s)"
