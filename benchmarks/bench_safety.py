@@ -9,9 +9,12 @@ memory hold 60 frames of points, the most a 96-column camera gives):
   ``deploy.runner_k8_p50_ms`` of ``python benchmarks/run.py deploy`` measures);
 - ``safety.runner_k8_memory_p50_ms``: the same scored against 6 s of remembered points as well
   (``runner.memory_s=6``);
-- ``safety.runner_monitor_p50_ms``: ``runner=monitor`` (K = 8, the collision monitor, 6 s of memory, the way out
-  of a stop);
-- ``safety.memory_ratio_x`` / ``safety.monitor_ratio_x``: those two against ``runner_k8``.
+- ``safety.runner_monitor_p50_ms``: K = 8, the collision monitor, 6 s of memory held for 0.5 m, the way out of a
+  stop (``runner=monitor``);
+- ``safety.runner_monitor_cleared_p50_ms``: the same, the remembered points the current frame sees through
+  forgotten (``runner.memory_clear_m=0.15``: ``viden.scan.free_view`` per frame);
+- ``safety.memory_ratio_x`` / ``safety.monitor_ratio_x`` / ``safety.cleared_ratio_x``: those three against
+  ``runner_k8``.
 
 ``quick()`` exports without onnxscript's graph optimiser and runs 2 rounds instead of 6.
 """
@@ -34,10 +37,12 @@ THREADS = 2
 STEPS = 60
 ROUNDS = 6
 SLOW_OK = {"timeout_ms": 1e6}  # measure, do not stop
+MONITOR = {**SLOW_OK, "memory_s": 6.0, "memory_hold_m": 0.5, "monitor": {"enabled": True, "escape_s": 3.0}}
 OPTIONS = {
     "runner_k8": SLOW_OK,
     "runner_k8_memory": {**SLOW_OK, "memory_s": 6.0},
-    "runner_monitor": {**SLOW_OK, "memory_s": 6.0, "monitor": {"enabled": True, "escape_s": 3.0}},
+    "runner_monitor": {**MONITOR},
+    "runner_monitor_cleared": {**MONITOR, "memory_clear_m": 0.15},
 }
 
 
@@ -60,6 +65,7 @@ def run(quick: bool = False) -> dict[str, float]:
     f = {f"safety.{name}_p50_ms": latency_stats(lat)["p50_ms"] for name, lat in samples.items()}
     f["safety.memory_ratio_x"] = f["safety.runner_k8_memory_p50_ms"] / f["safety.runner_k8_p50_ms"]
     f["safety.monitor_ratio_x"] = f["safety.runner_monitor_p50_ms"] / f["safety.runner_k8_p50_ms"]
+    f["safety.cleared_ratio_x"] = f["safety.runner_monitor_cleared_p50_ms"] / f["safety.runner_k8_p50_ms"]
     return f
 
 
