@@ -83,6 +83,7 @@ nav:
           - findings/finetune-indoor.md
           - findings/stress-suite.md
           - findings/hard-level.md
+          - findings/cpu-viden-paper-hard.md
       - Deployment:
           - findings/safety-memory.md
           - findings/candidate-selection.md
