@@ -41,7 +41,7 @@ MONITOR = {**SLOW_OK, "memory_s": 6.0, "memory_hold_m": 0.5, "monitor": {"enable
 OPTIONS = {
     "runner_k8": SLOW_OK,
     "runner_k8_memory": {**SLOW_OK, "memory_s": 6.0},
-    "runner_monitor": {**MONITOR},
+    "runner_monitor": MONITOR,
     "runner_monitor_cleared": {**MONITOR, "memory_clear_m": 0.15},
 }
 

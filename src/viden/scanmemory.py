@@ -86,10 +86,10 @@ class ScanMemory:
         if self._pose is not None:
             self._travel += math.hypot(pose[0] - self._pose[0], pose[1] - self._pose[1])
         self._pose = pose
-        if view is not None:
+        self._scans = [(t, d, q) for t, d, q in self._scans if self._keeps(stamp - t, self._travel - d)]
+        if view is not None:  # only the scans still kept are looked through
             self._scans = [(t, d, q[~view.sees_through(to_body(pose, q), clear_margin)]) for t, d, q in self._scans]
         self._scans.append((float(stamp), self._travel, to_world(pose, pts)))
-        self._scans = [(t, d, q) for t, d, q in self._scans if self._keeps(stamp - t, self._travel - d)]
         kept = np.concatenate([q for _, _, q in self._scans])
         return to_body(pose, kept) if len(kept) else np.zeros((0, 2))
 

@@ -480,3 +480,5 @@ def test_row_labels_name_the_runner_options():
     options["memory_clear_m"] = 0.15
     label = " + selection (K=8) + monitor (memory 6 s, hold 0.5 m, view-cleared 0.15 m, escape 3 s)"
     assert runner_label(options) == label
+    selection_only = {"candidates": 8, "memory_s": 6.0, "memory_hold_m": 0.5, "memory_clear_m": 0.15}
+    assert runner_label(selection_only) == " + selection (K=8, memory 6 s, hold 0.5 m, view-cleared 0.15 m)"

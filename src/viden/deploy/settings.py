@@ -314,12 +314,12 @@ def runner_label(options: dict[str, Any]) -> str:
     memory, escape = float(options.get("memory_s", 0) or 0), float(monitor.get("escape_s", 0) or 0)
     hold = float(options.get("memory_hold_m", 0) or 0) if memory else 0.0
     clear = float(options.get("memory_clear_m", 0) or 0) if memory else 0.0
+    kept = [f"memory {memory:g} s"] if memory else []
+    kept += [f"hold {hold:g} m"] if hold else []
+    kept += [f"view-cleared {clear:g} m"] if clear else []
     if monitor.get("enabled"):
-        extras = [f"memory {memory:g} s"] if memory else []
-        extras += [f"hold {hold:g} m"] if hold else []
-        extras += [f"view-cleared {clear:g} m"] if clear else []
-        extras += [f"escape {escape:g} s"] if escape else []
+        extras = kept + ([f"escape {escape:g} s"] if escape else [])
         parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
-    elif memory and k > 1:
-        parts[-1] = parts[-1][:-1] + f", memory {memory:g} s)"
+    elif kept and k > 1:
+        parts[-1] = parts[-1][:-1] + f", {', '.join(kept)})"
     return "".join(f" + {p}" for p in parts)
