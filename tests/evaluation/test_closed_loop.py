@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -162,6 +164,19 @@ def test_noise_is_drawn_per_plan_or_held_for_the_episode(go2, scenes, mode):
     again = _NoiseRecorder.for_robot(go2)
     run_trial(again, _trial(scenes.straight_ahead(time_limit=1.0)), go2, noise=mode)
     np.testing.assert_array_equal(np.stack(again.seen), seen)  # from the trial's seed alone
+
+
+@pytest.mark.parametrize("mode", ["fresh", "episode"])
+def test_the_first_of_k_candidates_meets_the_single_sample_runners_noise(go2, scenes, mode):
+    one = _NoiseRecorder.for_robot(go2)
+    run_trial(one, _trial(scenes.straight_ahead(time_limit=1.0)), go2, noise=mode)
+    many = _NoiseRecorder.for_robot(go2)
+    many.settings = replace(many.settings, candidates=4)
+    run_trial(many, _trial(scenes.straight_ahead(time_limit=1.0)), go2, noise=mode)
+    single, batch = np.stack(one.seen), np.stack(many.seen)
+    assert batch.shape == (10, 4, 32, 4)
+    np.testing.assert_array_equal(batch[:, 0], single)  # common random numbers: K = 4 against K = 1 is paired
+    assert not np.array_equal(batch[:, 1], single) and not np.array_equal(batch[:, 1], batch[:, 2])
 
 
 def test_unknown_noise_mode_is_refused(go2, scenes):

@@ -13,7 +13,8 @@ over it beside the simulator's top-down view with the plan in it) and gather a t
 ``run_trials`` spreads trials over worker processes; each worker loads every policy once and reuses it.
 All randomness of a trial (depth and detector noise, odometry drift, diffusion noise) comes from its
 seed, so results do not depend on the number of workers. The diffusion noise is drawn anew for every plan
-(``noise="fresh"``, as the runner does on the robot) or once per episode (``noise="episode"``).
+(``noise="fresh"``, as the runner does on the robot) or once per episode (``noise="episode"``). With K > 1
+candidate plans the first one's noise is the K = 1 runner's: the trials of the two runners are paired.
 """
 
 from __future__ import annotations
@@ -115,16 +116,26 @@ def run_trial(
         raise ValueError(f"noise must be one of {NOISE_MODES}, got {noise!r}")
     s = policy.settings
     env = NavEnv(trial.scene, robot, intrinsics=s.camera, frame_dt=1.0 / s.rate_hz, detector=detector)
-    env_seed, noise_seed = np.random.SeedSequence(trial.seed).generate_state(2)
+    env_seed, noise_seed, extra_seed = np.random.SeedSequence(trial.seed).generate_state(3)
     obs, info = env.reset(seed=int(env_seed))
     noise_rng = np.random.default_rng(int(noise_seed))
+    extra_rng = np.random.default_rng(int(extra_seed))
     policy.reset()
     if hasattr(policy, "attach"):  # a privileged reference policy (viden.evaluation.reference.PlannerPolicy)
         policy.attach(env)
     frames: list[np.ndarray] = []
     k = int(getattr(s, "candidates", 1))
-    shape = (s.horizon, 4) if k == 1 else (k, s.horizon, 4)  # one start noise per candidate plan
-    held = noise_rng.standard_normal(shape).astype(np.float32) if noise == "episode" else None
+
+    def draw() -> np.ndarray:
+        """One start noise per candidate plan. The first candidate's comes from the stream a single-sample runner
+        draws from, the others' from a second one: common random numbers, so that with K > 1 the first candidate
+        is the plan the K = 1 runner would make from the same view."""
+        first = noise_rng.standard_normal((s.horizon, 4)).astype(np.float32)
+        if k == 1:
+            return first
+        return np.concatenate([first[None], extra_rng.standard_normal((k - 1, s.horizon, 4)).astype(np.float32)])
+
+    held = draw() if noise == "episode" else None
     n, stops, escapes, done = 0, 0, 0, False
     while not done:
         box = obs["box"] if obs["detected"] else None
@@ -133,7 +144,7 @@ def run_trial(
             info["time"],
             box=box,
             odom=obs["odometry"],
-            noise=held if noise == "episode" else noise_rng.standard_normal(shape).astype(np.float32),
+            noise=held if noise == "episode" else draw(),
         )
         if video_path is not None:
             frames.append(_frame(env, obs["depth"], out, robot, s))
