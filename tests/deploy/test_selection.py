@@ -82,6 +82,20 @@ def test_hysteresis_keeps_the_previous_side_unless_the_other_is_much_better():
     assert select(paths, np.zeros((0, 2)), goal, R, replace(p, hysteresis=0.1), previous_side=+1).index == 1
 
 
+def test_with_the_goal_masked_no_side_is_kept():
+    paths = np.stack([arc(+1, deg=10), arc(-1, deg=30), arc(-1, deg=60)])[:, :, :2]
+    p, empty, ahead = SelectionParams(hysteresis=10.0), np.zeros((0, 2)), np.array([5.0, 0.0])
+    # a goal straight ahead: the slight left turn ends nearest it, and the hysteresis holds a previous right
+    assert select(paths, empty, ahead, R, p).index == 0
+    assert select(paths, empty, ahead, R, p, previous_side=-1).index == 1
+    # the goal masked: the typical plan (nearest the mean end point) is the right turn, and a previous left does
+    # not hold (no line to keep a side of: holding the turn's side circles the robot); the side of the last
+    # choice made with a goal is kept for when the goal is back
+    assert select(paths, empty, None, R, p).index == 1
+    choice = select(paths, empty, None, R, p, previous_side=+1)
+    assert choice.index == 1 and choice.side == +1
+
+
 def test_when_all_are_rejected_the_clearest_is_driven_if_its_next_steps_keep_the_radius():
     paths = np.stack([straight(), arc(+1), arc(-1)])[:, :, :2]
     far_wall = wall(1.0, half_width=3.0)  # every path reaches it within 16 steps; none within 5 (0.5 m)

@@ -14,9 +14,11 @@ sample (K = 1, the default, which skips all of this). No learning is involved:
   waypoints) passes within ``radius + margin`` of a point is rejected.
 - **Preference.** Among the rest the one whose last executed waypoint is nearest the intermediate goal wins;
   with the goal masked (no target, no memory), the one nearest the mean end point of all candidates (the
-  policy's "typical" plan). A candidate on the other side of the previous choice (the sign of its mean
-  lateral offset from the line to the goal) pays ``hysteresis`` metres, so consecutive plans keep to one
-  side instead of hopping between the modes of the distribution.
+  policy's "typical" plan). With a goal, a candidate on the other side of the previous choice (the sign of
+  its mean lateral offset from the line to the goal) pays ``hysteresis`` metres, so consecutive plans keep to
+  one side instead of hopping between the modes of the distribution. With the goal masked there is no line to
+  keep a side of: the side would be the turn's, and holding it circles the robot (round a person hidden behind
+  a pole, out of view all the while), so no candidate pays.
 - **All rejected:** the runner stops, with the reason. With ``commit_steps`` > 0 (off by default) the candidate
   with the most clearance is still driven when its first ``commit_steps`` waypoints (what the robot executes
   before the next plans: 5 = 0.5 s at 10 Hz) keep the bare radius to every point: the margin becomes a
@@ -63,7 +65,8 @@ class SelectionParams:
         margin: clearance beyond the robot's radius that a candidate's executed path must keep to every point.
         min_height, max_height: the band above the floor whose depth points are obstacles.
         target_clearance: points this close to the target are its body, not obstacles.
-        hysteresis: metres of goal distance a candidate on the other side of the previous choice pays.
+        hysteresis: metres of goal distance a candidate on the other side of the previous choice pays (with a
+            goal only).
         commit_steps: when every candidate is rejected, the waypoints of the clearest one that must keep the bare
             radius for it to be driven anyway (0: stop; the default).
     """
@@ -324,8 +327,10 @@ def select(
     aim = np.asarray(goal, np.float64)[:2] if goal is not None else ends.mean(axis=0)
     cost = np.hypot(*(ends - aim).T)
     side = sides(paths, goal)
-    if previous_side:
+    if previous_side and goal is not None:
         cost = cost + params.hysteresis * ((side != previous_side) & (side != 0))
+    if goal is None:
+        side = np.zeros_like(side)  # no line to the goal, no side to keep
     if rejected.all():
         best = int(np.argmax(clearance))
         if params.commit_steps and path_clearance(paths[best : best + 1, : params.commit_steps], points)[0] >= radius:
