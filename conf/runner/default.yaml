@@ -10,7 +10,7 @@ selection:                  # how one of K candidates is chosen (SelectionParams
   min_height: 0.05          # m above the floor: lower depth points are floor
   max_height: 1.5           # m: higher ones are overhangs the robot passes under
   target_clearance: 0.6     # m: depth points this close to the target are the person, not an obstacle
-  hysteresis: 0.3           # m of goal distance a candidate on the other side of the previous choice pays (goal seen)
+  hysteresis: 0.3           # m of goal distance a candidate on the other side of the previous choice pays (with a goal)
   commit_steps: 0           # all rejected: 0 stops; N > 0 drives the clearest if its first N waypoints keep the radius
 monitor:                    # collision monitor on the executed trajectory (MonitorParams; nav2 semantics)
   enabled: false

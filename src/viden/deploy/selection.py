@@ -290,9 +290,12 @@ def near_paths(paths: np.ndarray, points: np.ndarray, reach: float) -> np.ndarra
 
 
 def sides(paths: np.ndarray, goal: np.ndarray | None) -> np.ndarray:
-    """(K,) +1 / -1 / 0: the sign of each path's mean lateral offset from the line to the goal (forward without one)."""
+    """(K,) +1 / -1 / 0: the sign of each path's mean lateral offset from the line to the goal (forward for a goal at
+    the robot). All 0 with the goal masked: there is no line, and the side of a turn is no side to keep."""
     paths = np.asarray(paths, np.float64)
-    g = np.array([1.0, 0.0]) if goal is None or not np.hypot(*goal[:2]) > 1e-6 else np.asarray(goal[:2], np.float64)
+    if goal is None:
+        return np.zeros(len(paths), int)
+    g = np.array([1.0, 0.0]) if not np.hypot(*goal[:2]) > 1e-6 else np.asarray(goal[:2], np.float64)
     g = g / np.hypot(*g)
     lateral = (g[0] * paths[..., 1] - g[1] * paths[..., 0]).mean(axis=-1)
     return np.where(np.abs(lateral) < 0.05, 0, np.sign(lateral)).astype(int)
@@ -327,10 +330,8 @@ def select(
     aim = np.asarray(goal, np.float64)[:2] if goal is not None else ends.mean(axis=0)
     cost = np.hypot(*(ends - aim).T)
     side = sides(paths, goal)
-    if previous_side and goal is not None:
+    if previous_side:
         cost = cost + params.hysteresis * ((side != previous_side) & (side != 0))
-    if goal is None:
-        side = np.zeros_like(side)  # no line to the goal, no side to keep
     if rejected.all():
         best = int(np.argmax(clearance))
         if params.commit_steps and path_clearance(paths[best : best + 1, : params.commit_steps], points)[0] >= radius:
