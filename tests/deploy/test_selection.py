@@ -235,6 +235,7 @@ def runner(
     memory_s: float = 0.0,
     escape_s: float = 0.0,
     memory_clear_m: float = 0.0,
+    progress_s: float = 0.0,
 ) -> PolicyRunner:
     camera = Intrinsics.zed_mini(32, 32)
     s = RunnerSettings(
@@ -242,7 +243,7 @@ def runner(
         image_size=(32, 32),
         camera=camera,
         candidates=k,
-        monitor={"enabled": monitor_on, "escape_s": escape_s},
+        monitor={"enabled": monitor_on, "escape_s": escape_s, "progress_s": progress_s},
         memory_s=memory_s,
         memory_clear_m=memory_clear_m,
         timeout_ms=1e6,
@@ -386,6 +387,34 @@ def test_a_blocked_runner_turns_toward_open_space_for_escape_s_then_stops():
     assert plain.step(close, 0.0).stop
 
 
+def test_a_remembered_goal_without_progress_is_forgotten_after_progress_s():
+    r = runner(1, monitor_on=True, plans=straight(32)[None], progress_s=1.0)
+    free = wall_image(5.0, 0.3, r.settings.camera)
+    assert r.step(free, 0.0, target=np.array([3.0, 0.0]), odom=np.zeros(3)).goal_mask == 0.0  # seen
+    # out of view from 0.1 s, the goal is the remembered detection; the robot creeps on at 0.4 m/s, slower than
+    # progress_m = 0.5 m in progress_s = 1.0 s: at 1.1 s it is 0.4 m from where it stood at 0.1 s
+    outs = {i: r.step(free, i / 10, odom=np.array([0.04 * (i - 1), 0.0, 0.0])) for i in range(1, 25)}
+    assert [i for i, o in outs.items() if o.forgot] == [11]
+    assert all(o.goal_mask == 0.0 for i, o in outs.items() if i < 11)
+    assert all(o.goal_mask == 1.0 and not o.forgot for i, o in outs.items() if i > 11)  # until seen again
+    assert outs[11].goal_mask == 1.0
+    assert r.step(free, 2.6, target=np.array([3.0, 0.0]), odom=np.array([1.0, 0.0, 0.0])).goal_mask == 0.0
+
+
+def test_progress_resets_when_the_person_is_seen_and_a_fast_robot_is_never_checked():
+    r = runner(1, monitor_on=True, plans=straight(32)[None], progress_s=1.0)
+    free = wall_image(5.0, 0.3, r.settings.camera)
+    for i in range(40):  # seen every 0.9 s, standing still: the check never runs 1.0 s
+        seen = np.array([3.0, 0.0]) if i % 9 == 0 else None
+        assert not r.step(free, 0.1 * i, target=seen, odom=np.zeros(3)).forgot
+    r = runner(1, monitor_on=True, plans=straight(32)[None], progress_s=1.0)
+    r.step(free, 0.0, target=np.array([3.0, 0.0]), odom=np.zeros(3))
+    assert not any(r.step(free, 0.1 * i, odom=np.array([0.1 * i, 0.0, 0.0])).forgot for i in range(1, 60))
+    plain = runner(1, monitor_on=True, plans=straight(32)[None])  # progress_s = 0: no check
+    plain.step(free, 0.0, target=np.array([3.0, 0.0]), odom=np.zeros(3))
+    assert all(plain.step(free, 0.1 * i, odom=np.zeros(3)).goal_mask == 0.0 for i in range(1, 60))
+
+
 def obstacle_points_of(depth: np.ndarray, s: RunnerSettings) -> np.ndarray:
     from viden.deploy.selection import obstacle_points
 
@@ -494,5 +523,7 @@ def test_row_labels_name_the_runner_options():
     options["memory_clear_m"] = 0.15
     label = " + selection (K=8) + monitor (memory 6 s, hold 0.5 m, view-cleared 0.15 m, escape 3 s)"
     assert runner_label(options) == label
+    options["monitor"]["progress_s"] = 2.0
+    assert runner_label(options) == label[:-1] + ", progress 0.5 m in 2 s)"
     selection_only = {"candidates": 8, "memory_s": 6.0, "memory_hold_m": 0.5, "memory_clear_m": 0.15}
     assert runner_label(selection_only) == " + selection (K=8, memory 6 s, hold 0.5 m, view-cleared 0.15 m)"

@@ -13,7 +13,7 @@ LEVEL_KEYS = {"successes", "trials", "rate", "rate_low", "rate_high", "collision
               "mean_time_to_goal", "mean_path_length", "mean_min_clearance", "escaped_trials"}  # fmt: skip
 ROW_KEYS = {"model", "level", "scene", "run", "seed", "outcome", "collided_with", "success", "collision", "timeout",
             "time", "time_to_goal", "path_length", "min_clearance", "final_distance", "frames", "stops",
-            "escapes", "gif"}  # fmt: skip
+            "escapes", "forgets", "gif"}  # fmt: skip
 
 
 @pytest.fixture(scope="module")

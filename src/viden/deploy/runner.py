@@ -66,6 +66,8 @@ class RunnerOutput:
             the current scan and, with ``settings.memory_s`` > 0, the remembered ones.
         escape: the runner was blocked and turns in place toward open space instead of stopping
             (``settings.monitor.escape_s``); ``reason`` says why it was blocked.
+        forgot: the remembered detection was forgotten this frame: the robot made no progress toward it
+            (``settings.monitor.progress_s``); the goal is masked from this frame on, until the person is seen.
     """
 
     waypoints: np.ndarray
@@ -83,6 +85,7 @@ class RunnerOutput:
     speed: float = 1.0
     points: np.ndarray | None = None
     escape: bool = False
+    forgot: bool = False
 
 
 class PolicyRunner:
@@ -208,6 +211,7 @@ class PolicyRunner:
                 part.reset()
         self._side = 0
         self._blocked_since: float | None = None  # the stamp at which every way on became blocked
+        self._progress: tuple[float, np.ndarray] | None = None  # (stamp, odometry xy) the progress check counts from
         self.rng = np.random.default_rng(self.seed)
         self._stopping = None  # the reason of the stop in progress (logged once, not every frame)
 
@@ -441,6 +445,7 @@ class PolicyRunner:
                 if part is not None:
                     part.reset()
             self._blocked_since = None  # a block's time is measured on the clock it began on
+            self._progress = None
             reason += "; the clock jumped back: context and memory reset"
         reason = reason or check_inputs(depth, target, box, odom, rgb_size)
         if reason:
@@ -464,6 +469,11 @@ class PolicyRunner:
             self.memory.update(frame, odom)
         ctx = self.buffer.select(stamp)
         mem = self.memory.query(stamp, odom)
+        forgot = self._no_progress(stamp, odom, not seen and mem.valid > 0.5)
+        if forgot:
+            log.debug("runner: no progress toward the remembered target in %g s: forgotten", s.monitor.progress_s)
+            self.memory.reset()
+            mem = self.memory.query(stamp, odom)
         goal, goal_mask = deploy_goal(None if target is None else tgt, mem, s.goal_lambda)
         k = s.candidates
         shape = (s.horizon, 4) if k == 1 else (k, s.horizon, 4)
@@ -511,7 +521,7 @@ class PolicyRunner:
                     start,
                     target,
                 )
-                out.candidates, out.rejected, out.points = fulls, rejected, points
+                out.candidates, out.rejected, out.points, out.forgot = fulls, rejected, points, forgot
                 return out
             chosen, self._side = choice.index, choice.side
         full = fulls[chosen]
@@ -520,6 +530,7 @@ class PolicyRunner:
             if why:
                 out = self._blocked(why, stamp, points, goal if goal_mask < 0.5 else None, start, target)
                 out.candidates, out.rejected, out.speed, out.points = (fulls if k > 1 else None), rejected, 0.0, points
+                out.forgot = forgot
                 return out
         action = actions[chosen]
         latency = (time.perf_counter() - start) * 1e3
@@ -544,7 +555,26 @@ class PolicyRunner:
             rejected=rejected,
             speed=speed,
             points=points,
+            forgot=forgot,
         )
+
+    def _no_progress(self, stamp: float, odom: np.ndarray | None, remembered: bool) -> bool:
+        """The progress check (``settings.monitor.progress_s``): True when the robot, steering for the remembered
+        detection (``remembered``) all the while, has stayed within ``progress_m`` of where it stood
+        ``progress_s`` seconds ago. The check counts from a new spot whenever the robot gets that far from the
+        last one (nav2's ``SimpleProgressChecker``), and starts over without a remembered goal or odometry."""
+        m = self.settings.monitor
+        if not (m.enabled and m.progress_s > 0 and remembered and odom is not None):
+            self._progress = None
+            return False
+        xy = np.asarray(odom[:2], np.float64)
+        if self._progress is None or math.hypot(*(xy - self._progress[1])) > m.progress_m:
+            self._progress = (stamp, xy)
+            return False
+        if stamp - self._progress[0] < m.progress_s:
+            return False
+        self._progress = None
+        return True
 
 
 def _behind(last: float, stamp) -> float:

@@ -36,6 +36,14 @@ triggered, the runner first turns the robot in place toward the most open bearin
 (:func:`open_bearing`: the free distance along each bearing, ties to the one nearest the goal) for up to
 ``escape_s`` seconds of being blocked, and only then reports the stop. A turn in place cannot bring a round
 footprint nearer anything, and the turned camera shows the policy another view.
+
+**A remembered goal the robot makes no progress toward** (``monitor.progress_s`` > 0): the last detection of a
+person who walked out of view stays the goal for ``memory_max_age`` seconds. Where the person was last seen can be
+the end of the wall they walked behind: the policy slows down as it arrives there, the monitor slows it again, and
+it stands before a goal it cannot reach while the person walks on. When the robot, steering for a remembered goal,
+has not got ``progress_m`` from where it stood for ``progress_s`` seconds (nav2's progress checker: its default
+asks for 0.5 m in 10 s), the runner forgets the detection and the policy searches, as it does once the memory
+expires.
 """
 
 from __future__ import annotations
@@ -146,6 +154,10 @@ class MonitorParams:
         escape_s: seconds of being blocked (every candidate rejected, or the stop zone triggered) during which
             the robot turns in place toward the most open bearing before the stop is reported (0: stop at once).
         escape_reach: metres along a bearing beyond which it counts as open (:func:`open_bearing`).
+        progress_s, progress_m: the progress check on a remembered goal (nav2's ``progress_checker``): while the
+            goal comes from the last detection (the person out of view), the robot must get ``progress_m``
+            metres away (by odometry) from where it stood within ``progress_s`` seconds, or the detection is
+            forgotten before ``memory_max_age`` and the policy searches with the goal masked (0: no check).
     """
 
     enabled: bool = False
@@ -155,6 +167,8 @@ class MonitorParams:
     slowdown_ratio: float = 0.5
     escape_s: float = 0.0
     escape_reach: float = 2.0
+    progress_s: float = 0.0
+    progress_m: float = 0.5
 
     def __post_init__(self):
         for name in ("stop", "slowdown"):
@@ -169,6 +183,8 @@ class MonitorParams:
                 "slowdown_ratio": math.isfinite(self.slowdown_ratio) and 0 < self.slowdown_ratio <= 1,
                 "escape_s": math.isfinite(self.escape_s) and self.escape_s >= 0,
                 "escape_reach": math.isfinite(self.escape_reach) and self.escape_reach > 0,
+                "progress_s": math.isfinite(self.progress_s) and self.progress_s >= 0,
+                "progress_m": math.isfinite(self.progress_m) and self.progress_m > 0,
             },
             self,
         )

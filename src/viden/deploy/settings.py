@@ -318,7 +318,9 @@ def runner_label(options: dict[str, Any]) -> str:
     kept += [f"hold {hold:g} m"] if hold else []
     kept += [f"view-cleared {clear:g} m"] if clear else []
     if monitor.get("enabled"):
+        progress = float(monitor.get("progress_s", 0) or 0)
         extras = kept + ([f"escape {escape:g} s"] if escape else [])
+        extras += [f"progress {float(monitor.get('progress_m', 0.5)):g} m in {progress:g} s"] if progress else []
         parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
     elif kept and k > 1:
         parts[-1] = parts[-1][:-1] + f", {', '.join(kept)})"

@@ -54,7 +54,8 @@ class TrialResult:
         path_length: metres driven. min_clearance: closest approach to an obstacle (m, centre to surface).
         final_distance: robot centre to the human's centre at the end (m).
         frames: camera frames run. stops: frames on which the runner stopped. escapes: frames on which it was
-            blocked and turned in place toward open space instead (``runner.monitor.escape_s``).
+            blocked and turned in place toward open space instead (``runner.monitor.escape_s``). forgets: frames on
+            which it forgot the remembered detection for want of progress toward it (``runner.monitor.progress_s``).
         trajectory: (frames + 1, 3) world poses.
         gif: file name of the rollout video, MP4 or GIF (in the ``gifs`` folder), or None.
         trace: what the rerun viewer shows of the trial, when it was asked for; else None.
@@ -76,6 +77,7 @@ class TrialResult:
     stops: int
     trajectory: np.ndarray
     escapes: int = 0
+    forgets: int = 0
     gif: str | None = None
     trace: TrialTrace | None = None
 
@@ -136,7 +138,7 @@ def run_trial(
         return np.concatenate([first[None], extra_rng.standard_normal((k - 1, s.horizon, 4)).astype(np.float32)])
 
     held = draw() if noise == "episode" else None
-    n, stops, escapes, done = 0, 0, 0, False
+    n, stops, escapes, forgets, done = 0, 0, 0, 0, False
     while not done:
         box = obs["box"] if obs["detected"] else None
         out = policy.step(
@@ -152,6 +154,7 @@ def run_trial(
             trace.add(info["time"], obs["depth"], box, out)
         stops += int(out.stop)
         escapes += int(getattr(out, "escape", False))
+        forgets += int(getattr(out, "forgot", False))
         action = np.zeros((s.execute, 3)) if out.stop else np.asarray(out.waypoints, np.float64)
         obs, _, terminated, truncated, info = env.step(action)
         n += 1
@@ -178,6 +181,7 @@ def run_trial(
         frames=n,
         stops=stops,
         escapes=escapes,
+        forgets=forgets,
         trajectory=np.array(env.trajectory),
         gif=video,
         trace=None if trace is None else trace.finish(),
