@@ -22,6 +22,7 @@ monitor:                    # collision monitor on the executed trajectory (Moni
   escape_reach: 2.0         # m of free travel along a bearing that counts as open
   progress_s: 0.0           # s within which the robot must get progress_m on while its goal is the remembered
   progress_m: 0.5           # detection (the person out of view), or the detection is forgotten (0 = no check)
+  progress_near: 1.5        # m: only a remembered spot this near is checked (where the policy slows to arrive)
 # Seconds of depth scan points that selection and the monitor remember, moved by odometry (0 = the current frame
 # only): a wall that has left the camera's view as the robot turns round its end still counts.
 memory_s: 0.0

@@ -390,7 +390,7 @@ def test_a_blocked_runner_turns_toward_open_space_for_escape_s_then_stops():
 def test_a_remembered_goal_without_progress_is_forgotten_after_progress_s():
     r = runner(1, monitor_on=True, plans=straight(32)[None], progress_s=1.0)
     free = wall_image(5.0, 0.3, r.settings.camera)
-    assert r.step(free, 0.0, target=np.array([3.0, 0.0]), odom=np.zeros(3)).goal_mask == 0.0  # seen
+    assert r.step(free, 0.0, target=np.array([1.2, 0.0]), odom=np.zeros(3)).goal_mask == 0.0  # seen
     # out of view from 0.1 s, the goal is the remembered detection; the robot creeps on at 0.4 m/s, slower than
     # progress_m = 0.5 m in progress_s = 1.0 s: at 1.1 s it is 0.4 m from where it stood at 0.1 s
     outs = {i: r.step(free, i / 10, odom=np.array([0.04 * (i - 1), 0.0, 0.0])) for i in range(1, 25)}
@@ -398,20 +398,23 @@ def test_a_remembered_goal_without_progress_is_forgotten_after_progress_s():
     assert all(o.goal_mask == 0.0 for i, o in outs.items() if i < 11)
     assert all(o.goal_mask == 1.0 and not o.forgot for i, o in outs.items() if i > 11)  # until seen again
     assert outs[11].goal_mask == 1.0
-    assert r.step(free, 2.6, target=np.array([3.0, 0.0]), odom=np.array([1.0, 0.0, 0.0])).goal_mask == 0.0
+    assert r.step(free, 2.6, target=np.array([1.2, 0.0]), odom=np.array([1.0, 0.0, 0.0])).goal_mask == 0.0
 
 
-def test_progress_resets_when_the_person_is_seen_and_a_fast_robot_is_never_checked():
+def test_progress_resets_when_the_person_is_seen_and_a_fast_or_far_robot_is_never_checked():
     r = runner(1, monitor_on=True, plans=straight(32)[None], progress_s=1.0)
     free = wall_image(5.0, 0.3, r.settings.camera)
     for i in range(40):  # seen every 0.9 s, standing still: the check never runs 1.0 s
-        seen = np.array([3.0, 0.0]) if i % 9 == 0 else None
+        seen = np.array([1.2, 0.0]) if i % 9 == 0 else None
         assert not r.step(free, 0.1 * i, target=seen, odom=np.zeros(3)).forgot
     r = runner(1, monitor_on=True, plans=straight(32)[None], progress_s=1.0)
-    r.step(free, 0.0, target=np.array([3.0, 0.0]), odom=np.zeros(3))
+    r.step(free, 0.0, target=np.array([1.2, 0.0]), odom=np.zeros(3))
     assert not any(r.step(free, 0.1 * i, odom=np.array([0.1 * i, 0.0, 0.0])).forgot for i in range(1, 60))
+    far = runner(1, monitor_on=True, plans=straight(32)[None], progress_s=1.0)  # standing 3 m from the spot
+    far.step(free, 0.0, target=np.array([3.0, 0.0]), odom=np.zeros(3))
+    assert all(far.step(free, 0.1 * i, odom=np.zeros(3)).goal_mask == 0.0 for i in range(1, 60))  # beyond 1.5 m
     plain = runner(1, monitor_on=True, plans=straight(32)[None])  # progress_s = 0: no check
-    plain.step(free, 0.0, target=np.array([3.0, 0.0]), odom=np.zeros(3))
+    plain.step(free, 0.0, target=np.array([1.2, 0.0]), odom=np.zeros(3))
     assert all(plain.step(free, 0.1 * i, odom=np.zeros(3)).goal_mask == 0.0 for i in range(1, 60))
 
 

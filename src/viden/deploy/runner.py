@@ -469,7 +469,8 @@ class PolicyRunner:
             self.memory.update(frame, odom)
         ctx = self.buffer.select(stamp)
         mem = self.memory.query(stamp, odom)
-        forgot = self._no_progress(stamp, odom, not seen and mem.valid > 0.5)
+        near = float(np.hypot(*mem.target)) <= s.monitor.progress_near
+        forgot = self._no_progress(stamp, odom, not seen and mem.valid > 0.5 and near)
         if forgot:
             log.debug("runner: no progress toward the remembered target in %g s: forgotten", s.monitor.progress_s)
             self.memory.reset()
@@ -559,8 +560,8 @@ class PolicyRunner:
         )
 
     def _no_progress(self, stamp: float, odom: np.ndarray | None, remembered: bool) -> bool:
-        """The progress check (``settings.monitor.progress_s``): True when the robot, steering for the remembered
-        detection (``remembered``) all the while, has stayed within ``progress_m`` of where it stood
+        """The progress check (``settings.monitor.progress_s``): True when the robot, steering for a nearby
+        remembered detection (``remembered``) all the while, has stayed within ``progress_m`` of where it stood
         ``progress_s`` seconds ago. The check counts from a new spot whenever the robot gets that far from the
         last one (nav2's ``SimpleProgressChecker``), and starts over without a remembered goal or odometry."""
         m = self.settings.monitor

@@ -40,10 +40,11 @@ footprint nearer anything, and the turned camera shows the policy another view.
 **A remembered goal the robot makes no progress toward** (``monitor.progress_s`` > 0): the last detection of a
 person who walked out of view stays the goal for ``memory_max_age`` seconds. Where the person was last seen can be
 the end of the wall they walked behind: the policy slows down as it arrives there, the monitor slows it again, and
-it stands before a goal it cannot reach while the person walks on. When the robot, steering for a remembered goal,
-has not got ``progress_m`` from where it stood for ``progress_s`` seconds (nav2's progress checker: its default
-asks for 0.5 m in 10 s), the runner forgets the detection and the policy searches, as it does once the memory
-expires.
+it stands before a goal it cannot reach while the person walks on. When the robot, steering for a remembered spot
+within ``progress_near`` of it, has not got ``progress_m`` from where it stood for ``progress_s`` seconds (nav2's
+progress checker: its default asks for 0.5 m in 10 s), the runner forgets the detection and the policy searches,
+as it does once the memory expires. A remembered spot further on is not checked: a robot slowed in a corridor on
+the way to a person beyond it still makes for them.
 """
 
 from __future__ import annotations
@@ -155,9 +156,12 @@ class MonitorParams:
             the robot turns in place toward the most open bearing before the stop is reported (0: stop at once).
         escape_reach: metres along a bearing beyond which it counts as open (:func:`open_bearing`).
         progress_s, progress_m: the progress check on a remembered goal (nav2's ``progress_checker``): while the
-            goal comes from the last detection (the person out of view), the robot must get ``progress_m``
-            metres away (by odometry) from where it stood within ``progress_s`` seconds, or the detection is
-            forgotten before ``memory_max_age`` and the policy searches with the goal masked (0: no check).
+            goal comes from the last detection (the person out of view) and that spot is within ``progress_near``
+            metres, the robot must get ``progress_m`` metres away (by odometry) from where it stood within
+            ``progress_s`` seconds, or the detection is forgotten before ``memory_max_age`` and the policy searches
+            with the goal masked (0: no check).
+        progress_near: metres from the robot within which a remembered spot is checked: where the policy slows
+            to arrive. A robot crawling through a corridor toward a person further on is not checked.
     """
 
     enabled: bool = False
@@ -169,6 +173,7 @@ class MonitorParams:
     escape_reach: float = 2.0
     progress_s: float = 0.0
     progress_m: float = 0.5
+    progress_near: float = 1.5
 
     def __post_init__(self):
         for name in ("stop", "slowdown"):
@@ -185,6 +190,7 @@ class MonitorParams:
                 "escape_reach": math.isfinite(self.escape_reach) and self.escape_reach > 0,
                 "progress_s": math.isfinite(self.progress_s) and self.progress_s >= 0,
                 "progress_m": math.isfinite(self.progress_m) and self.progress_m > 0,
+                "progress_near": math.isfinite(self.progress_near) and self.progress_near > 0,
             },
             self,
         )
