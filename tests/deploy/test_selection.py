@@ -176,6 +176,8 @@ def test_bad_parameters_name_their_field():
         RunnerSettings(memory_s=-1.0)
     with pytest.raises(ValueError, match="escape_s=nan"):
         MonitorParams(escape_s=float("nan"))
+    with pytest.raises(ValueError, match=r"runner\.monitor: invalid progress_near=0\.0"):
+        MonitorParams(progress_near=0.0)
     with pytest.raises(ValueError, match=r"memory_clear_m=-0\.1"):
         RunnerSettings(memory_clear_m=-0.1)
 
@@ -385,6 +387,16 @@ def test_a_blocked_runner_turns_toward_open_space_for_escape_s_then_stops():
     assert [r.step(close, t, odom=np.zeros(3)).escape for t in (-4.4, -4.3, -4.2, -4.1)] == [True] * 3 + [False]
     plain = runner(1, monitor_on=True, plans=straight(32)[None])  # escape_s = 0: today's monitor
     assert plain.step(close, 0.0).stop
+
+
+def test_a_blocked_output_reports_the_goal_it_held():
+    r = runner(1, monitor_on=True, plans=straight(32)[None], escape_s=0.25)
+    close = wall_image(0.45, 3.0, r.settings.camera)
+    out = r.step(close, 0.0, target=np.array([3.0, 0.0]), odom=np.zeros(3))  # the person 3 m on, past the wall
+    assert out.escape and out.goal_mask == 0.0
+    np.testing.assert_allclose(out.goal, [2.5, 0.0], atol=1e-6)  # the target placed at lambda = 2.5 m
+    stopped = [r.step(close, 0.1 * i, target=np.array([3.0, 0.0]), odom=np.zeros(3)) for i in range(1, 4)][-1]
+    assert stopped.stop and stopped.goal_mask == 0.0  # blocked for 0.3 s >= escape_s: the stop, the goal still held
 
 
 def test_a_remembered_goal_without_progress_is_forgotten_after_progress_s():

@@ -348,18 +348,30 @@ class PolicyRunner:
         )
 
     def _blocked(
-        self, reason: str, stamp: float, points: np.ndarray, goal: np.ndarray | None, start: float, target
+        self,
+        reason: str,
+        stamp: float,
+        points: np.ndarray,
+        goal: np.ndarray,
+        goal_mask: float,
+        start: float,
+        target,
+        forgot: bool,
     ) -> RunnerOutput:
         """Every way on is blocked (``reason``): the way out of a stop while ``monitor.escape_s`` lasts (a turn in
-        place toward :func:`~viden.deploy.selection.open_bearing`), then the stop."""
+        place toward :func:`~viden.deploy.selection.open_bearing`), then the stop. The output reports this step's
+        goal and ``forgot`` as an unblocked one does."""
         s, m = self.settings, self.settings.monitor
         if self._blocked_since is None:
             self._blocked_since = stamp
         if not (m.enabled and stamp - self._blocked_since < m.escape_s):
             if m.enabled and m.escape_s > 0:
                 reason += f" (still blocked after turning toward open space for {m.escape_s:g} s)"
-            return self._stop(reason, start, target)
-        bearing, free = open_bearing(points, s.radius + s.selection.margin, goal, m.escape_reach)
+            out = self._stop(reason, start, target)
+            out.goal, out.goal_mask, out.forgot = goal, goal_mask, forgot
+            return out
+        held = goal if goal_mask < 0.5 else None
+        bearing, free = open_bearing(points, s.radius + s.selection.margin, held, m.escape_reach)
         full = clip_steps(turn_in_place(bearing, s.horizon, s.max_ang * s.frame_dt), s.beta, None, s.holonomic)
         log.debug("runner blocked (%s): turning %+.0f deg", reason, math.degrees(bearing))
         return RunnerOutput(
@@ -371,6 +383,9 @@ class PolicyRunner:
             target=target,
             speed=0.0,
             escape=True,
+            goal=goal,
+            goal_mask=goal_mask,
+            forgot=forgot,
         )
 
     def step(
@@ -518,20 +533,21 @@ class PolicyRunner:
                     f"(best clearance {float(choice.clearance.max()):.2f} m)",
                     stamp,
                     points,
-                    goal if goal_mask < 0.5 else None,
+                    goal,
+                    goal_mask,
                     start,
                     target,
+                    forgot,
                 )
-                out.candidates, out.rejected, out.points, out.forgot = fulls, rejected, points, forgot
+                out.candidates, out.rejected, out.points = fulls, rejected, points
                 return out
             chosen, self._side = choice.index, choice.side
         full = fulls[chosen]
         if s.monitor.enabled:
             full, why, speed = monitor(full, points, s.radius, s.monitor)
             if why:
-                out = self._blocked(why, stamp, points, goal if goal_mask < 0.5 else None, start, target)
+                out = self._blocked(why, stamp, points, goal, goal_mask, start, target, forgot)
                 out.candidates, out.rejected, out.speed, out.points = (fulls if k > 1 else None), rejected, 0.0, points
-                out.forgot = forgot
                 return out
         action = actions[chosen]
         latency = (time.perf_counter() - start) * 1e3
