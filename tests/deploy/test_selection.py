@@ -539,6 +539,8 @@ def test_row_labels_name_the_runner_options():
     label = " + selection (K=8) + monitor (memory 6 s, hold 0.5 m, view-cleared 0.15 m, escape 3 s)"
     assert runner_label(options) == label
     options["monitor"]["progress_s"] = 2.0
-    assert runner_label(options) == label[:-1] + ", progress 0.5 m in 2 s)"
+    assert runner_label(options) == label[:-1] + ", progress 0.5 m in 2 s within 1.5 m)"
+    options["monitor"].update(progress_m=0.3, progress_near=2.0)
+    assert runner_label(options) == label[:-1] + ", progress 0.3 m in 2 s within 2 m)"
     selection_only = {"candidates": 8, "memory_s": 6.0, "memory_hold_m": 0.5, "memory_clear_m": 0.15}
     assert runner_label(selection_only) == " + selection (K=8, memory 6 s, hold 0.5 m, view-cleared 0.15 m)"

@@ -320,7 +320,9 @@ def runner_label(options: dict[str, Any]) -> str:
     if monitor.get("enabled"):
         progress = float(monitor.get("progress_s", 0) or 0)
         extras = kept + ([f"escape {escape:g} s"] if escape else [])
-        extras += [f"progress {float(monitor.get('progress_m', 0.5)):g} m in {progress:g} s"] if progress else []
+        if progress:
+            m, near = (float(monitor.get(k, getattr(MonitorParams, k))) for k in ("progress_m", "progress_near"))
+            extras.append(f"progress {m:g} m in {progress:g} s within {near:g} m")
         parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
     elif kept and k > 1:
         parts[-1] = parts[-1][:-1] + f", {', '.join(kept)})"
