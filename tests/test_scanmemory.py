@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from viden.camera import Intrinsics
 from viden.scan import FreeView
-from viden.scanmemory import RasterGrid, ScanMemory, window_points
+from viden.scanmemory import RasterGrid, ScanMemory, SearchState, search_states, window_points
 
 
 def test_a_point_passed_is_carried_by_odometry_and_forgotten_when_old():
@@ -90,3 +92,80 @@ def test_points_the_camera_sees_through_are_forgotten_for_good_and_the_rest_kept
     # the robot 1 m on: (4, 0), now 3 m ahead, is in the free interval too
     out = mem.add(0.3, np.zeros((0, 2)), np.array([1.0, 0.0, 0.0]), view=floor, clear_margin=0.15)
     np.testing.assert_allclose(out, [[0.0, 2.0], [-0.7, 0.0], [5.0, 0.0]])
+
+
+def test_the_search_state_is_the_operators_goal_rule_seen_remembered_searching_then_looking_around():
+    """Seen: no search. Remembered (2 s here): no search, until it is within 0.8 m of the spot a second on: it
+    looks around (its own place, flag 1) for 3 s, then searches 6 m ahead, keeps that point in the odometry frame,
+    looks around within 1 m of it, and then sets the next point 6 m ahead of where it faces."""
+    s = SearchState(6.0, look_s=3.0, target_memory_s=2.0, stop_distance=0.5)
+
+    def step(stamp, pose, target=None):
+        point, flag = s.update(stamp, np.array(pose, float), None if target is None else np.array(target, float))
+        assert point.dtype == np.float32
+        return point, flag
+
+    assert step(0.0, [0, 0, 0], [2.0, 0.5])[1] == 0.0  # seen
+    assert step(0.5, [0.5, 0, 0])[1] == 0.0  # remembered at (2, 0.5), 1.6 m off
+    point, flag = step(1.5, [1.3, 0.4, 0])  # 0.7 m from it, 1.5 s on: looks around
+    assert flag == 1.0 and not point.any()
+    for stamp, yaw in ((3.0, 0.4), (4.4, 0.8)):
+        point, flag = step(stamp, [1.3, 0.4, yaw])
+        assert flag == 1.0 and not point.any()
+    np.testing.assert_allclose(step(4.6, [1.3, 0.4, 1.2])[0], [6.0, 0.0], atol=1e-5)  # 3 s on: searches 6 m ahead
+    heading = np.array([math.cos(1.2), math.sin(1.2)])
+    for k in range(1, 11):  # walks 0.5 m a frame towards it: the point is kept
+        at = np.array([1.3, 0.4]) + 0.5 * k * heading
+        point, flag = step(4.6 + 0.1 * k, [*at, 1.2])
+        np.testing.assert_allclose(point, [6.0 - 0.5 * k, 0.0], atol=1e-5)
+    point, flag = step(5.7, [*(at + 0.5 * heading), 1.2])  # 0.5 m from it: looks around
+    assert flag == 1.0 and not point.any()
+    np.testing.assert_allclose(step(8.8, [*(at + 0.5 * heading), 1.6])[0], [6.0, 0.0], atol=1e-5)  # the next one
+    assert step(8.9, [*(at + 0.5 * heading), 1.6], [2.0, 0.0])[1] == 0.0  # seen again: the search ends
+
+
+def test_the_search_state_forgets_on_request_on_a_jump_and_without_odometry():
+    s = SearchState(6.0, look_s=2.0)
+    s.update(0.0, np.zeros(3), np.array([4.0, 0.0]))
+    assert s.update(0.1, np.zeros(3), None)[1] == 0.0  # remembered
+    point, flag = s.update(0.2, np.zeros(3), None, forget=True)  # the runner gave it up: looks around
+    assert flag == 1.0 and not point.any()
+    np.testing.assert_allclose(s.update(2.3, np.zeros(3), None)[0], [6.0, 0.0])  # 2 s on: searches
+    np.testing.assert_allclose(s.update(2.4, np.array([0.5, 0, 0]), None)[0], [5.5, 0.0])
+    np.testing.assert_allclose(s.update(2.5, np.array([3.0, 0, 0]), None)[0], [6.0, 0.0])  # a 2.5 m jump: anew
+    for stamp in (2.6, 2.7):  # no odometry: a point 6 m ahead every frame
+        np.testing.assert_allclose(s.update(stamp, None, None)[0], [6.0, 0.0])
+
+
+def test_the_search_state_of_a_recording_is_the_operators_own_goal_frame_for_frame(monkeypatch):
+    """The operator's controller runs the rule while it walks; replayed on what the walk recorded (stamps, the
+    controller's poses, its detections) it gives the controller's own goal at every frame it searched or looked
+    around, and no search at every other."""
+    from viden.demos.reactive import ReactiveController
+    from viden.demos.synth import SynthSettings, make_demo
+
+    modes: list[tuple[str, np.ndarray]] = []
+    goal = ReactiveController._goal
+
+    def spy(self, target, stamp, pose):
+        out = goal(self, target, stamp, pose)
+        modes.append((out[1], np.array(out[0])))
+        return out
+
+    monkeypatch.setattr(ReactiveController, "_goal", spy)
+    settings = SynthSettings(camera=Intrinsics.zed_mini(32, 32))
+    counts = {"search": 0, "look": 0}
+    for index, task in ((1, "explore"), (1, "target")):
+        modes.clear()
+        _, gt = make_demo(5, index, task, settings)
+        walk = gt.walk
+        target = walk.frames["target"]
+        seen = np.isfinite(target).all(axis=1)
+        points, flags = search_states(walk.stamp, walk.pose, target, seen, SearchState(6.0))
+        assert len(modes) == len(walk.stamp)
+        for t, (mode, g) in enumerate(modes):
+            assert flags[t] == float(mode in ("search", "look")), (task, t, mode)
+            if flags[t]:
+                counts[mode] += 1
+                np.testing.assert_allclose(points[t], g, atol=1e-5)
+    assert counts["search"] > 50 and counts["look"] > 10

@@ -2,8 +2,9 @@
 # ViDEN-M (beyond the paper): experiment=cpu's ViDEN (model=viden_cpu) with two more inputs, each computed from
 # what a robot has, its depth stream and odometry, alike in the training windows and in the runner
 # (viden.scanmemory): the obstacle memory (the depth's scan points of the last memory_s seconds, carried by
-# odometry and rasterised around the robot; one more token through a small CNN) and the search state (while no
-# detection is remembered, the point a search heads for, search_distance ahead of where it began; one more token).
+# odometry and rasterised around the robot; one more token through a small CNN) and the search state (the
+# operator's goal rule run on the detections and odometry: while it neither sees nor remembers the target, the
+# point its search heads for, or its own place while it looks around; one more token).
 # python train.py experiment=cpu model=viden_m; ablations: model.config.memory_inputs.raster=false (search alone),
 # model.config.memory_inputs.search=false (raster alone), model.config.memory_inputs.memory_s=1|3|6.
 defaults:
@@ -20,6 +21,9 @@ model:
       max_height: 1.5
       search: true
       search_distance: 6.0   # m ahead of the robot where a search point is set (the operator's)
+      look_s: 4.0            # s it looks around at a search point (the operator's)
+      target_memory_s: 10.0  # s it heads for the last sighting (the operator's)
+      stop_distance: 0.5     # m from the target where its walk ends (the operator's)
     raster_channels: [16, 32, 64, 64]
 
 data:

@@ -189,8 +189,11 @@ class MemorySpec:
         memory_s: how long scan points are remembered (s; the operator's controller: 6 s).
         grid: the raster's extent and cell.
         min_height, max_height: the band above the floor that counts as an obstacle (``viden.scan.depth_scan``).
-        search: give the search state (see :class:`SearchState`).
+        search: give the search state (see :class:`SearchState`: the operator's goal rule).
         search_distance: how far ahead of the robot a search point is set (m; the operator's: 6 m).
+        look_s, target_memory_s, stop_distance: the rest of the operator's rule (s, s, m; its 4 s, 10 s, 0.5 m):
+            how long it looks around at a search point, how long it heads for a sighting, how near the target it
+            stops.
     """
 
     raster: bool = True
@@ -200,13 +203,16 @@ class MemorySpec:
     max_height: float = 1.5
     search: bool = True
     search_distance: float = 6.0
+    look_s: float = 4.0
+    target_memory_s: float = 10.0
+    stop_distance: float = 0.5
 
     def __post_init__(self) -> None:
         if isinstance(self.grid, Mapping):  # from a config, a checkpoint's or an artifact's plain config
             object.__setattr__(self, "grid", RasterGrid(**dict(self.grid)))
         if not (self.raster or self.search):
             raise ValueError("MemorySpec: neither raster nor search: use no memory spec instead")
-        for name in ("memory_s", "search_distance"):
+        for name in ("memory_s", "search_distance", "look_s", "target_memory_s", "stop_distance"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise ValueError(f"MemorySpec.{name} must be a finite number >= 0, got {v!r}")
@@ -223,56 +229,130 @@ class MemorySpec:
             "max_height": self.max_height,
             "search": self.search,
             "search_distance": self.search_distance,
+            "look_s": self.look_s,
+            "target_memory_s": self.target_memory_s,
+            "stop_distance": self.stop_distance,
         }
+
+    def search_state(self) -> SearchState:
+        """A fresh search state by this spec (the training windows and the runner each run one)."""
+        return SearchState(self.search_distance, self.look_s, self.target_memory_s, self.stop_distance)
 
 
 class SearchState:
-    """Where a search for a target not in memory heads, the operator's way ("kept"): while no detection is
-    remembered, a point ``distance`` ahead of the pose where the search began, kept in the odometry frame until
-    the robot is within ``reach`` m of it (then the next point is set ``distance`` ahead again). A remembered
-    detection ends the search; an odometry jump (:data:`JUMP_M`) restarts it where the robot is.
+    """The operator's goal rule while it walks to a target (one implementation: the operator's controller,
+    ``viden.demos.reactive``, ViDEN-M's training windows and the deploy runner all run it):
+
+    1. the target seen now: head for it;
+    2. else the last sighting, carried by odometry, for ``target_memory_s`` seconds; once within
+       ``stop_distance + 0.3`` m of that spot and a second or more after the sighting, look around;
+    3. else a search point ``distance`` ahead, set when the search begins and kept in the odometry frame until
+       within ``reach`` of it; there, look around (turn on the spot) for ``look_s`` seconds, then set the next
+       point ahead.
+
+    :meth:`goal` gives the goal and the mode ("target", "memory", "look", "search"); :meth:`update` gives
+    ViDEN-M's search state: the search point in the body frame with flag 1 while searching, the robot's own place
+    (0, 0) with flag 1 while it looks around, zeros and 0 while the target is seen or remembered. An odometry jump
+    (:data:`JUMP_M`) forgets the sighting and the search; without odometry (pose None) a search point is set afresh
+    every frame.
 
     Args:
         distance: how far ahead a search point is set (m).
-        reach: how near counts as having reached it (m).
+        look_s: how long to look around at a search point or a remembered spot (s; 0: walk on to the next point).
+        target_memory_s: how long a sighting is headed for (s).
+        stop_distance: how near the target a walk ends (m; the remembered spot is given up 0.3 m beyond).
+        reach: how near a search point counts as reached (m).
+        kept: keep a search point until reached (the operator's way); False sets one every frame.
     """
 
-    def __init__(self, distance: float, reach: float = 1.0):
-        self.distance, self.reach = float(distance), float(reach)
+    def __init__(
+        self,
+        distance: float,
+        look_s: float = 4.0,
+        target_memory_s: float = 10.0,
+        stop_distance: float = 0.5,
+        reach: float = 1.0,
+        kept: bool = True,
+    ):
+        self.distance, self.look_s, self.target_memory_s = float(distance), float(look_s), float(target_memory_s)
+        self.stop_distance, self.reach, self.kept = float(stop_distance), float(reach), bool(kept)
         self.reset()
 
     def reset(self) -> None:
-        """Forgets the search."""
-        self._point: np.ndarray | None = None  # odometry frame
+        """Forgets the sighting, the search and the look."""
+        self._target: tuple[float, np.ndarray] | None = None  # (stamp, (2,) odometry-frame position)
+        self._search: np.ndarray | None = None  # the search point (odometry frame)
+        self._look_until = -math.inf
         self._pose: np.ndarray | None = None
 
-    def update(self, pose: np.ndarray | None, remembered: bool) -> tuple[np.ndarray, float]:
-        """The search point in the current body frame and its flag (1 = searching) at this frame.
+    def forget(self, stamp: float) -> None:
+        """Gives up the remembered sighting as on arriving at it: look around, then search."""
+        if self._target is not None:
+            self._target, self._look_until = None, float(stamp) + self.look_s
+
+    def goal(
+        self, stamp: float, pose: np.ndarray, target: np.ndarray | None, offset: np.ndarray | None = None
+    ) -> tuple[np.ndarray, str]:
+        """This frame's goal in the body frame and the mode.
 
         Args:
-            pose: (3,) odometry pose now; None = motion unknown (the point is then set afresh every frame).
-            remembered: whether a detection is remembered now (``viden.data.memory``'s rule).
+            stamp: seconds; pose: (3,) odometry pose; target: (2,) the target seen now (body frame) or None.
+            offset: (2,) body-frame offset of a new search point (default ``distance`` straight ahead).
+        """
+        if target is not None:
+            self._target, self._search, self._look_until = (stamp, to_world(pose, np.asarray(target, float))), None, -1
+            return np.asarray(target, dtype=np.float64), "target"
+        if self._target is not None and stamp - self._target[0] <= self.target_memory_s:
+            goal = to_body(pose, self._target[1])
+            if float(np.hypot(*goal)) > self.stop_distance + 0.3 or stamp - self._target[0] < 1.0:
+                return goal, "memory"  # (a detection missed for a moment near the target: hold on)
+            self._look_until = stamp + self.look_s  # at the remembered place and nothing seen for 1 s: look around
+        self._target = None
+        if stamp < self._look_until:
+            return np.zeros(2), "look"
+        ahead = np.array([self.distance, 0.0])
+        if self._search is None or not self.kept:
+            self._search = to_world(pose, ahead if offset is None else np.asarray(offset, dtype=np.float64))
+        goal = to_body(pose, self._search)
+        if float(np.hypot(*goal)) < self.reach:  # there: look around (for look_s), then search on ahead
+            self._search = None
+            if self.look_s > 0:
+                self._look_until = stamp + self.look_s
+                return np.zeros(2), "look"
+            self._search = to_world(pose, ahead)
+            goal = to_body(pose, self._search)
+        return goal, "search"
 
-        Returns:
-            ((2,) float32 body-frame point, zeros when not searching; 1.0 / 0.0).
+    def update(
+        self, stamp: float, pose: np.ndarray | None, target: np.ndarray | None, forget: bool = False
+    ) -> tuple[np.ndarray, float]:
+        """ViDEN-M's search state at this frame: ((2,) float32 body-frame point, flag 1.0 / 0.0).
+
+        Args:
+            stamp: seconds; pose: (3,) odometry pose, None = motion unknown; target: the detection now or None.
+            forget: the runner gave up the remembered sighting this frame (:meth:`forget`).
         """
         pose_now = np.zeros(3) if pose is None else np.asarray(pose, dtype=np.float64)
-        jumped = self._pose is not None and _jumped(self._pose, pose_now, JUMP_M, JUMP_RAD)
+        if self._pose is not None and _jumped(self._pose, pose_now, JUMP_M, JUMP_RAD):
+            self.reset()
         self._pose = None if pose is None else pose_now
-        if remembered:
-            self._point = None
+        if pose is None:
+            self._search = None
+        if forget:
+            self.forget(stamp)
+        goal, mode = self.goal(float(stamp), pose_now, target)
+        if mode in ("target", "memory"):
             return np.zeros(2, np.float32), 0.0
-        if self._point is None or jumped or pose is None:
-            self._point = to_world(pose_now, np.array([self.distance, 0.0]))
-        here = to_body(pose_now, self._point)
-        if math.hypot(*here) < self.reach:
-            self._point = to_world(pose_now, np.array([self.distance, 0.0]))
-            here = to_body(pose_now, self._point)
-        return here.astype(np.float32), 1.0
+        return goal.astype(np.float32), 1.0
 
 
-def search_states(pose: np.ndarray, remembered: np.ndarray, distance: float) -> tuple[np.ndarray, np.ndarray]:
-    """:class:`SearchState` run over a recording: ((T, 2) float32 body-frame points, (T,) float32 flags)."""
-    state = SearchState(distance)
-    out = [state.update(p, bool(r)) for p, r in zip(pose, remembered, strict=True)]
+def search_states(
+    stamp: np.ndarray, pose: np.ndarray, target: np.ndarray, seen: np.ndarray, state: SearchState
+) -> tuple[np.ndarray, np.ndarray]:
+    """``state`` (fresh) run over a recording: ((T, 2) float32 body-frame points, (T,) float32 flags).
+
+    Args:
+        stamp: (T,) seconds; pose: (T, 3) odometry; target: (T, 2) body-frame detections, used where ``seen`` (T,).
+    """
+    out = [state.update(float(t), p, x if v else None) for t, p, x, v in zip(stamp, pose, target, seen, strict=True)]
     return np.stack([p for p, _ in out]).reshape(-1, 2), np.array([f for _, f in out], np.float32)

@@ -120,6 +120,25 @@ def test_the_runner_computes_the_memory_inputs_of_the_training_windows_frame_for
     assert sample[keys.SEARCH_VALID].item() == 1.0  # the task-agnostic demo searches
 
 
+def test_a_sighting_the_progress_check_gives_up_is_given_up_by_the_search_state_too(normalizer):
+    """The person seen at 3 m, then out of view: the search state holds no search while the sighting is headed
+    for; on the frame the runner forgets it (no progress), the search state looks around (its own place, flag 1)."""
+    settings = RunnerSettings(context=CONTEXT, image_size=SIZE, camera=Intrinsics.zed_mini(*SIZE), memory_inputs=SPEC,
+                              timeout_ms=1e9)  # fmt: skip
+    runner = PolicyRunner.from_policy(_policy(normalizer).eval(), settings, warmup=False)
+    seen: list[dict] = []
+    plan = runner.backend.plan
+    runner.backend.plan = lambda inputs: (seen.append(inputs), plan(inputs))[1]
+    forget = iter([False, False, True, False])
+    runner._no_progress = lambda *a: next(forget)
+    depth = np.full(SIZE, 5.0, np.float32)
+    outs = [runner.step(depth, 0.1 * i, target=np.array([3.0, 0.0]) if i == 0 else None, odom=np.zeros(3))
+            for i in range(4)]  # fmt: skip
+    assert [o.forgot for o in outs] == [False, False, True, False]
+    assert [float(x["search_valid"][0]) for x in seen] == [0.0, 0.0, 1.0, 1.0]
+    assert not seen[2]["search"].any() and not seen[3]["search"].any()
+
+
 def test_a_memory_spec_is_checked():
     with pytest.raises(ValueError, match="neither raster nor search"):
         MemorySpec(raster=False, search=False)

@@ -23,7 +23,6 @@ from torch.utils.data import Dataset
 from viden import keys
 from viden.data.augment import Augment, mirror_sample
 from viden.data.depth import normalize_depth, resize_depth
-from viden.data.memory import find_memory
 from viden.data.track import DemoTrack
 from viden.data.windows import WindowConfig, default_gaps, label_waypoints, make_window, window_starts
 from viden.demofile.file import DemoFile
@@ -174,9 +173,7 @@ class WindowDataset(Dataset):
                     depth_scan(m, camera, height, 0.0, spec.min_height, spec.max_height).astype(np.float32)
                     for m in metres
                 ]
-            max_age = self.window.memory_max_age
-            remembered = np.array([find_memory(track, t, max_age).valid > 0.5 for t in range(len(track))])
-            search, flags = search_states(track.pose, remembered, spec.search_distance)
+            search, flags = search_states(track.stamp, track.pose, track.target, track.seen, spec.search_state())
             self._memory[k] = (scans, search, flags)
         return self._memory[k]
 

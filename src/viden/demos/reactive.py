@@ -41,7 +41,7 @@ from scipy.sparse.csgraph import dijkstra
 from viden.camera import Intrinsics
 from viden.geometry import to_body, to_world, wrap_angle
 from viden.scan import depth_scan
-from viden.scanmemory import ScanMemory
+from viden.scanmemory import ScanMemory, SearchState
 from viden.sim.planning import GridGraph
 
 _BODY = 0.5  # scan points this near the target (m) are the person's body, not obstacles
@@ -168,10 +168,11 @@ class ReactiveController:
     def reset(self) -> None:
         """Forgets the remembered points, the target and the course."""
         self._memory = ScanMemory(self.p.scan_memory_s)  # the obstacle points of the last scan_memory_s
-        self._target: tuple[float, np.ndarray] | None = None  # (stamp, (2,) odometry-frame position)
-        self._search: np.ndarray | None = None  # the search point (odometry frame)
+        p = self.p
+        self._goals = SearchState(
+            p.search_distance, p.look_s, p.target_memory_s, p.stop_distance, kept=p.search == "kept"
+        )
         self._frame = np.zeros((0, 2))  # this frame's own scan points (body frame)
-        self._look_until = -math.inf  # turning on the spot to look around until this stamp
         self._route: np.ndarray | None = None  # the last route (odometry frame), kept while still good
         self._route_mode = ""
         self._side = 0.0  # the side (+1 left) kept around the obstacle being passed
@@ -188,29 +189,7 @@ class ReactiveController:
         return self._memory.add(stamp, pts, pose)
 
     def _goal(self, target: np.ndarray | None, stamp: float, pose: np.ndarray) -> tuple[np.ndarray, str]:
-        p = self.p
-        if target is not None:
-            self._target, self._search, self._look_until = (stamp, to_world(pose, np.asarray(target, float))), None, -1
-            return np.asarray(target, dtype=np.float64), "target"
-        if self._target is not None and stamp - self._target[0] <= p.target_memory_s:
-            goal = to_body(pose, self._target[1])
-            if float(np.hypot(*goal)) > p.stop_distance + 0.3 or stamp - self._target[0] < 1.0:
-                return goal, "memory"  # (a detection missed for a moment near the target: hold on)
-            self._look_until = stamp + p.look_s  # at the remembered place and nothing seen for 1 s: look around
-        self._target = None
-        if stamp < self._look_until:
-            return np.zeros(2), "look"
-        if self._search is None or p.search != "kept":
-            self._search = to_world(pose, self._search_offset())
-        goal = to_body(pose, self._search)
-        if float(np.hypot(*goal)) < 1.0:  # there: look around (for look_s), then search on ahead
-            self._search = None
-            if p.look_s > 0:
-                self._look_until = stamp + p.look_s
-                return np.zeros(2), "look"
-            self._search = to_world(pose, np.array([p.search_distance, 0.0]))
-            goal = to_body(pose, self._search)
-        return goal, "search"
+        return self._goals.goal(stamp, pose, target, None if self.p.search == "kept" else self._search_offset())
 
     def _search_offset(self) -> np.ndarray:
         """Where a new search point lies in the body frame: ``search_distance`` straight ahead, or for the

@@ -40,7 +40,7 @@ from viden.deploy.safety import check_inputs, check_outputs, check_stamp, clip_s
 from viden.deploy.selection import monitor, obstacle_points, open_bearing, select, turn_in_place
 from viden.deploy.settings import RunnerSettings
 from viden.scan import depth_scan, free_view, without_target
-from viden.scanmemory import ScanMemory, SearchState
+from viden.scanmemory import ScanMemory
 
 log = logging.getLogger(__name__)
 
@@ -132,7 +132,7 @@ class PolicyRunner:
         self.scans = ScanMemory(settings.memory_s, hold_m=settings.memory_hold_m)  # selection's and the monitor's
         spec = settings.memory_inputs
         self.obstacles = ScanMemory(spec.memory_s) if spec is not None and spec.raster else None
-        self.search = SearchState(spec.search_distance) if spec is not None and spec.search else None
+        self.search = spec.search_state() if spec is not None and spec.search else None
         self.reset()
         if warmup:
             self.warmup()
@@ -224,7 +224,7 @@ class PolicyRunner:
         noise = np.zeros((s.candidates, s.horizon, 4), np.float32)
         for _ in range(runs):
             inputs = self._inputs(frame, [frame] * (s.context + 1), no_memory, np.zeros(2, np.float32), 1.0, noise)
-            self.backend.plan({**inputs, **self._memory_inputs(None, None, 0.0, False, dry=True)})
+            self.backend.plan({**inputs, **self._memory_inputs(None, None, 0.0, None, dry=True)})
 
     def _encode(self, frame: Frame) -> None:
         """Caches the frame's token and depth-CNN features when this runner caches them."""
@@ -234,12 +234,20 @@ class PolicyRunner:
             frame.tokens, frame.features = tok[0], feat[0]
 
     def _memory_inputs(
-        self, metres: np.ndarray | None, odom: np.ndarray | None, stamp: float, remembered: bool, dry: bool = False
+        self,
+        metres: np.ndarray | None,
+        odom: np.ndarray | None,
+        stamp: float,
+        target: np.ndarray | None,
+        forgot: bool = False,
+        dry: bool = False,
     ) -> dict[str, np.ndarray]:
         """ViDEN-M's inputs of this frame (:data:`~viden.deploy.backends.MEMORY_INPUTS`; {} for the paper's inputs):
         the obstacle raster of the scan points of the last ``memory_s`` seconds (the depth at the policy's image
-        size, ``viden.scan.depth_scan``, carried by odometry) and the search state, computed as the training
-        windows compute them (``viden.data.dataset.WindowDataset``). ``dry``: zeros, the state untouched (warm-up).
+        size, ``viden.scan.depth_scan``, carried by odometry) and the search state (the operator's goal rule run on
+        the detections, ``target``: the one of this frame or None, and odometry), computed as the training windows
+        compute them (``viden.data.dataset.WindowDataset``). ``forgot``: the progress check gave up the remembered
+        detection this frame, and the search state gives it up too. ``dry``: zeros, the state untouched (warm-up).
         """
         spec, out = self.settings.memory_inputs, {}
         if spec is None:
@@ -253,7 +261,7 @@ class PolicyRunner:
                 kept = self.obstacles.add(stamp, pts.astype(np.float32), odom)
                 out["scan_raster"] = spec.grid.raster(kept)[None, None]
         if self.search is not None:
-            point, flag = (np.zeros(2, np.float32), 0.0) if dry else self.search.update(odom, remembered)
+            point, flag = (np.zeros(2, np.float32), 0.0) if dry else self.search.update(stamp, odom, target, forgot)
             out["search"], out["search_valid"] = point[None], np.array([flag], np.float32)
         return out
 
@@ -502,7 +510,7 @@ class PolicyRunner:
         if noise.shape != shape or not np.isfinite(noise).all():
             return self._stop(f"noise must be finite with shape {shape}, got {noise.shape}", start, target)
         inputs = self._inputs(frame, ctx, mem, goal, goal_mask, noise.reshape(k, *shape[-2:]))
-        inputs.update(self._memory_inputs(metres, odom, stamp, mem.valid > 0.5))
+        inputs.update(self._memory_inputs(metres, odom, stamp, tgt if seen else None, forgot))
         actions, plans = self.backend.plan(inputs)
         reason = check_outputs(actions, plans)
         if reason:
