@@ -9,7 +9,7 @@ import pytest
 
 from viden.camera import Intrinsics
 from viden.scan import FreeView
-from viden.scanmemory import RasterGrid, ScanMemory, SearchState, search_states, window_points
+from viden.scanmemory import RasterGrid, ScanMemory, SearchState, search_states, window_points, window_rasters
 
 
 def test_a_point_passed_is_carried_by_odometry_and_forgotten_when_old():
@@ -50,6 +50,12 @@ def test_window_points_is_what_the_online_memory_holds_at_every_frame():
         offline = window_points(scans, pose, stamp, t, 2.0)
         np.testing.assert_allclose(offline, online, atol=1e-9)
     assert len(window_points(scans, pose, stamp, 50, 2.0)) == len(scans[50])  # nothing carried across the reset
+    grid = RasterGrid(ahead=3.0, behind=1.0, side=2.0, cell=0.25)
+    rasters = window_rasters(scans, pose, stamp, 2.0, grid)  # once per recording: what each window would make
+    assert rasters.shape == (n, *grid.shape) and rasters.dtype == np.uint8
+    for t in range(n):
+        np.testing.assert_array_equal(rasters[t], grid.raster(window_points(scans, pose, stamp, t, 2.0)))
+    assert rasters[60].any() and rasters.sum() > 100
 
 
 def test_the_raster_puts_each_point_in_its_cell():

@@ -134,6 +134,24 @@ def window_points(
     return to_body(pose[t], kept) if len(kept) else np.zeros((0, 2))
 
 
+def window_rasters(
+    scans: list[np.ndarray], pose: np.ndarray, stamp: np.ndarray, memory_s: float, grid: RasterGrid
+) -> np.ndarray:
+    """``grid.raster(window_points(scans, pose, stamp, t, memory_s))`` for every frame t of a recording, computed
+    once per recording: (T, rows, cols) uint8 (each frame's points are carried into the odometry frame once, as
+    :class:`ScanMemory` carries them, instead of once per window that reaches back to them)."""
+    world = [to_world(pose[k], np.asarray(scans[k], np.float64).reshape(-1, 2)) for k in range(len(scans))]
+    jumped = [False] + [_jumped(pose[k - 1], pose[k], JUMP_M, JUMP_RAD) for k in range(1, len(scans))]
+    out = np.zeros((len(scans), *grid.shape), np.uint8)
+    for t in range(len(scans)):
+        first = t
+        while first > 0 and stamp[t] - stamp[first - 1] <= memory_s and not jumped[first]:
+            first -= 1
+        kept = np.concatenate(world[first : t + 1])
+        out[t] = grid.raster(to_body(pose[t], kept) if len(kept) else np.zeros((0, 2)))
+    return out
+
+
 @dataclass(frozen=True)
 class RasterGrid:
     """A robot-centred raster of the floor plan: ``x`` from ``-behind`` to ``ahead``, ``y`` within ``+-side``.

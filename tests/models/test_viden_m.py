@@ -79,7 +79,7 @@ def test_training_windows_hold_the_raster_of_the_remembered_scan_points(tiny_dem
     sample = ds[index]
     assert sample[keys.SCAN_RASTER].shape == (1, *SPEC.grid.shape)  # the shapes of viden.keys, without the batch
     assert sample[keys.SEARCH].shape == (2,) and sample[keys.SEARCH_VALID].shape == ()
-    scans, _, _ = ds.memory_arrays(k)
+    scans, _, _, _ = ds.memory_arrays(k)
     track = ds.tracks[k]
     points = window_points(scans, track.pose, track.stamp, t, SPEC.memory_s)
     assert len(points) == sum(len(scans[j]) for j in range(t - 20, t + 1))  # 2 s at 10 Hz: frames t-20 .. t

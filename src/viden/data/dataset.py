@@ -27,7 +27,7 @@ from viden.data.track import DemoTrack
 from viden.data.windows import WindowConfig, default_gaps, label_waypoints, make_window, window_starts
 from viden.demofile.file import DemoFile
 from viden.scan import depth_scan, path_clearance, without_target
-from viden.scanmemory import MemorySpec, search_states, window_points
+from viden.scanmemory import MemorySpec, search_states, window_rasters
 
 log = logging.getLogger(__name__)
 
@@ -159,9 +159,11 @@ class WindowDataset(Dataset):
         """(len(frames), H, W) float32 normalised depth of frames of demo ``k``."""
         return normalize_depth(self._metres(k, frames), self.max_depth)
 
-    def memory_arrays(self, k: int) -> tuple[list[np.ndarray], np.ndarray, np.ndarray]:
+    def memory_arrays(self, k: int) -> tuple[list[np.ndarray], np.ndarray | None, np.ndarray, np.ndarray]:
         """Demo ``k``'s per-frame inputs of ``memory``: scan points (body frame, from the depth at the policy's
-        image size), search points (T, 2) and search flags (T,); computed on first use."""
+        image size), obstacle rasters (T, rows, cols) uint8 (None without ``memory.raster``), search points (T, 2)
+        and search flags (T,); computed on first use (every window of a frame has the same raster: it is made once
+        per frame, about 1 KB, not once per sample)."""
         if k not in self._memory:
             spec, track = self.memory, self.tracks[k]
             camera, height = self._cameras[k]
@@ -173,8 +175,9 @@ class WindowDataset(Dataset):
                     depth_scan(m, camera, height, 0.0, spec.min_height, spec.max_height).astype(np.float32)
                     for m in metres
                 ]
+            rasters = window_rasters(scans, track.pose, track.stamp, spec.memory_s, spec.grid) if spec.raster else None
             search, flags = search_states(track.stamp, track.pose, track.target, track.seen, spec.search_state())
-            self._memory[k] = (scans, search, flags)
+            self._memory[k] = (scans, rasters, search, flags)
         return self._memory[k]
 
     def __getstate__(self) -> dict:
@@ -233,12 +236,11 @@ class WindowDataset(Dataset):
 
     def _memory_inputs(self, k: int, t: int) -> dict[str, np.ndarray]:
         """The ``memory`` inputs of frame ``t`` of demo ``k``: SCAN_RASTER (1, R, Cr), SEARCH (2,), SEARCH_VALID ()."""
-        spec, track = self.memory, self.tracks[k]
-        scans, search, flags = self.memory_arrays(k)
+        spec = self.memory
+        _, rasters, search, flags = self.memory_arrays(k)
         out: dict[str, np.ndarray] = {}
         if spec.raster:
-            points = window_points(scans, track.pose, track.stamp, t, spec.memory_s)
-            out[keys.SCAN_RASTER] = spec.grid.raster(points)[None]
+            out[keys.SCAN_RASTER] = rasters[t][None].astype(np.float32)
         if spec.search:
             out[keys.SEARCH], out[keys.SEARCH_VALID] = search[t], np.float32(flags[t])
         return out
