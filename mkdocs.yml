@@ -75,6 +75,7 @@ nav:
           - findings/viden-cpu-model.md
           - findings/quick-1400-steps.md
           - findings/viden-m-quick.md
+          - findings/viden-m-cpu.md
       - Evaluation:
           - findings/held-noise.md
           - findings/reference-rows.md
