@@ -7,10 +7,10 @@ Figures:
     memory.train_samples_per_s_viden / _viden_m: AdamW steps on synthetic batches of 64 (the raster random at 10 %
         occupancy, every other sample searching); ``memory.train_x``: ViDEN-M's rate over the ViDEN's (1 = free).
     memory.loader_samples_per_s_viden / _viden_m: samples/s of experiment=cpu's training loader (no workers) over a
-        synthetic demo file, without and with the memory inputs (ViDEN-M's windows carry the scans of the last
-        6 s into each window's frame and rasterise them; the scans are computed when the dataset is built, not
-        timed); ``memory.loader_x``: their ratio.
-    memory.scan_kb_per_frame: the scans those windows keep in memory, per demo frame (nothing is on disk).
+        synthetic demo file, without and with the memory inputs (ViDEN-M's windows look up the frame's raster and
+        search state, made when the dataset is built, which is not timed); ``memory.loader_x``: their ratio.
+    memory.scan_kb_per_frame: the scans and rasters those windows keep in memory, per demo frame (nothing is on
+        disk).
     memory.runner_p50_ms_viden / _viden_m: ``PolicyRunner.step`` of each one's exported ONNX artifact on 10 Hz frames
         moving 0.1 m a frame (ViDEN-M scans each depth frame, keeps 6 s of scans and rasterises them);
         ``memory.runner_x``: ViDEN-M's p50 over the ViDEN's (1 = free).

@@ -16,7 +16,7 @@ of ViDEN-M's obstacle-memory token.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -103,6 +103,15 @@ def _jumped(a: np.ndarray, b: np.ndarray, jump_m: float, jump_rad: float) -> boo
     return bool(math.hypot(b[0] - a[0], b[1] - a[1]) > jump_m or abs(float(wrap_angle(b[2] - a[2]))) > jump_rad)
 
 
+def _first_frame(stamp: np.ndarray, t: int, memory_s: float, jumped: Callable[[int], bool]) -> int:
+    """The oldest frame a memory of ``memory_s`` seconds holds at frame ``t``: none older than that, none from
+    before an odometry jump (``jumped(k)``: a jump between frames k - 1 and k)."""
+    first = t
+    while first > 0 and stamp[t] - stamp[first - 1] <= memory_s and not jumped(first):
+        first -= 1
+    return first
+
+
 def window_points(
     scans: list[np.ndarray],
     pose: np.ndarray,
@@ -124,11 +133,7 @@ def window_points(
         (M, 2) float64 points in the body frame at ``t``, oldest frame first (the same points, in the same order,
         as ``ScanMemory.add`` returns at frame ``t``).
     """
-    first = t
-    while first > 0 and stamp[t] - stamp[first - 1] <= memory_s:
-        if _jumped(pose[first - 1], pose[first], jump_m, jump_rad):
-            break
-        first -= 1
+    first = _first_frame(stamp, t, memory_s, lambda k: _jumped(pose[k - 1], pose[k], jump_m, jump_rad))
     parts = [to_world(pose[k], np.asarray(scans[k], np.float64).reshape(-1, 2)) for k in range(first, t + 1)]
     kept = np.concatenate(parts)
     return to_body(pose[t], kept) if len(kept) else np.zeros((0, 2))
@@ -144,10 +149,7 @@ def window_rasters(
     jumped = [False] + [_jumped(pose[k - 1], pose[k], JUMP_M, JUMP_RAD) for k in range(1, len(scans))]
     out = np.zeros((len(scans), *grid.shape), np.uint8)
     for t in range(len(scans)):
-        first = t
-        while first > 0 and stamp[t] - stamp[first - 1] <= memory_s and not jumped[first]:
-            first -= 1
-        kept = np.concatenate(world[first : t + 1])
+        kept = np.concatenate(world[_first_frame(stamp, t, memory_s, jumped.__getitem__) : t + 1])
         out[t] = grid.raster(to_body(pose[t], kept) if len(kept) else np.zeros((0, 2)))
     return out
 
@@ -309,13 +311,18 @@ class SearchState:
             self._target, self._look_until = None, float(stamp) + self.look_s
 
     def goal(
-        self, stamp: float, pose: np.ndarray, target: np.ndarray | None, offset: np.ndarray | None = None
+        self,
+        stamp: float,
+        pose: np.ndarray,
+        target: np.ndarray | None,
+        offset: Callable[[], np.ndarray] | None = None,
     ) -> tuple[np.ndarray, str]:
         """This frame's goal in the body frame and the mode.
 
         Args:
             stamp: seconds; pose: (3,) odometry pose; target: (2,) the target seen now (body frame) or None.
-            offset: (2,) body-frame offset of a new search point (default ``distance`` straight ahead).
+            offset: gives the (2,) body-frame offset of a new search point, called only when one is set (default
+                ``distance`` straight ahead).
         """
         if target is not None:
             self._target, self._search, self._look_until = (stamp, to_world(pose, np.asarray(target, float))), None, -1
@@ -330,7 +337,7 @@ class SearchState:
             return np.zeros(2), "look"
         ahead = np.array([self.distance, 0.0])
         if self._search is None or not self.kept:
-            self._search = to_world(pose, ahead if offset is None else np.asarray(offset, dtype=np.float64))
+            self._search = to_world(pose, ahead if offset is None else np.asarray(offset(), dtype=np.float64))
         goal = to_body(pose, self._search)
         if float(np.hypot(*goal)) < self.reach:  # there: look around (for look_s), then search on ahead
             self._search = None

@@ -189,7 +189,7 @@ class ReactiveController:
         return self._memory.add(stamp, pts, pose)
 
     def _goal(self, target: np.ndarray | None, stamp: float, pose: np.ndarray) -> tuple[np.ndarray, str]:
-        return self._goals.goal(stamp, pose, target, None if self.p.search == "kept" else self._search_offset())
+        return self._goals.goal(stamp, pose, target, None if self.p.search == "kept" else self._search_offset)
 
     def _search_offset(self) -> np.ndarray:
         """Where a new search point lies in the body frame: ``search_distance`` straight ahead, or for the
