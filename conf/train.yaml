@@ -16,7 +16,8 @@ task_name: train
 # The model= choice, stored in every checkpoint's config so eval tables can name their rows.
 model_name: ${hydra:runtime.choices.model}
 seed: 0
-# Resume: checkpoint=<run>/checkpoints/last.ckpt continues where that run stopped.
+# Resume: checkpoint=<run>/checkpoints/last.ckpt continues where that run stopped (under experiment=finetune it
+# names the checkpoint a new run starts from).
 checkpoint: null
 # resume=true: a run whose folder holds this configuration's finished run does nothing; a killed one continues
 # from its checkpoints/last.ckpt. With a fixed sweep folder a killed sweep started again skips what is done:

@@ -22,7 +22,7 @@ def test_every_model_builds(experiment, compose_train, tmp_path):
 def test_experiment_quick_is_experiment_cpu_stopped_at_1400_steps(compose_train, tmp_path):
     """make demo's experiment is experiment=cpu's run cut to 1,400 steps, the run docs/findings/quick-1400-steps.md
     measured as `experiment=cpu trainer.max_steps=1400`; the fine-tuning experiment keeps the settings its rows were
-    measured with (the paper's ViDEN settings, batch 32, 4 whole epochs)."""
+    measured with (batch 32, every window drawn alike, 4 whole epochs; its model is its checkpoint's)."""
 
     def cfg(*extra):
         return compose_train(tmp_path, ["data=h5", "data.path=x.h5", *extra])
@@ -33,10 +33,9 @@ def test_experiment_quick_is_experiment_cpu_stopped_at_1400_steps(compose_train,
     assert {k: quick[k] for k in ("data", "model", "module", "trainer", "diffusion", "size")} == {
         k: cpu[k] for k in ("data", "model", "module", "trainer", "diffusion", "size")
     }
-    ft = cfg("experiment=finetune_indoor", "finetune.checkpoint=x.ckpt")
-    assert (ft.model.config.goal_mask_prob, ft.model.config.target_dropout, ft.data.explore_fraction) == (0.7, 0.5, 0.2)
+    ft = cfg("experiment=finetune_indoor", "checkpoint=x.ckpt")
+    assert (ft.data.synth.env, ft.data.explore_fraction, ft.finetune.replay) == ("indoor", 0.2, 0.0)
     assert (ft.data.batch_size, ft.data.turn_weight, ft.trainer.max_steps, ft.trainer.max_epochs) == (32, 0.0, -1, 4)
-    assert ft.model.config.token_dim == quick.model.config.token_dim == 128
 
 
 def test_variants_are_overrides_of_viden(compose_train, tmp_path):

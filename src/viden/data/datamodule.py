@@ -16,6 +16,9 @@
   and makes again a file that the synthesizer of another version wrote (``source`` attribute,
   ``viden.demos.synth.SYNTH_SOURCE``); files of any other source are never touched. ``synth`` alone (set by
   ``experiment=tiny|quick|paper`` for ``data=sim``) writes nothing.
+- **Replay** (fine-tuning, ``viden.training.finetune``): ``replay_share`` of the training windows drawn come from the
+  ``replay`` files (the demos a checkpoint was trained on), the rest from ``path``'s training split; validation is
+  on ``path``'s demos only. An epoch draws ``len(path's training windows) / (1 - replay_share)`` windows.
 """
 
 from __future__ import annotations
@@ -124,6 +127,9 @@ class DemoDataModule(L.LightningDataModule):
         near_camera_height: metres above the floor of demos without a ``camera_height`` attribute.
         synthesize: ``path`` is the synthesizer's cache (``data=sim``): make it with ``synth`` when missing or
             written by another synthesizer version. False (``data=h5``): the file is the user's, never written.
+        memory: ViDEN-M's inputs (``viden.scanmemory.MemorySpec`` or its fields; None = the paper's inputs).
+        replay: demo files whose demos (all of them) are drawn beside ``path``'s training demos; read, never written.
+        replay_share: share of the training windows drawn from ``replay`` (0 = none; < 1).
     """
 
     def __init__(
@@ -156,6 +162,8 @@ class DemoDataModule(L.LightningDataModule):
         near_clearance: float = 1.0,
         near_camera_height: float = 0.4,
         memory: Mapping | MemorySpec | None = None,
+        replay: Sequence[str | Path] = (),
+        replay_share: float = 0.0,
     ):
         super().__init__()
         self.memory = memory if memory is None or isinstance(memory, MemorySpec) else MemorySpec(**dict(memory))
@@ -196,6 +204,12 @@ class DemoDataModule(L.LightningDataModule):
                 f"({[str(p) for p in self.paths]}): the synthesizer makes one file from data.synth and would remake "
                 "a file of the list that other options made; set data.synthesize=false to train on several files"
             )
+        if not 0.0 <= replay_share < 1.0:
+            raise ValueError(f"data.replay_share must be in [0, 1), got {replay_share}")
+        if replay_share > 0 and not replay:
+            raise ValueError(f"data.replay_share is {replay_share} but data.replay names no demo files to replay")
+        self.replay_share = float(replay_share)
+        self.replay_paths = [Path(p) for p in replay] if self.replay_share > 0 else []
         self.normalizer = Normalizer()
         self.train_set: WindowDataset | None = None
         self.val_set: WindowDataset | None = None
@@ -203,6 +217,9 @@ class DemoDataModule(L.LightningDataModule):
 
     def prepare_data(self) -> None:
         """Makes missing (or stale) files of the synthesizer's cache; a missing file the user named is an error."""
+        for path in self.replay_paths:
+            if not path.is_file():
+                raise FileNotFoundError(f"demo file {path} (data.replay, the demos replayed) does not exist")
         for path in self.paths:
             if path.is_dir():
                 raise FileNotFoundError(f"data.path {path} is a folder, expected a demo file (.h5)")
@@ -266,7 +283,7 @@ class DemoDataModule(L.LightningDataModule):
 
     def _dataset(self, demos: list[DemoRef], train: bool) -> WindowDataset:
         ds = WindowDataset(
-            self.paths,
+            self.paths + (self.replay_paths if train else []),
             demos,
             self.window,
             self.image_size,
@@ -292,12 +309,17 @@ class DemoDataModule(L.LightningDataModule):
         train, val = split_demos(demos, tasks, self.val_fraction, self.seed)
         task_of = dict(zip(demos, tasks))
         train = mix_explore(train, [task_of[d] for d in train], self.explore_fraction, self.seed)
+        replayed = self._replay_demos()
+        train = train + replayed
         self.train_demos, self.val_demos = train, val
         self.train_set = self._dataset(train, train=True)
         self.val_set = self._dataset(val, train=False) if val else None
         n_val = len(self.val_set) if self.val_set else 0
         msg = "data: %d train demos (%d windows), %d val demos (%d windows)"
         log.info(msg, len(train), len(self.train_set), len(val), n_val)
+        if replayed:
+            msg = "data: %d of the train demos replayed from %s, drawn as %.0f %% of the training windows"
+            log.info(msg, len(replayed), ", ".join(str(p) for p in self.replay_paths), 100 * self.replay_share)
         if stage in (None, "fit") and self.fit_normalizer:
             waypoints, mask = self.train_set.labels(self.normalizer_windows, self.seed)
             if self.augment is not None and self.augment.mirror_p > 0:  # mirrored samples: a symmetric range
@@ -312,6 +334,18 @@ class DemoDataModule(L.LightningDataModule):
                     f"{files}: the action normaliser cannot be fitted on the {len(train)} training demos' "
                     f"{len(self.train_set)} windows: {e}"
                 ) from e
+
+    def _replay_demos(self) -> list[DemoRef]:
+        """Every demo of the replay files, indexed after ``path``'s files."""
+        demos = []
+        for j, path in enumerate(self.replay_paths):
+            with DemoFile(path) as f:
+                demos += [(len(self.paths) + j, did) for did in f.demo_ids]
+        return demos
+
+    def replayed(self) -> torch.Tensor:
+        """(N,) bool: which training windows come from the replay files."""
+        return torch.from_numpy(self.train_set.window_files() >= len(self.paths))
 
     def _loader(self, ds: WindowDataset, shuffle: bool, sampler=None) -> DataLoader:
         return DataLoader(
@@ -351,11 +385,19 @@ class DemoDataModule(L.LightningDataModule):
 
     def train_dataloader(self) -> DataLoader:
         sampler = None
-        if self.turn_weight > 0 or self.near_weight > 0:
+        if self.turn_weight > 0 or self.near_weight > 0 or self.replay_share > 0:
             if self._weights is None:  # the clearances read every frame once: kept for the following epochs
                 self._weights = self.sample_weights()
+            n = len(self._weights)
+            if self.replay_share > 0:  # each group's weights summed to its share; an epoch: the new windows' count
+                replayed = self.replayed()
+                weights, n_new = self._weights.clone(), int((~replayed).sum())
+                for group, share in ((replayed, self.replay_share), (~replayed, 1.0 - self.replay_share)):
+                    if group.any():
+                        weights[group] *= share / float(weights[group].sum())
+                self._weights, n = weights, max(1, round(n_new / (1.0 - self.replay_share)))
             generator = torch.Generator().manual_seed(self.seed)
-            sampler = WeightedRandomSampler(self._weights, len(self._weights), replacement=True, generator=generator)
+            sampler = WeightedRandomSampler(self._weights, n, replacement=True, generator=generator)
         return self._loader(self.train_set, shuffle=True, sampler=sampler)
 
     def val_dataloader(self) -> DataLoader | list:

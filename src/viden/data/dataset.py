@@ -116,6 +116,11 @@ class WindowDataset(Dataset):
     def __len__(self) -> int:
         return int(self._t.shape[0])
 
+    def window_files(self) -> np.ndarray:
+        """(N,) int64: the index in ``paths`` of the file each window comes from."""
+        files = np.array([i for i, _ in self.demos], dtype=np.int64)
+        return files[self._demo] if len(files) else np.zeros(0, dtype=np.int64)
+
     def sample_ref(self, index: int) -> tuple[DemoRef, int]:
         """The demo and frame t of sample ``index``."""
         return self.demos[int(self._demo[index])], int(self._t[index])

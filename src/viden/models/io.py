@@ -127,7 +127,18 @@ def checkpoint_model_cfg(ckpt_path: str | Path) -> dict[str, Any]:
     Raises:
         CheckpointError: the file is not a usable viden checkpoint (see :func:`read_checkpoint`).
     """
-    return _with_old_defaults(read_checkpoint(ckpt_path)[1]["model_cfg"])
+    return checkpoint_configs(ckpt_path)[0]
+
+
+def checkpoint_configs(ckpt_path: str | Path) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(model config, run config) a checkpoint holds: the policy's Hydra config (with the defaults of when it was
+    written), unchecked, and the resolved run config (``{}`` when unknown).
+
+    Raises:
+        CheckpointError: the file is not a usable viden checkpoint (see :func:`read_checkpoint`).
+    """
+    meta = read_checkpoint(ckpt_path)[1]
+    return _with_old_defaults(meta["model_cfg"]), meta.get("config") or {}
 
 
 def load_policy(ckpt_path: str | Path, ema: bool = True, map_location: str = "cpu") -> tuple[nn.Module, dict]:

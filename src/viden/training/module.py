@@ -103,6 +103,9 @@ class PolicyModule(L.LightningModule):
             context = window.context if window is not None else data.get("context", 0)
             spacing = window.spacing if window is not None else data.get("spacing", 1)
             self.run_config["trained_on"] = training_record(dm.paths, context, spacing)
+            if getattr(dm, "replay_paths", None):  # the demos replayed beside the new ones
+                replayed = training_record(dm.replay_paths, context, spacing)["demo_files"]
+                self.run_config["trained_on"]["replayed"] = replayed
             if self.run_config.get("finetuned_from"):  # before any step: the new demos fit the starting checkpoint
                 check_finetune_data(self.run_config["finetuned_from"], self.run_config["trained_on"])
 

@@ -4,9 +4,9 @@ The config groups used: ``data`` (a LightningDataModule), ``model`` (the policy)
 (``PolicyModule`` partial with its optimizer / scheduler partials and EMA settings), ``trainer``,
 ``callbacks`` and ``logger`` (dicts of name -> object config; either may be empty), plus ``seed``,
 ``checkpoint`` (resume a run from its checkpoint, e.g. ``<run>/checkpoints/last.ckpt``: same config,
-continues the step count, optimizer and schedule) and the optional ``finetune.checkpoint`` (start a
-new run from another run's EMA weights *and its normaliser*, so that the actions keep their scale;
-used by ``experiment=finetune_indoor``). A run never writes a checkpoint behind one already in its
+continues the step count, optimizer and schedule) and the optional ``finetune`` block (``experiment=finetune``:
+a new run from another run's EMA weights *and its normaliser*, so that the actions keep their scale, with that
+run's model and windows; ``viden.training.finetune``). A run never writes a checkpoint behind one already in its
 checkpoint folder (``viden.training.callbacks.refuse_rollback``). A run ends with one summary line, logged and
 printed: its folder, its best and last checkpoints and the best ``val/ade`` (:func:`run_summary`).
 
@@ -39,6 +39,7 @@ from viden.runfolder import code_version, config_key, removes_empty_run_on_failu
 from viden.training.callbacks import last_checkpoints, refuse_rollback
 from viden.training.config_types import check_types
 from viden.training.distributed import is_rank_zero, refuse_relaunch_in_sweep, trainer_overrides
+from viden.training.finetune import prepare_finetune
 from viden.training.record import finetune_record
 
 log = logging.getLogger(__name__)
@@ -136,6 +137,7 @@ def check_run_folder(cfg: DictConfig) -> None:
         ConfigError, CheckpointError: naming the folder or checkpoint, as :func:`train` would.
     """
     out = OmegaConf.select(cfg, "paths.output_dir", throw_on_resolution_failure=False)
+    prepare_finetune(cfg)  # before the key: a fine-tune's model and windows are its checkpoint's
     if not out or not Path(out).is_dir():
         return
     _, _, _, resume_from, finished = _start(cfg)
@@ -184,6 +186,7 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
             "last_ckpt", "summary"}: the checkpoints' paths as strings (None when not written) and the run's
             summary line (:func:`run_summary`), which is also logged and printed.
     """
+    prepare_finetune(cfg)
     config, key, out, resume_from, finished = _start(cfg)
     if cfg.get("resume"):
         if finished is not None:

@@ -1,0 +1,126 @@
+"""experiment=finetune: the start checkpoint's model, windows and normaliser, replay of its demos, and refusals."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from viden.training.train import train
+
+
+def _parent(tmp_path, compose_train, tiny_overrides, demo_file, model="viden", *more):
+    more = ("logger=none", "trainer.max_steps=2", *more)
+    train(compose_train(tmp_path / "parent", tiny_overrides(demo_file, model, *more)))
+    return tmp_path / "parent" / "run" / "checkpoints" / "last.ckpt"
+
+
+@pytest.fixture(scope="module")
+def start(tmp_path_factory):
+    """A tiny ViDEN trained 2 steps on its own tiny demo file: (demo file, its last.ckpt)."""
+    from tests.conftest import make_tiny_demos
+    from tests.training.conftest import _compose_train, _tiny_overrides
+    from viden.demofile.file import write_demos
+
+    folder = tmp_path_factory.mktemp("start")
+    camera, demos = make_tiny_demos()
+    demo_file = folder / "tiny.h5"
+    write_demos(demo_file, demos, camera=camera, rate_hz=10.0, source="fixture")
+    torch.set_num_threads(1)
+    return demo_file, _parent(folder, _compose_train, _tiny_overrides, demo_file)
+
+
+def _finetune(demo_file, start, *more):
+    """experiment=finetune on a demo file named by the user (data=sim stays the data group, as on the command
+    line), one step, nothing learned (lr 0)."""
+    return [
+        "experiment=finetune", f"checkpoint={start}", f"data.path={demo_file}", "logger=none",
+        "trainer.max_steps=1", "module.optimizer.lr=0.0", "data.cache=false", *more,
+    ]  # fmt: skip
+
+
+def test_experiment_finetune_starts_from_the_checkpoint_with_its_model_and_windows(
+    tiny_demo_file, tmp_path, compose_train, tiny_overrides
+):
+    from viden.models.baselines import BCConvMLP
+    from viden.models.io import load_policy
+
+    start = _parent(tmp_path, compose_train, tiny_overrides, tiny_demo_file, "bc_convmlp", "data.context=1")
+    before = tiny_demo_file.read_bytes()
+    cfg = compose_train(tmp_path / "ft", _finetune(tiny_demo_file, start, "model=viden", "data.context=3"))
+    _, objects = train(cfg)
+    assert isinstance(objects["policy"], BCConvMLP)  # the checkpoint's model, not model=viden
+    assert objects["datamodule"].window.context == 1  # its windows, not data.context=3
+    assert objects["datamodule"].synthesize is False  # data.path named on the command line: never written
+    assert tiny_demo_file.read_bytes() == before
+    pretrained, _ = load_policy(start)
+    for (k, a), b in zip(objects["policy"].state_dict().items(), pretrained.state_dict().values()):
+        if "running_" not in k and "num_batches" not in k:  # batch norm's statistics move in a training step
+            torch.testing.assert_close(a, b, msg=k)  # lr = 0: the start's EMA weights and normaliser
+    last = torch.load(objects["last_ckpt"], weights_only=True)
+    assert last["global_step"] == 1  # a new run of one step, not the start's step count continued
+    config = last["viden"]["config"]
+    assert config["finetuned_from"]["checkpoint"] == str(start)
+    assert config["checkpoint"] is None and config["model_name"] == "bc_convmlp"
+    assert last["viden"]["model_cfg"]["_target_"].endswith("BCConvMLP")
+
+
+def test_two_different_start_checkpoints_are_refused(start, tmp_path, compose_train):
+    from viden.errors import ConfigError
+
+    demo_file, ckpt = start
+    cfg = compose_train(tmp_path / "ft", _finetune(demo_file, ckpt, f"finetune.checkpoint={tmp_path / 'x.ckpt'}"))
+    with pytest.raises(ConfigError, match=r"checkpoint=.*last\.ckpt and finetune\.checkpoint=.*x\.ckpt both name"):
+        train(cfg)
+
+
+def test_a_finetune_without_a_start_is_refused(tiny_demo_file, tmp_path, compose_train):
+    from viden.errors import ConfigError
+
+    overrides = [o for o in _finetune(tiny_demo_file, "x") if not o.startswith("checkpoint=")]
+    with pytest.raises(ConfigError, match=r"no checkpoint to start from: give checkpoint="):
+        train(compose_train(tmp_path / "ft", overrides))
+
+
+def test_replay_draws_its_share_from_the_checkpoints_own_demos(start, tmp_path, compose_train):
+    from tests.conftest import make_tiny_demos
+    from viden.demofile.file import write_demos
+
+    demo_file, start = start
+    camera, demos = make_tiny_demos(n=3, seed=1)
+    new = tmp_path / "new.h5"
+    write_demos(new, demos, camera=camera, rate_hz=10.0, source="fixture")
+    _, objects = train(compose_train(tmp_path / "ft", _finetune(new, start, "finetune.replay=0.25")))
+    dm = objects["datamodule"]
+    assert dm.replay_paths == [demo_file] and dm.replay_share == 0.25
+    replayed = dm.replayed()
+    n_new = int((~replayed).sum())
+    assert 0 < n_new < len(replayed)
+    sampler = dm.train_dataloader().sampler
+    assert sampler.num_samples == round(n_new / 0.75)  # an epoch: the new windows' count, plus the replay's share
+    weights = sampler.weights.double()
+    assert float(weights[replayed].sum() / weights.sum()) == pytest.approx(0.25)
+    assert all(i < len(dm.paths) for i, _ in dm.val_demos)  # validation on the new demos only
+    files = objects["module"].run_config["trained_on"]
+    assert [f["name"] for f in files["demo_files"]] == ["new.h5"]
+    assert [f["name"] for f in files["replayed"]] == ["tiny.h5"]
+
+
+def test_replay_of_a_demo_file_that_moved_is_refused_naming_it(tiny_demo_file, tmp_path, compose_train, tiny_overrides):
+    from viden.errors import ConfigError
+
+    start = _parent(tmp_path, compose_train, tiny_overrides, tiny_demo_file)
+    moved = tmp_path / "moved.h5"
+    tiny_demo_file.rename(moved)
+    cfg = compose_train(tmp_path / "ft", _finetune(moved, start, "finetune.replay=0.5"))
+    with pytest.raises(ConfigError, match=r"finetune\.replay .*tiny\.h5 \(its data\.path\) is not there"):
+        train(cfg)
+    assert not list((tmp_path / "ft").rglob("*.ckpt"))
+
+
+@pytest.mark.parametrize("share", [1.0, -0.1])
+def test_a_replay_share_outside_0_1_is_refused(start, tmp_path, compose_train, share):
+    from viden.errors import ConfigError
+
+    demo_file, ckpt = start
+    with pytest.raises(ConfigError, match=rf"finetune\.replay is {share}, expected a share of the windows in \[0, 1\)"):
+        train(compose_train(tmp_path / "ft", _finetune(demo_file, ckpt, f"finetune.replay={share}")))
