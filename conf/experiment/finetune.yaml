@@ -26,6 +26,7 @@ finetune:
   checkpoint: null          # the start; checkpoint= sets it too
   minutes: null             # null: eval measures the duration of data.path's demos
   replay: 0.0               # share of the training windows drawn from the checkpoint's own demo files
+  refit_normalizer: false   # true: fit the action normaliser again on the new demos (false: keep the start's)
 
 module:
   scheduler:

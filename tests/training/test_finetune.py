@@ -124,3 +124,25 @@ def test_a_replay_share_outside_0_1_is_refused(start, tmp_path, compose_train, s
     demo_file, ckpt = start
     with pytest.raises(ConfigError, match=rf"finetune\.replay is {share}, expected a share of the windows in \[0, 1\)"):
         train(compose_train(tmp_path / "ft", _finetune(demo_file, ckpt, f"finetune.replay={share}")))
+
+
+@pytest.mark.parametrize("refit", [False, True])
+def test_the_normaliser_is_the_starts_unless_refit(start, tmp_path, compose_train, refit):
+    from tests.conftest import make_tiny_demos
+    from viden.demofile.file import write_demos
+    from viden.models.io import load_policy
+
+    _, ckpt = start
+    camera, demos = make_tiny_demos(n=3, seed=2)
+    for d in demos:  # walks of twice the speed: another range of displacements than the start's demos
+        d.pose[:, :2] *= 2.0
+    new = tmp_path / "fast.h5"
+    write_demos(new, demos, camera=camera, rate_hz=10.0, source="fixture")
+    more = [f"finetune.refit_normalizer={str(refit).lower()}"]
+    _, objects = train(compose_train(tmp_path / "ft", _finetune(new, ckpt, *more)))
+    fitted, kept = objects["datamodule"].normalizer, load_policy(ckpt)[0].normalizer
+    assert not torch.allclose(fitted.beta_max, kept.beta_max)
+    want = fitted if refit else kept
+    for policy in (objects["policy"], objects["module"].ema_policy):
+        torch.testing.assert_close(policy.normalizer.beta_max, want.beta_max)
+        torch.testing.assert_close(policy.normalizer.beta_min, want.beta_min)

@@ -219,7 +219,10 @@ def train(cfg: DictConfig) -> tuple[dict[str, float], dict[str, Any]]:
         config["finetuned_from"] = finetune_record(init_ckpt, parent)  # checked against the new demos in setup
         log.info("fine-tuning from %s (its normaliser is kept)", init_ckpt)
     module_factory = instantiate(cfg.module, _convert_="all")
-    extra = {"adopt_normalizer": False} if init_ckpt else {}
+    refit = bool(OmegaConf.select(cfg, "finetune.refit_normalizer", default=False))
+    extra = {"adopt_normalizer": refit} if init_ckpt else {}  # a fine-tune keeps the start's, unless told to refit
+    if init_ckpt and refit:
+        log.info("finetune.refit_normalizer: the action normaliser is fitted again on the new demos")
     module = module_factory(policy=policy, config=config, model_cfg=model_cfg, **extra)
 
     loggers = _instantiate_dict(cfg.get("logger"))
