@@ -296,3 +296,26 @@ def test_workers_and_runs_below_one_are_refused_not_run_or_ignored(scene_folder,
         evaluate(cfg)
     assert str(e.value).startswith(needle)
     assert not (tmp_path / "eval" / "results.json").exists() and not (tmp_path / "eval" / "trials.jsonl").exists()
+
+
+def test_fine_tuning_curves_follow_the_checkpoint_each_row_started_from(tmp_path):
+    from viden.evaluation.plots import finetune_curve
+    from viden.evaluation.report import finetune_curves as curves
+
+    def row(minutes, sha, start=None, rate=0.5):
+        cell = {"rate": rate, "rate_low": rate / 2, "rate_high": (1 + rate) / 2}
+        return {"minutes": minutes, "checkpoint_sha256": sha, "finetuned_from": start, "levels": {"indoor": cell}}
+
+    models = {
+        "viden": row(0.0, "a"), "viden_m": row(0.0, "b"), "reactive": row(None, None),
+        "viden 5": row(5.0, "c", "a"), "viden 10 s0": row(10.0, "d", "a"), "viden 10 s1": row(10.0, "e", "a", 0.7),
+        "viden_m 5": row(5.0, "f", "b"), "other 5": row(5.0, "g", "zzzzzzzzzz"),
+    }  # fmt: skip
+    assert curves(models) == {
+        "viden": [(0.0, "viden"), (5.0, "viden 5"), (10.0, "viden 10 s0"), (10.0, "viden 10 s1")],
+        "viden_m": [(0.0, "viden_m"), (5.0, "viden_m 5")],
+        "from zzzzzzzz": [(5.0, "other 5")],
+    }
+    # minutes given by hand (no recorded start) join the one zero-shot row
+    assert curves({"z": row(0.0, "a"), "t": row(10.0, "a")}) == {"z": [(0.0, "z"), (10.0, "t")]}
+    assert finetune_curve({"levels": ["indoor"], "models": models}, tmp_path / "f.png").stat().st_size > 0

@@ -12,7 +12,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from viden.evaluation.report import wilson_interval
+from viden.evaluation.report import finetune_curves, wilson_interval
 from viden.sim.render import plot_scene
 from viden.sim.scene import Scene
 
@@ -49,23 +49,34 @@ def success_bars(results: dict[str, Any], path: str | Path) -> Path:
 
 
 def finetune_curve(results: dict[str, Any], path: str | Path) -> Path | None:
-    """Success rate (%) vs minutes of fine-tuning demos, for the models whose minutes are known.
+    """Success rate (%) vs minutes of fine-tuning demos, one curve per zero-shot model
+    (:func:`viden.evaluation.report.finetune_curves`), each row a
+    point with its 95 % interval, the line through the mean of the rows at the same minutes (training seeds).
 
     Returns None (no figure) when no model has minutes.
     """
-    pts = [(m["minutes"], m) for m in results["models"].values() if m.get("minutes") is not None]
-    pts.sort(key=lambda p: p[0])  # by minutes alone: two rows may share them
-    if not pts:
+    models, levels = results["models"], results["levels"]
+    groups = finetune_curves(models)
+    if not groups:
         return None
-    levels = results["levels"]
-    fig, ax = plt.subplots(figsize=(4.5, 3.4))
-    for lv in levels:
-        ax.plot([p[0] for p in pts], [100 * p[1]["levels"][lv]["rate"] for p in pts], "o-", label=f"ours ({lv})")
+    fig, ax = plt.subplots(figsize=(5.0, 3.6))
+    for name, pts in groups.items():
+        for lv in levels:
+            cells = [(x, models[label]["levels"][lv]) for x, label in pts]
+            rate = np.array([100 * c["rate"] for _, c in cells])
+            low = np.array([100 * c.get("rate_low", c["rate"]) for _, c in cells])
+            high = np.array([100 * c.get("rate_high", c["rate"]) for _, c in cells])
+            xs = np.array([x for x, _ in cells])
+            tag = name if len(levels) == 1 else f"{name} ({lv})"
+            bars = ax.errorbar(xs, rate, yerr=[rate - low, high - rate], fmt="o", ms=4, capsize=3, alpha=0.8)
+            mean_x = sorted(set(xs.tolist()))
+            mean_y = [float(rate[xs == x].mean()) for x in mean_x]
+            ax.plot(mean_x, mean_y, "-", color=bars[0].get_color(), label=tag)
     zero = [p.get(lv) for p in (results.get("published") or {}).values() for lv in levels if p.get(lv) is not None]
     if zero:
         ax.plot([0], zero[:1], "k*", ms=10, label="paper zero-shot")
     ax.set_xlabel("fine-tuning demonstrations (minutes)")
-    ax.set_ylabel("success rate (%)")
+    ax.set_ylabel("success rate (%), 95 % interval")
     ax.set_ylim(0, 105)
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)

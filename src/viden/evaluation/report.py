@@ -7,6 +7,7 @@
      "levels": [level, ...], "scenes": {level: {"scenes": [scene name, ...], "runs": int}},
      "published": {model name: {"label": str, level: percent}},
      "models": {row label: {"name": str, "checkpoint": str, "minutes": float | null,
+                            "finetuned_from": str | null (sha256 of the checkpoint a fine-tuned one started from),
                             "backend": "onnx" | "openvino" | "eager" | "reference" (closed loop: what ran it),
                             "artifact": str | null (the exported folder that ran it, with "onnx" or "openvino"),
                             "runner": {RunnerSettings overrides: candidates, selection, monitor} | null,
@@ -33,6 +34,30 @@ import math
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
+
+
+def finetune_curves(models: dict[str, dict[str, Any]]) -> dict[str, list[tuple[float, str]]]:
+    """The fine-tuning curves among a results file's models: {the zero-shot row's label (or "from <sha256[:8]>" when
+    it was not evaluated): [(minutes, row label), ...] by minutes}.
+
+    A fine-tuned row joins the curve of the checkpoint it started from (``finetuned_from``). A row of more than 0
+    minutes whose start is unknown (minutes given by hand) joins the zero-shot row when there is one, else a curve
+    of its own named "fine-tuned"; rows without minutes (reference policies) join none.
+    """
+    by_sha = {m.get("checkpoint_sha256"): label for label, m in models.items() if m.get("checkpoint_sha256")}
+    timed = {label: m for label, m in models.items() if m.get("minutes") is not None}
+    zero = [label for label, m in timed.items() if not m.get("finetuned_from") and float(m["minutes"]) == 0]
+    out: dict[str, list[tuple[float, str]]] = {}
+    for label, m in timed.items():
+        start, minutes = m.get("finetuned_from"), float(m["minutes"])
+        if start:
+            name = by_sha.get(start, f"from {str(start)[:8]}")
+        elif minutes == 0:
+            name = label
+        else:
+            name = zero[0] if len(zero) == 1 else "fine-tuned"
+        out.setdefault(name, []).append((minutes, label))
+    return {k: sorted(v) for k, v in out.items()}
 
 
 def wilson_interval(successes: int, trials: int, z: float = 1.96) -> tuple[float, float]:

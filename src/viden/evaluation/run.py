@@ -393,6 +393,7 @@ def evaluate(cfg: DictConfig) -> dict[str, Any]:
                 "checkpoint": checkpoints[i],
                 "checkpoint_sha256": shas[i],
                 "minutes": minutes[i],
+                "finetuned_from": ((metas[i].get("config") or {}).get("finetuned_from") or {}).get("sha256"),
                 "backend": _backend(checkpoints[i], artifacts[i], str(cfg.backend)),
                 "artifact": None if artifacts[i] is None else str(artifacts[i]),
                 "runner": None if is_reference(checkpoints[i]) else options[i],
