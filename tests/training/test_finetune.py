@@ -146,3 +146,38 @@ def test_the_normaliser_is_the_starts_unless_refit(start, tmp_path, compose_trai
     for policy in (objects["policy"], objects["module"].ema_policy):
         torch.testing.assert_close(policy.normalizer.beta_max, want.beta_max)
         torch.testing.assert_close(policy.normalizer.beta_min, want.beta_min)
+
+
+def test_demos_held_at_another_camera_height_are_refused_naming_both(tmp_path, compose_train, tiny_overrides):
+    """Demos record where their camera was held (synthesized ones: camera_height per demo); a fine-tune on demos
+    from another carrier is refused before training, naming both heights and both files."""
+    from tests.conftest import make_tiny_demos
+    from viden.demofile.file import write_demos
+    from viden.errors import ConfigError
+
+    def demo_file(name, height):
+        camera, demos = make_tiny_demos()
+        for d in demos:
+            d.attrs["camera_height"] = height
+        write_demos(tmp_path / name, demos, camera=camera, rate_hz=10.0, source="fixture")
+        return tmp_path / name
+
+    start = _parent(tmp_path, compose_train, tiny_overrides, demo_file("low.h5", 0.4))
+    cfg = compose_train(tmp_path / "ft", _finetune(demo_file("high.h5", 1.2), start))
+    needle = r"camera 0\.40 m above the floor \(low\.h5\), data\.path's demos hold it at 1\.20 m \(high\.h5\)"
+    with pytest.raises(ConfigError, match=needle):
+        train(cfg)
+    assert not list((tmp_path / "ft").rglob("*.ckpt"))
+
+
+def test_the_camera_height_check_has_a_tolerance_and_skips_demos_without_heights():
+    from viden.training.record import check_finetune_data
+
+    def record(*heights):
+        return {"demo_files": [{"name": f"{i}.h5", "camera_height": h} for i, h in enumerate(heights)]}
+
+    parent = {"checkpoint": "x.ckpt", "trained_on": record(0.35, 0.45)}  # 0.40 m on average
+    check_finetune_data(parent, record(0.55))  # 0.15 m apart: the same carrier
+    check_finetune_data(parent, record(None))  # an imported recording without heights
+    with pytest.raises(ValueError, match=r"0\.40 m .* 0\.70 m"):
+        check_finetune_data(parent, record(0.7))

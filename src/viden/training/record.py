@@ -6,15 +6,17 @@
 base and camera of its demonstrations and which files and code made it::
 
     {"demo_files": [{"name": str (file name), "sha256": str (hex, of the file's bytes), "rate_hz": float,
-                     "camera": Intrinsics.to_dict() of its depth frames, "source": str}, ...],
+                     "camera": Intrinsics.to_dict() of its depth frames, "source": str,
+                     "camera_height": float | None (mean over its demos that record one, m)}, ...],
      "rate_hz": float | None (frames per second of every file; None when the files differ),
      "camera": {fx, fy, cx, cy, width, height, max_depth} | None (of every file; None when they differ),
      "context": int (C, past frames besides the current one), "spacing": int (frames between context frames),
      "version": str (viden's), "git_commit": str | None (of the source tree, when it is a git checkout)}
 
 A fine-tuned run also records ``config["finetuned_from"]``: ``{"checkpoint": str, "sha256": str, "trained_on":
-<the starting checkpoint's record or None>}``, and :func:`check_finetune_data` refuses new demos whose frame rate or
-camera field of view differ from what the starting checkpoint was trained on, before any step is trained.
+<the starting checkpoint's record or None>}``, and :func:`check_finetune_data` refuses new demos whose frame rate,
+camera field of view or camera height (where the demos record one: the carrier, a hand at a robot's height or
+another robot) differ from what the starting checkpoint was trained on, before any step is trained.
 """
 
 from __future__ import annotations
@@ -64,11 +66,15 @@ def training_record(paths: Sequence[str | Path], context: int, spacing: int) -> 
     """
     files = []
     for path in paths:
-        with DemoFile(path, validate=False) as f:  # the DataModule validates it; here only the root attributes
+        with DemoFile(path, validate=False) as f:  # the DataModule validates it; here only the attributes
             rate, camera, source = f.rate_hz, f.camera.to_dict(), f.source
+            heights = [f.meta(d).get("camera_height") for d in f.demo_ids]
+        heights = [float(h) for h in heights if h is not None]
+        height = round(sum(heights) / len(heights), 4) if heights else None
         files.append(
-            {"name": Path(path).name, "sha256": sha256(path), "rate_hz": rate, "camera": camera, "source": source}
-        )
+            {"name": Path(path).name, "sha256": sha256(path), "rate_hz": rate, "camera": camera, "source": source,
+             "camera_height": height}
+        )  # fmt: skip
     names = [f["name"] for f in files]
     return {
         "demo_files": files,
@@ -92,11 +98,20 @@ def finetune_record(checkpoint: str | Path, parent_config: dict[str, Any]) -> di
     return {"checkpoint": str(checkpoint), "sha256": sha256(checkpoint), "trained_on": parent_config.get("trained_on")}
 
 
-def check_finetune_data(finetuned_from: dict[str, Any], trained_on: dict[str, Any], fov_tol_deg: float = 1.0) -> None:
+def _mean_height(record: dict[str, Any]) -> float | None:
+    heights = [f["camera_height"] for f in record.get("demo_files", []) if f.get("camera_height") is not None]
+    return sum(heights) / len(heights) if heights else None
+
+
+def check_finetune_data(
+    finetuned_from: dict[str, Any], trained_on: dict[str, Any], fov_tol_deg: float = 1.0, height_tol_m: float = 0.2
+) -> None:
     """Raises :class:`ConfigError` when the new demos (``trained_on``, this run's record) were recorded at another
-    frame rate, or with a camera of another field of view, than the demos of the checkpoint fine-tuning starts from
-    (``finetuned_from["trained_on"]``): its waypoints are one per frame of that rate, and its depth CNN learned that
-    camera's geometry. A starting checkpoint without a record (written before records existed) is not checked."""
+    frame rate, with a camera of another field of view, or with the camera at another height above the floor (by
+    more than ``height_tol_m``, where both records hold one) than the demos of the checkpoint fine-tuning starts
+    from (``finetuned_from["trained_on"]``): its waypoints are one per frame of that rate, and its depth CNN learned
+    that camera's geometry, seen from that height. A starting checkpoint without a record (written before records
+    existed) is not checked."""
     parent, ckpt = finetuned_from.get("trained_on"), finetuned_from.get("checkpoint")
     if not parent:
         log.warning("finetune.checkpoint=%s records no demo files: the new demos' rate, camera are not checked", ckpt)
@@ -122,3 +137,11 @@ def check_finetune_data(finetuned_from: dict[str, Any], trained_on: dict[str, An
                 f"({files(trained_on)}): its depth network learned the first camera's geometry; fine-tune on demos "
                 "from the same camera (or one of the same field of view)"
             )
+    height, new_height = _mean_height(parent), _mean_height(trained_on)
+    if height is not None and new_height is not None and abs(height - new_height) > height_tol_m:
+        raise ConfigError(
+            f"finetune: finetune.checkpoint={ckpt} was trained on demos with the camera {height:.2f} m above the floor "
+            f"({files(parent)}), data.path's demos hold it at {new_height:.2f} m ({files(trained_on)}): another "
+            f"carrier (more than {height_tol_m:g} m apart), whose depth shows the floor and obstacles elsewhere; "
+            "fine-tune on demos recorded at the height the checkpoint's were"
+        )
