@@ -78,8 +78,9 @@ def test_the_checkpoint_records_what_it_was_trained_on(run):
     digest = hashlib.sha256(run["demo_file"].read_bytes()).hexdigest()
     camera = Intrinsics.zed_mini(32, 32).to_dict()  # make_tiny_demos' depth frames
     assert record["demo_files"] == [
-        {"name": "walks_20hz.h5", "sha256": digest, "rate_hz": RATE_HZ, "camera": camera, "source": "fixture"}
-    ]
+        {"name": "walks_20hz.h5", "sha256": digest, "rate_hz": RATE_HZ, "camera": camera, "source": "fixture",
+         "camera_height": None}  # make_tiny_demos records no camera height
+    ]  # fmt: skip
     assert (record["rate_hz"], record["camera"], record["context"], record["spacing"]) == (RATE_HZ, camera, 2, 1)
     assert record["version"] == viden.__version__
     assert record["git_commit"] is None or re.fullmatch(r"[0-9a-f]{40}", record["git_commit"])
