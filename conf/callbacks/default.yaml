@@ -15,6 +15,10 @@ last:
   save_last: true            # checkpoints/last.ckpt: resume with checkpoint=<run>/checkpoints/last.ckpt
   every_n_train_steps: 200   # also mid-epoch, so that a killed run loses little
   enable_version_counter: false  # a resumed run writes last.ckpt again, never a last-v1.ckpt beside it
+at_end:
+  _target_: viden.training.callbacks.CheckpointAtEnd
+  dirpath: ${paths.output_dir}/checkpoints
+  filename: last             # the run's final weights, whatever its step count (last saves every 200 steps)
 on_interrupt:
   _target_: viden.training.callbacks.CheckpointOnInterrupt
   dirpath: ${paths.output_dir}/checkpoints

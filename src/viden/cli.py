@@ -70,6 +70,54 @@ def summarize(path) -> dict:
         }
 
 
+def checkpoint_summary(path) -> dict:
+    """What a checkpoint is and where it came from: its model, step, val ADE, the demo files it was trained on and,
+    for a fine-tuned one, the checkpoint it started from (with that one's demo files)."""
+    import torch
+
+    from viden.models.io import read_checkpoint
+
+    ckpt, meta = read_checkpoint(path)
+    config = meta.get("config") or {}
+    weights = [v for k, v in ckpt["state_dict"].items() if k.startswith(meta["weights_prefix"])]
+    trained_on = config.get("trained_on") or {}
+    start = config.get("finetuned_from") or None
+    return {
+        "file": str(path),
+        "model": config.get("model_name") or meta["model_cfg"].get("_target_", "?").rsplit(".", 1)[-1],
+        "target": meta["model_cfg"].get("_target_"),
+        "parameters": int(sum(w.numel() for w in weights if isinstance(w, torch.Tensor) and w.is_floating_point())),
+        "global_step": ckpt.get("global_step"),
+        "demo_files": trained_on.get("demo_files", []),
+        "replayed": trained_on.get("replayed", []),
+        "rate_hz": trained_on.get("rate_hz"),
+        "git_commit": trained_on.get("git_commit"),
+        "finetuned_from": start,
+    }
+
+
+def _files_line(files) -> str:
+    def one(f):
+        height = f" camera {f['camera_height']:.2f} m" if f.get("camera_height") is not None else ""
+        return f"{f['name']} ({str(f.get('sha256', ''))[:12]}, {f.get('rate_hz', 0):g} Hz{height})"
+
+    return ", ".join(one(f) for f in files) or "-"
+
+
+def _print_checkpoint(s: dict) -> None:
+    step = "-" if s["global_step"] is None else f"{s['global_step']:,}"
+    print(f"{s['file']}: {s['model']} ({s['target']}), {s['parameters'] / 1e6:.2f} M parameters, step {step}")
+    print(f"  trained on: {_files_line(s['demo_files'])}")
+    if s["replayed"]:
+        print(f"  replayed: {_files_line(s['replayed'])}")
+    start = s["finetuned_from"]
+    if start:
+        parent = start.get("trained_on") or {}
+        print(f"  fine-tuned from: {start['checkpoint']} ({str(start.get('sha256', ''))[:12]})")
+        print(f"    which was trained on: {_files_line(parent.get('demo_files', []))}")
+    print(f"  code: {s['git_commit'] or '-'}")
+
+
 def cmd_info(args) -> int:
     if args.schema:
         from viden.demofile.layout import schema, schema_markdown
@@ -78,6 +126,18 @@ def cmd_info(args) -> int:
         return 0
     if args.file is None:
         raise UserError("give a demo file to summarise, or --schema for the layout every demo file must have")
+    if args.file.suffix == ".ckpt":
+        from viden.models.io import CheckpointError
+
+        try:
+            s = checkpoint_summary(args.file)
+        except CheckpointError as e:
+            raise UserError(str(e)) from e
+        if args.json:
+            print(json.dumps(s, indent=2))
+        else:
+            _print_checkpoint(s)
+        return 0
     s = summarize(args.file)
     if args.json:
         print(json.dumps(s, indent=2))
@@ -95,8 +155,10 @@ def cmd_info(args) -> int:
 
 
 def add_info(sub) -> None:
-    p = sub.add_parser("info", help="summarise a demo file, or print the layout every demo file must have")
-    p.add_argument("file", type=Path, nargs="?", help="demo file (HDF5)")
+    p = sub.add_parser(
+        "info", help="summarise a demo file or a checkpoint (.ckpt), or print the layout every demo file must have"
+    )
+    p.add_argument("file", type=Path, nargs="?", help="demo file (HDF5), or a checkpoint (.ckpt): what trained it")
     p.add_argument("--json", action="store_true", help="print the summary (or the layout) as JSON")
     p.add_argument(
         "--schema", action="store_true", help="print the demo-file layout the reader checks (docs/design.md#demo-file)"

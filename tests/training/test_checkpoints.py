@@ -217,3 +217,18 @@ def test_resuming_with_another_model_names_the_checkpoint_and_the_field(tmp_path
         f"{ckpt}: holds another model than this run builds: model._target_ is 'viden.models.viden.ViDEN' in the "
         "checkpoint and 'viden.models.baselines.BCConvMLP' here"
     )
+
+
+def test_last_checkpoint_holds_the_final_step_when_the_run_ends_between_saves(
+    tiny_demo_file, tmp_path, compose_train, tiny_overrides
+):
+    """last.ckpt is written every n steps; a run of 6 steps with n = 4 once ended with last.ckpt at step 4."""
+    from viden.models.io import load_policy
+
+    more = ["callbacks.last.every_n_train_steps=4", "trainer.max_steps=6", "logger=none"]
+    _, objects = train(compose_train(tmp_path, tiny_overrides(tiny_demo_file, "viden", *more)))
+    last = tmp_path / "run" / "checkpoints" / "last.ckpt"
+    assert torch.load(last, weights_only=True)["global_step"] == 6
+    saved = load_policy(last, ema=True)[0].state_dict()
+    for k, v in objects["module"].ema_policy.state_dict().items():
+        torch.testing.assert_close(saved[k], v, msg=k)  # the weights the run ended with

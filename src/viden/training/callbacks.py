@@ -53,7 +53,7 @@ def last_checkpoints(callbacks: list) -> list[Path]:
     for cb in callbacks:
         if isinstance(cb, ModelCheckpoint) and cb.save_last and cb.dirpath:
             paths.append(Path(cb.dirpath) / f"{cb.CHECKPOINT_NAME_LAST}{cb.FILE_EXTENSION}")
-        elif isinstance(cb, CheckpointOnInterrupt):
+        elif isinstance(cb, (CheckpointOnInterrupt, CheckpointAtEnd)):
             paths.append(cb.path)
     return sorted(set(paths))
 
@@ -114,6 +114,33 @@ class CheckpointOnInterrupt(L.Callback):
         trainer.save_checkpoint(self.path)  # written by rank 0
         if trainer.is_global_zero:
             log.info("training stopped by %s at step %d: saved %s", name, trainer.global_step, self.path)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {}
+
+
+class CheckpointAtEnd(L.Callback):
+    """Writes ``<dirpath>/<filename>.ckpt`` when training ends normally at a later step than the file holds.
+
+    ``ModelCheckpoint(save_last=True, every_n_train_steps=n)`` writes ``last.ckpt`` every n steps only, so a run
+    whose step count is no multiple of n (``max_steps``, or the end of its last epoch) ended with a ``last.ckpt``
+    up to n - 1 steps behind its weights: the last steps of the schedule were trained and lost. Pointed at
+    ``last``, this makes ``last.ckpt`` the run's final weights. An interrupted run is left to
+    :class:`CheckpointOnInterrupt`.
+    """
+
+    def __init__(self, dirpath: str, filename: str = "last"):
+        self.path = Path(dirpath) / f"{filename}.ckpt"
+
+    def on_train_end(self, trainer: L.Trainer, pl_module: L.LightningModule) -> None:
+        if trainer.state.fn != "fit" or trainer.interrupted:
+            return
+        on_disk = trainer.strategy.broadcast(_step_on_disk(self.path) if trainer.is_global_zero else None)
+        if on_disk is not None and on_disk >= trainer.global_step:
+            return
+        trainer.save_checkpoint(self.path)  # written by rank 0
+        if trainer.is_global_zero:
+            log.info("training ended at step %d: saved %s", trainer.global_step, self.path)
 
     def state_dict(self) -> dict[str, Any]:
         return {}
