@@ -105,6 +105,29 @@ def test_replay_draws_its_share_from_the_checkpoints_own_demos(start, tmp_path, 
     assert [f["name"] for f in files["replayed"]] == ["tiny.h5"]
 
 
+def test_viden_info_tells_what_a_checkpoint_was_fine_tuned_from_and_on(start, tmp_path, compose_train, capsys):
+    import json
+
+    from viden.cli import main
+    from viden.deploy.artifact import sha256
+
+    demo_file, ckpt = start
+    _, objects = train(compose_train(tmp_path / "ft", _finetune(demo_file, ckpt, "finetune.replay=0.5")))
+    capsys.readouterr()
+    assert main(["info", objects["last_ckpt"], "--json"]) == 0
+    s = json.loads(capsys.readouterr().out)
+    assert (s["model"], s["global_step"]) == ("viden", 1) and s["parameters"] > 0
+    assert [f["name"] for f in s["demo_files"]] == [f["name"] for f in s["replayed"]] == ["tiny.h5"]
+    assert s["finetuned_from"]["checkpoint"] == str(ckpt) and s["finetuned_from"]["sha256"] == sha256(ckpt)
+    assert main(["info", objects["last_ckpt"]]) == 0
+    out = capsys.readouterr().out
+    assert f"fine-tuned from: {ckpt} ({sha256(ckpt)[:12]})" in out and "replayed: tiny.h5 (" in out
+    (tmp_path / "empty.ckpt").write_bytes(b"")
+    assert main(["info", str(tmp_path / "empty.ckpt")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and "empty.ckpt: is empty (0 bytes)" in err
+
+
 def test_replay_of_a_demo_file_that_moved_is_refused_naming_it(tiny_demo_file, tmp_path, compose_train, tiny_overrides):
     from viden.errors import ConfigError
 
