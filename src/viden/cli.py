@@ -71,8 +71,8 @@ def summarize(path) -> dict:
 
 
 def checkpoint_summary(path) -> dict:
-    """What a checkpoint is and where it came from: its model, step, val ADE, the demo files it was trained on and,
-    for a fine-tuned one, the checkpoint it started from (with that one's demo files)."""
+    """What a checkpoint is and where it came from: its model, parameters, step, the demo files it was trained on
+    (and replayed) and, for a fine-tuned one, the checkpoint it started from (with that one's demo files)."""
     import torch
 
     from viden.models.io import read_checkpoint

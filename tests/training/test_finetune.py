@@ -140,7 +140,7 @@ def test_replay_of_a_demo_file_that_moved_is_refused_naming_it(tiny_demo_file, t
     assert not list((tmp_path / "ft").rglob("*.ckpt"))
 
 
-@pytest.mark.parametrize("share", [1.0, -0.1])
+@pytest.mark.parametrize("share", [1.0, -0.1, "half"])
 def test_a_replay_share_outside_0_1_is_refused(start, tmp_path, compose_train, share):
     from viden.errors import ConfigError
 
@@ -204,3 +204,19 @@ def test_the_camera_height_check_has_a_tolerance_and_skips_demos_without_heights
     check_finetune_data(parent, record(None))  # an imported recording without heights
     with pytest.raises(ValueError, match=r"0\.40 m .* 0\.70 m"):
         check_finetune_data(parent, record(0.7))
+
+
+def test_a_replayed_file_whose_bytes_changed_is_replayed_with_a_warning(caplog):
+    import logging
+
+    from viden.training.record import check_finetune_data
+
+    parent = {"checkpoint": "x.ckpt", "trained_on": {"demo_files": [{"name": "a.h5", "sha256": "1111"}]}}
+    new = {"demo_files": [{"name": "b.h5", "sha256": "2222"}]}
+    with caplog.at_level(logging.WARNING, logger="viden.training.record"):
+        check_finetune_data(parent, {**new, "replayed": [{"name": "a.h5", "sha256": "1111"}]})
+        assert not caplog.records
+        check_finetune_data(parent, {**new, "replayed": [{"name": "a.h5", "sha256": "3333"}]})
+    assert [r.getMessage() for r in caplog.records] == [
+        "finetune: replaying a.h5, whose bytes differ from the file x.ckpt was trained on"
+    ]

@@ -367,7 +367,8 @@ class DemoDataModule(L.LightningDataModule):
 
     def sample_weights(self) -> torch.Tensor:
         """(N,) sampling weight of every training window: :meth:`turn_weights` plus ``near_weight`` where the label
-        passes within ``near_clearance`` of what the window's depth shows."""
+        passes within ``near_clearance`` of what the window's depth shows; with ``replay_share`` > 0 each group's
+        weights (replayed windows, new ones) scaled to sum to its share."""
         weights = self.turn_weights()
         if self.turn_weight > 0:
             share = float((weights > 1).double().mean())
@@ -381,6 +382,11 @@ class DemoDataModule(L.LightningDataModule):
                 self.near_clearance, 100 * float(near.double().mean()), len(near), self.near_weight,
             )  # fmt: skip
             weights = weights + self.near_weight * near.double()
+        if self.replay_share > 0:
+            replayed = self.replayed()
+            for group, share in ((replayed, self.replay_share), (~replayed, 1.0 - self.replay_share)):
+                if group.any():
+                    weights[group] *= share / float(weights[group].sum())
         return weights
 
     def train_dataloader(self) -> DataLoader:
@@ -389,13 +395,8 @@ class DemoDataModule(L.LightningDataModule):
             if self._weights is None:  # the clearances read every frame once: kept for the following epochs
                 self._weights = self.sample_weights()
             n = len(self._weights)
-            if self.replay_share > 0:  # each group's weights summed to its share; an epoch: the new windows' count
-                replayed = self.replayed()
-                weights, n_new = self._weights.clone(), int((~replayed).sum())
-                for group, share in ((replayed, self.replay_share), (~replayed, 1.0 - self.replay_share)):
-                    if group.any():
-                        weights[group] *= share / float(weights[group].sum())
-                self._weights, n = weights, max(1, round(n_new / (1.0 - self.replay_share)))
+            if self.replay_share > 0:  # an epoch: the new windows' count, plus the replay's share of the draws
+                n = max(1, round(int((~self.replayed()).sum()) / (1.0 - self.replay_share)))
             generator = torch.Generator().manual_seed(self.seed)
             sampler = WeightedRandomSampler(self._weights, n, replacement=True, generator=generator)
         return self._loader(self.train_set, shuffle=True, sampler=sampler)

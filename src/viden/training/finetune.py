@@ -17,7 +17,8 @@ fine-tune; :func:`prepare_finetune` turns it into the run it stands for before a
   command line turns the synthesizer off for that file.
 
 The run records what it was fine-tuned from (``config["finetuned_from"]``, ``viden.training.record``), and new demos
-of another frame rate or camera than the checkpoint's are refused before any step is trained.
+of another frame rate, camera or camera height than the checkpoint's are refused before any step is trained
+(``viden.training.record.check_finetune_data``, which also warns about a replayed file whose bytes changed).
 """
 
 from __future__ import annotations
@@ -28,7 +29,6 @@ from typing import Any
 
 from omegaconf import DictConfig, OmegaConf, open_dict
 
-from viden.deploy.artifact import sha256
 from viden.errors import ConfigError
 from viden.models.io import checkpoint_configs
 
@@ -64,9 +64,6 @@ def _start_checkpoint(cfg: DictConfig) -> str:
 def replay_files(parent: dict[str, Any], checkpoint: str) -> list[str]:
     """The demo files the checkpoint was trained on (its run config's ``data.path``), checked to exist.
 
-    A file whose bytes differ from the ones recorded in the checkpoint (``trained_on``; a synthesized file made
-    again by a newer synthesizer) is replayed with a warning.
-
     Raises:
         ConfigError: the checkpoint records no demo files, or one of them is not where it was.
     """
@@ -77,7 +74,6 @@ def replay_files(parent: dict[str, Any], checkpoint: str) -> list[str]:
             "data.path; set finetune.replay=0"
         )
     paths = [str(p) for p in ([path] if isinstance(path, str) else path)]
-    recorded = {f["name"]: f.get("sha256") for f in (parent.get("trained_on") or {}).get("demo_files", [])}
     for p in paths:
         if not Path(p).is_file():
             raise ConfigError(
@@ -85,26 +81,20 @@ def replay_files(parent: dict[str, Any], checkpoint: str) -> list[str]:
                 "data.path) is not there; run from the folder it was trained in, put the file back, or set "
                 "finetune.replay=0"
             )
-        want = recorded.get(Path(p).name)
-        if want and sha256(p) != want:
-            msg = "finetune: %s differs from the file %s was trained on (sha256): replaying it as it is"
-            log.warning(msg, p, checkpoint)
     return paths
 
 
-def prepare_finetune(cfg: DictConfig) -> dict[str, Any] | None:
-    """Turns a fine-tune config into the run it stands for, in place (see the module's docstring).
-
-    Returns:
-        The starting checkpoint's run config (a plain dict), or None when ``cfg`` is no fine-tune.
+def prepare_finetune(cfg: DictConfig) -> None:
+    """Turns a fine-tune config into the run it stands for, in place (see the module's docstring); a config
+    without a ``finetune`` block is left as it is.
 
     Raises:
-        ConfigError: no checkpoint to start from, two different ones, ``finetune.replay`` outside [0, 1) or its
-            files missing.
+        ConfigError: no checkpoint to start from, two different ones, ``finetune.replay`` not a number in [0, 1)
+            or its files missing.
         viden.models.io.CheckpointError: the checkpoint cannot be read.
     """
     if not is_finetune(cfg):
-        return None
+        return
     start = _start_checkpoint(cfg)
     model_cfg, parent = checkpoint_configs(start)
     user_path = not OmegaConf.is_interpolation(cfg.data, "path") if "path" in cfg.data else False
@@ -122,10 +112,13 @@ def prepare_finetune(cfg: DictConfig) -> dict[str, Any] | None:
         if user_path and cfg.data.get("synthesize"):
             log.info("finetune: data.path=%s was given: it is read as it is, never synthesized", cfg.data.path)
             cfg.data.synthesize = False
-        share = float(cfg.finetune.get("replay") or 0.0)
+        try:
+            share = float(cfg.finetune.get("replay") or 0.0)
+        except (TypeError, ValueError):
+            share = float("nan")  # refused below, naming the value as given
         if not 0.0 <= share < 1.0:
-            raise ConfigError(f"finetune: finetune.replay is {share}, expected a share of the windows in [0, 1)")
+            given = cfg.finetune.get("replay")
+            raise ConfigError(f"finetune: finetune.replay is {given}, expected a share of the windows in [0, 1)")
         if share > 0:
             cfg.data.replay = replay_files(parent, start)
             cfg.data.replay_share = share
-    return parent

@@ -120,6 +120,11 @@ def check_finetune_data(
     def files(record):
         return ", ".join(f["name"] for f in record.get("demo_files", [])) or "?"
 
+    recorded = {f["name"]: f.get("sha256") for f in parent.get("demo_files", [])}
+    for f in trained_on.get("replayed", []):  # a synthesized file made again by a newer synthesizer, say
+        if recorded.get(f["name"]) and f.get("sha256") != recorded[f["name"]]:
+            log.warning("finetune: replaying %s, whose bytes differ from the file %s was trained on", f["name"], ckpt)
+
     rate, new_rate = parent.get("rate_hz"), trained_on.get("rate_hz")
     if rate is not None and new_rate is not None and not math.isclose(rate, new_rate, rel_tol=1e-6):
         raise ConfigError(
