@@ -20,3 +20,5 @@ synth:
   look_s: 4.0               # s the reactive operator turns on the spot where a search leads nowhere (0: walks on)
   hedge_prob: 0.35          # chance of a hedge row with a narrow gap in an outdoor scene (0.35: ~18 % of them)
   search: kept              # where the reactive operator searches: kept (a point set ahead, kept) | ahead | farthest
+  passage_prob: 0.0         # share of outdoor scenes drawn as the hard level's kind (a corridor, a low hedge beyond),
+                            # their walks to the human started where a hard trial starts

@@ -24,6 +24,7 @@ from viden.demos.synth import (
 )
 from viden.geometry import to_body
 from viden.sim.detector import DetectorParams
+from viden.sim.suites import is_passage
 from viden.sim.world import World
 
 REPO = Path(__file__).resolve().parents[2]
@@ -65,6 +66,8 @@ def test_the_source_names_a_detector_other_than_the_default():
     assert synth_source(hedge_prob=0.35) == SYNTH_SOURCE
     assert synth_source(hedge_prob=0.7).endswith('{"hedge_prob": 0.7})')
     assert synth_source(search="kept") == SYNTH_SOURCE
+    assert synth_source(passage_prob=0.0) == SYNTH_SOURCE
+    assert synth_source(passage_prob=0.25).endswith('{"passage_prob": 0.25})')
     assert synth_source(search="farthest").endswith('{"search": "farthest"})')
     with pytest.raises(ValueError, match=r"OperatorParams\.search must be one of"):
         OperatorParams(search="memory")
@@ -163,3 +166,18 @@ def test_scene_start_walks_start_at_the_robot_start_facing_the_human():
         assert off < np.radians(60)  # 15 deg start noise + 2 deg hand jitter: 3.5 sigma
     with pytest.raises(ValueError, match="scene_start_prob"):
         SynthSettings(scene_start_prob=1.5)
+
+
+def test_a_walk_in_a_passage_scene_starts_at_its_robot_start_and_reaches_the_walking_human():
+    settings = SynthSettings(camera=Intrinsics.zed_mini(32, 32), passage_prob=1.0)
+    demo, gt = make_demo(3, 0, "target", settings)
+    assert demo.attrs["scene"].startswith("passage_") and is_passage(gt.scene)
+    np.testing.assert_allclose(gt.walk.pose[0, :2], gt.scene.robot_start[:2])
+    world, walk = World(gt.scene), gt.walk
+    for t, xy in zip(walk.stamp, walk.pose[:, :2]):
+        world.step(float(t))
+        assert world.clearance(xy) > 0.35  # the operator's berth: a Go2's footprint
+    assert np.hypot(*(walk.human[-1] - walk.human[0])) >= 2.0  # the hard level's human walks 2 m or more
+    assert np.hypot(*(walk.human[-1] - walk.pose[-1, :2])) <= gt.scene.goal_radius
+    with pytest.raises(ValueError, match="passage_prob"):
+        SynthSettings(passage_prob=2.0)

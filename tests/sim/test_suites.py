@@ -10,7 +10,7 @@ from viden.sim.criteria import human_in_view
 from viden.sim.planning import plan_path, segment_free
 from viden.sim.playable import load_scene
 from viden.sim.scene import Box, Wall
-from viden.sim.suites import HARD, INDOOR, indoor, make_suite, outdoor, robustness, write_suite
+from viden.sim.suites import HARD, INDOOR, indoor, is_passage, make_suite, outdoor, robustness, write_suite
 from viden.sim.world import World
 
 GO2 = 0.35
@@ -148,6 +148,18 @@ def test_hedge_prob_sets_how_many_outdoor_scenes_have_a_hedge_row():
     assert outdoor(seed=0, n=5) == outdoor(seed=0, n=5, hedge_prob=0.35)  # the default
     with pytest.raises(ValueError, match="hedge_prob must be in"):
         outdoor(seed=0, n=1, hedge_prob=1.5)
+
+
+def test_passage_prob_draws_that_share_of_outdoor_scenes_as_the_hard_levels_kind():
+    assert outdoor(seed=2, n=6) == outdoor(seed=2, n=6, passage_prob=0.0)  # the park's stream is unchanged
+    passages = outdoor(seed=2, n=4, passage_prob=1.0)
+    assert [s.name for s in passages] == [f"passage_2_{i}" for i in range(4)]
+    assert all(is_passage(s) and s.level == "outdoor" and HARD.accepts(s) for s in passages)
+    assert not any(is_passage(s) for s in outdoor(seed=2, n=6))
+    hard_scenes = {(s.robot_start, s.target.start) for s in make_suite("hard", seed=0)}
+    assert not hard_scenes & {(s.robot_start, s.target.start) for s in passages}
+    with pytest.raises(ValueError, match="passage_prob must be in"):
+        outdoor(seed=0, n=1, passage_prob=-0.1)
 
 
 def test_seeding():

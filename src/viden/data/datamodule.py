@@ -263,6 +263,7 @@ class DemoDataModule(L.LightningDataModule):
             synth.get("look_s", OperatorParams.look_s),
             synth.get("hedge_prob", OUTDOOR_HEDGE_PROB),
             synth.get("search", OperatorParams.search),
+            synth.get("passage_prob", 0.0),
         )
         with DemoFile(path, validate=False) as f:
             source = f.source

@@ -38,7 +38,7 @@ from viden.sim.camera import DepthCamera, DepthNoise
 from viden.sim.detector import DetectorParams, SimDetector
 from viden.sim.robots import Odometry, OdometryNoise
 from viden.sim.scene import Scene, Target
-from viden.sim.suites import OUTDOOR_HEDGE_PROB, indoor, outdoor
+from viden.sim.suites import OUTDOOR_HEDGE_PROB, indoor, is_passage, outdoor
 from viden.sim.world import World
 
 log = logging.getLogger(__name__)
@@ -63,6 +63,7 @@ def synth_source(
     look_s: float = OperatorParams.look_s,
     hedge_prob: float = OUTDOOR_HEDGE_PROB,
     search: str = OperatorParams.search,
+    passage_prob: float = 0.0,
 ) -> str:
     """The ``source`` attribute of a synthesized file: the synthesizer's version, and the synthesis options that
     are not the defaults (so that a cached file made with other options is recognised as stale)."""
@@ -73,6 +74,8 @@ def synth_source(
         extra["hedge_prob"] = float(hedge_prob)
     if search != OperatorParams.search:
         extra["search"] = str(search)
+    if float(passage_prob):
+        extra["passage_prob"] = float(passage_prob)
     if detector is not None and detector != DetectorParams():
         extra["detector"] = dataclasses.asdict(detector)
     if scene_start_prob:
@@ -101,6 +104,9 @@ class SynthSettings:
             in about a third of the scenes); otherwise the demonstrator chooses a start (about 8-20 s away).
         hedge_prob: the ``outdoor`` generator's chance of a hedge row with a narrow gap
             (``viden.sim.suites.outdoor``; the default gives one in about 18 % of the scenes).
+        passage_prob: the share of ``outdoor`` scenes drawn as passage scenes, the hard level's kind
+            (``viden.sim.suites.outdoor``); a walk to the human in one starts at its robot start, facing the human,
+            as a hard trial does, so that it goes through the corridor and round the low hedge.
     """
 
     env: str = "outdoor"
@@ -113,6 +119,7 @@ class SynthSettings:
     odometry: OdometryNoise = VIO_DRIFT
     scene_start_prob: float = 0.0
     hedge_prob: float = OUTDOOR_HEDGE_PROB
+    passage_prob: float = 0.0
 
     def __post_init__(self) -> None:
         if self.env not in ENVIRONMENTS:
@@ -123,6 +130,8 @@ class SynthSettings:
             raise ValueError(f"synth scene_start_prob must be in [0, 1], got {self.scene_start_prob}")
         if not 0.0 <= self.hedge_prob <= 1.0:
             raise ValueError(f"synth hedge_prob must be in [0, 1], got {self.hedge_prob}")
+        if not 0.0 <= self.passage_prob <= 1.0:
+            raise ValueError(f"synth passage_prob must be in [0, 1], got {self.passage_prob}")
 
 
 @dataclass
@@ -160,11 +169,17 @@ def without_human(scene: Scene) -> Scene:
 
 
 def demo_scene(
-    env: str, seed: int, index: int, attempt: int, explore: bool, hedge_prob: float = OUTDOOR_HEDGE_PROB
+    env: str,
+    seed: int,
+    index: int,
+    attempt: int,
+    explore: bool,
+    hedge_prob: float = OUTDOOR_HEDGE_PROB,
+    passage_prob: float = 0.0,
 ) -> tuple[Scene, int]:
     """The scene of one demo attempt and its generator seed (disjoint from the evaluation suites' seeds)."""
     scene_seed = SCENE_SEED_BASE + int(np.random.SeedSequence([seed, index, attempt]).generate_state(1)[0] >> 1)
-    scene = outdoor(scene_seed, 1, hedge_prob)[0] if env == "outdoor" else indoor(scene_seed, 1)[0]
+    scene = outdoor(scene_seed, 1, hedge_prob, passage_prob)[0] if env == "outdoor" else indoor(scene_seed, 1)[0]
     # demos are walked in a static scene: no pushes (they act on robots), no moving obstacles
     scene = dataclasses.replace(scene, pushes=(), moving_obstacles=())
     return (without_human(scene) if explore else scene), scene_seed
@@ -275,10 +290,15 @@ def make_demo(seed: int, index: int, task: str, settings: SynthSettings) -> tupl
     explore = task == "explore"
     for attempt in range(MAX_ATTEMPTS):
         rngs = [np.random.default_rng(s) for s in np.random.SeedSequence([seed, index, attempt, 1]).spawn(4)]
-        scene, scene_seed = demo_scene(settings.env, seed, index, attempt, explore, settings.hedge_prob)
+        scene, scene_seed = demo_scene(
+            settings.env, seed, index, attempt, explore, settings.hedge_prob, settings.passage_prob
+        )
         world = World(scene)
         start = None
-        if not explore and settings.scene_start_prob > 0 and rngs[0].random() < settings.scene_start_prob:
+        from_scene_start = not explore and (
+            is_passage(scene) or (settings.scene_start_prob > 0 and rngs[0].random() < settings.scene_start_prob)
+        )
+        if from_scene_start:
             start = demonstrator.start_facing(np.array(scene.robot_start[:2]), world.target_xy, rngs[0])
         if settings.operator == "reactive":
             operator = Operator(settings.walker, settings.operator_params, settings.camera, settings.rate_hz)
@@ -341,6 +361,7 @@ def synthesize(
     look_s: float = OperatorParams.look_s,
     hedge_prob: float = OUTDOOR_HEDGE_PROB,
     search: str = OperatorParams.search,
+    passage_prob: float = 0.0,
     progress: bool = True,
     overwrite: bool = True,
 ) -> Path:
@@ -364,6 +385,7 @@ def synthesize(
         hedge_prob: how often an ``outdoor`` scene has a hedge row with a narrow gap (``SynthSettings.hedge_prob``).
         search: how the reactive operator chooses where to search while it has not seen the human
             (``OperatorParams.search``: "kept", "ahead" or "farthest").
+        passage_prob: the share of ``outdoor`` scenes drawn as the hard level's kind (``SynthSettings.passage_prob``).
         progress: show a progress bar.
         overwrite: replace an existing ``path`` (the default: a synthesized file is remade from its seed);
             False refuses one (``viden synth`` without ``--force``).
@@ -386,6 +408,7 @@ def synthesize(
         operator=str(operator),
         operator_params=OperatorParams(look_s=float(look_s), search=str(search)),
         hedge_prob=float(hedge_prob),
+        passage_prob=float(passage_prob),
     )
     jobs = [(seed, i, task, settings) for i, task in enumerate(demo_tasks(n_demos, explore_fraction, seed))]
     log.info(
@@ -398,7 +421,7 @@ def synthesize(
         workers,
     )
     frames = 0
-    source = synth_source(detector, scene_start_prob, operator, look_s, hedge_prob, search)
+    source = synth_source(detector, scene_start_prob, operator, look_s, hedge_prob, search, passage_prob)
     writer = DemoWriter(path, settings.camera, settings.rate_hz, source, overwrite=overwrite)
     with writer:
         bar = tqdm(total=n_demos, desc="synth", unit="demo", disable=not progress)

@@ -5,7 +5,10 @@ All scenes live in a 12 x 12 m arena with the robot 3-8 m from the human, and ar
 privileged planner for a Go2-sized footprint (radius 0.35 m). Families:
 
 - ``outdoor``: the training distribution (a park): trees, bushes, benches, sometimes a hedge row with a
-  narrow gap or corridor; random robot and human placement; any number of scenes.
+  narrow gap or corridor; random robot and human placement; any number of scenes. With ``passage_prob`` > 0 that
+  share of its scenes is drawn as the hard level's kind of scene instead (a passage scene: a corridor of tall
+  hedges, a low hedge across its exit, trees beyond, the human walking), as the paper's demonstrations were
+  walked where its hard trials ran.
 - ``easy`` / ``moderate`` / ``hard`` (Table I): drawn from the same park family with their own seed
   streams: no obstacles / one obstacle on the straight line / the paper's words, checked on every scene by
   :data:`HARD` (``viden.sim.criteria``): on the planner's path at least 3 obstacles within 1.5 m, a turn of 60
@@ -197,16 +200,32 @@ def robustness(seed: int = 0) -> list[Scene]:
 OUTDOOR_HEDGE_PROB = 0.35
 """How often :func:`outdoor` draws a hedge row (where the human is at least 4 m beyond the start along x)."""
 
+PASSAGE_PREFIX = "passage_"
+"""The name of every passage scene :func:`outdoor` draws begins with this (:func:`is_passage`)."""
 
-def outdoor(seed: int = 0, n: int = 100, hedge_prob: float = OUTDOOR_HEDGE_PROB) -> list[Scene]:
+
+def is_passage(scene: Scene) -> bool:
+    """Whether ``scene`` is one of :func:`outdoor`'s passage scenes (the hard level's kind, drawn for training)."""
+    return scene.name.startswith(PASSAGE_PREFIX)
+
+
+def outdoor(
+    seed: int = 0, n: int = 100, hedge_prob: float = OUTDOOR_HEDGE_PROB, passage_prob: float = 0.0
+) -> list[Scene]:
     """The training distribution: park scenes with 0-10 obstacles, sometimes a hedge row with a narrow gap,
     and in half of the others an obstacle across the direct way to the human (as in the moderate level).
 
     ``hedge_prob``: the chance of a hedge row, drawn where the human is at least 4 m beyond the start along x
     (about half of the scenes), so that the default 0.35 gives a hedge in about 18 % of the scenes.
+    ``passage_prob``: the share of scenes drawn as passage scenes instead, the hard level's kind
+    (:func:`_hard_scene`, named ``passage_<seed>_<i>``, level "outdoor"); they come from this family's seed stream,
+    so they are never the hard level's own scenes. With the default 0 the park's scenes are exactly those drawn
+    without the option.
     """
     if not 0.0 <= hedge_prob <= 1.0:
         raise ValueError(f"outdoor hedge_prob must be in [0, 1], got {hedge_prob!r}")
+    if not 0.0 <= passage_prob <= 1.0:
+        raise ValueError(f"outdoor passage_prob must be in [0, 1], got {passage_prob!r}")
     rng = family_rng("outdoor", seed)
 
     def make(rng, i):
@@ -228,7 +247,12 @@ def outdoor(seed: int = 0, n: int = 100, hedge_prob: float = OUTDOOR_HEDGE_PROB)
         obstacles += scatter(rng, int(rng.integers(0, 11)), clear)
         return Scene(f"outdoor_{seed}_{i}", start, Target(human), tuple(obstacles), level="outdoor", time_limit=40.0)
 
-    return [rot90(retry(lambda g, i=i: make(g, i), rng), int(rng.integers(4))) for i in range(n)]
+    def draw(i: int) -> Scene:
+        if passage_prob > 0 and rng.random() < passage_prob:  # no draw at 0: the park's stream is unchanged
+            return retry(lambda g: _hard_scene(g, f"{PASSAGE_PREFIX}{seed}_{i}", "outdoor"), rng)
+        return rot90(retry(lambda g: make(g, i), rng), int(rng.integers(4)))
+
+    return [draw(i) for i in range(n)]
 
 
 def _indoor_scene(rng: np.random.Generator, name: str) -> Scene | None:
