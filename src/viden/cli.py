@@ -477,6 +477,22 @@ def add_results(sub) -> None:
     c.set_defaults(func=cmd_results_collect)
 
 
+# --- routes -------------------------------------------------------------------------------------------------
+def cmd_routes(args) -> int:
+    from viden.evaluation.routes import route_counts, routes_table
+
+    print(routes_table(route_counts(args.folder)))
+    return 0
+
+
+def add_routes(sub) -> None:
+    p = sub.add_parser(
+        "routes", help="which way an evaluation's hard trials went (corridor / round the wings), with outcomes"
+    )
+    p.add_argument("folder", type=Path, help="the run folder of a finished eval.py run (results.json, trials.jsonl)")
+    p.set_defaults(func=cmd_routes)
+
+
 COMMANDS = [
     add_info,
     add_import_bag,
@@ -486,6 +502,7 @@ COMMANDS = [
     add_synth,
     add_show,
     add_results,
+    add_routes,
 ]
 
 
@@ -508,10 +525,12 @@ def _user_errors() -> tuple[type[BaseException], ...]:
     from viden.data.importers.viden_folder import FolderImportError
     from viden.demofile.file import DemoFileError
     from viden.evaluation.results import ResultsError
+    from viden.evaluation.routes import RoutesError
 
     return (
         UserError,
         ResultsError,
+        RoutesError,
         DemoFileError,
         BagImportError,
         MessageError,

@@ -1,0 +1,102 @@
+"""Which way the hard level's trials went: through the corridor, round the hedge wings, or neither.
+
+Every hard scene (``viden.sim.suites._hard_scene``) is drawn along the line from the robot's start to the human's
+start: a corridor of tall hedges centred on that line, entered 1.2-2.0 m along it, 2.0-3.0 m long and 1.1-1.4 m
+wide, its entrance flanked by hedge wings reaching 1.5-3 m further out on each side, and a low hedge across the way
+beyond its exit. A robot can go through the corridor and turn round the low hedge (the way the scene's criteria
+measure on the privileged planner's path), or walk round the wings. In the line's frame (``along`` the line,
+``side`` off it) a trajectory
+
+- went through the ``corridor`` when it was within :data:`CORRIDOR_HALF` of the line somewhere between
+  :data:`CORRIDOR_SPAN` metres along it (inside every corridor the level draws);
+- went ``round`` otherwise, when it got more than :data:`ROUND_SIDE` off the line (beyond the corridor's walls,
+  at most 0.7 + 0.45 m out);
+- is an ``entrance`` trial when it did neither (it ended before or in the corridor's mouth).
+
+``viden routes <eval run folder>`` counts a finished evaluation's hard trials by route and outcome, per model, from
+its ``results.json`` and ``trials.jsonl`` (the scenes are drawn again from the recorded scene seed).
+"""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from pathlib import Path
+
+import numpy as np
+
+from viden.evaluation.journal import JOURNAL
+from viden.sim.scene import Scene
+
+ROUTES = ("corridor", "round", "entrance")
+CORRIDOR_SPAN = (2.4, 3.0)
+"""m along the start-to-human line: inside every corridor of the level (it begins by 2.0 m and ends after 3.2 m)."""
+CORRIDOR_HALF = 0.7
+"""m off the line: the widest corridor's half-width."""
+ROUND_SIDE = 1.5
+"""m off the line: outside the corridor's walls on either side."""
+
+
+class RoutesError(ValueError):
+    """An evaluation folder whose hard trials cannot be classified (named, with what is missing)."""
+
+
+def line_frame_coords(scene: Scene, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(along, side) of world points (N, 2) in the frame of the line from ``scene``'s robot start to its human's
+    start (side positive to the left)."""
+    start, human = np.asarray(scene.robot_start[:2], np.float64), np.asarray(scene.target.start, np.float64)
+    u = (human - start) / np.linalg.norm(human - start)
+    rel = np.asarray(xy, np.float64).reshape(-1, 2) - start
+    return rel @ u, rel @ np.array([-u[1], u[0]])
+
+
+def hard_route(scene: Scene, trajectory: np.ndarray) -> str:
+    """The route (one of :data:`ROUTES`) of a trajectory (N, 2 or 3: world poses) in a hard scene."""
+    along, side = line_frame_coords(scene, np.asarray(trajectory, np.float64)[:, :2])
+    inside = (along >= CORRIDOR_SPAN[0]) & (along <= CORRIDOR_SPAN[1])
+    if inside.any() and float(np.abs(side[inside]).min()) < CORRIDOR_HALF:
+        return "corridor"
+    return "round" if float(np.abs(side).max()) > ROUND_SIDE else "entrance"
+
+
+def route_counts(folder: str | Path) -> dict[str, Counter]:
+    """Per model label, the hard trials of the evaluation in ``folder`` counted by ``(route, outcome)``."""
+    from viden.sim.suites import hard
+
+    folder = Path(folder)
+    results_path, journal_path = folder / "results.json", folder / JOURNAL
+    for p in (results_path, journal_path):
+        if not p.is_file():
+            raise RoutesError(f"{p}: not found (give the run folder of a finished eval.py run)")
+    results = json.loads(results_path.read_text(encoding="utf-8"))
+    levels = results.get("scenes", {})
+    if "hard" not in levels:
+        raise RoutesError(f"{results_path}: the evaluation has no hard level (levels: {sorted(levels)})")
+    names = list(levels["hard"]["scenes"])
+    seed = int(results["scene_seeds"]["hard"])
+    scenes = {s.name: s for s in hard(seed, len(names))}
+    if sorted(scenes) != sorted(names):
+        raise RoutesError(
+            f"{results_path}: its hard scenes {names} are not viden.sim.suites.hard(seed={seed}, n={len(names)})"
+        )
+    labels = list(results["models"])
+    counts: dict[str, Counter] = {label: Counter() for label in labels}
+    with journal_path.open(encoding="utf-8") as f:
+        for line in f:
+            row = json.loads(line)
+            if row.get("level") != "hard" or "trajectory" not in row:
+                continue
+            route = hard_route(scenes[row["scene"]], np.asarray(row["trajectory"]))
+            counts[labels[int(row["model"])]][(route, row["outcome"])] += 1
+    return counts
+
+
+def routes_table(counts: dict[str, Counter]) -> str:
+    """A Markdown table of :func:`route_counts`: per model and route, the trials and their outcomes."""
+    lines = ["| model | route | trials | success | collision | timeout |", "| --- | --- | --- | --- | --- | --- |"]
+    for label, c in counts.items():
+        for route in ROUTES:
+            n = [c[(route, o)] for o in ("success", "collision", "timeout")]
+            if sum(n):
+                lines.append(f"| {label} | {route} | {sum(n)} | {n[0]} | {n[1]} | {n[2]} |")
+    return "\n".join(lines)

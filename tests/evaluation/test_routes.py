@@ -1,0 +1,84 @@
+"""The hard level's route classifier on hand-made trajectories, and its count over an evaluation folder."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from viden.cli import main
+from viden.evaluation.routes import RoutesError, hard_route, line_frame_coords, route_counts, routes_table
+from viden.sim.suites import hard
+
+SCENE = hard(0, 1)[0]
+
+
+def _world(scene, along, side) -> np.ndarray:
+    """World points (N, 2) at (along, side) in the scene's start-to-human frame."""
+    start, human = np.array(scene.robot_start[:2]), np.array(scene.target.start)
+    u = (human - start) / np.linalg.norm(human - start)
+    return start + np.outer(along, u) + np.outer(side, [-u[1], u[0]])
+
+
+def test_line_frame_coords_are_the_start_to_human_frame():
+    along, side = line_frame_coords(SCENE, _world(SCENE, [0.0, 1.0, 3.0], [0.0, -0.5, 2.0]))
+    np.testing.assert_allclose(along, [0.0, 1.0, 3.0], atol=1e-9)
+    np.testing.assert_allclose(side, [0.0, -0.5, 2.0], atol=1e-9)
+
+
+def test_hard_route_of_hand_made_trajectories():
+    s = np.linspace(0.0, 4.0, 41)
+    assert hard_route(SCENE, _world(SCENE, s, 0.1 * np.ones_like(s))) == "corridor"
+    swing = np.concatenate([np.linspace(0, 2.5, 20), 2.5 * np.ones(20)])  # out 2.5 m to the side, then on
+    assert hard_route(SCENE, _world(SCENE, np.linspace(0, 4.0, 40), swing)) == "round"
+    assert hard_route(SCENE, _world(SCENE, np.linspace(0, 1.8, 10), np.zeros(10))) == "entrance"
+    poses = np.c_[_world(SCENE, s, np.zeros_like(s)), np.zeros(len(s))]  # (N, 3) poses are read too
+    assert hard_route(SCENE, poses) == "corridor"
+
+
+def _folder(tmp_path, trials):
+    names = [s.name for s in hard(0, 2)]
+    results = {
+        "models": {"a": {}, "b": {}},
+        "scenes": {"hard": {"scenes": names, "runs": 1}, "easy": {"scenes": ["easy_0"], "runs": 1}},
+        "scene_seeds": {"hard": 0, "easy": 0},
+    }
+    (tmp_path / "results.json").write_text(json.dumps(results))
+    rows = [{"journal": 1, "key": "k"}, *trials]
+    (tmp_path / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    return tmp_path
+
+
+def test_route_counts_of_an_evaluation_folder(tmp_path, capsys):
+    s = np.linspace(0.0, 4.0, 41)
+    straight = _world(SCENE, s, np.zeros_like(s)).tolist()
+    short = _world(SCENE, [0.0, 1.0], [0.0, 0.0]).tolist()
+    trials = [
+        {"model": 0, "level": "hard", "scene": "hard_0", "outcome": "collision", "trajectory": straight},
+        {"model": 0, "level": "hard", "scene": "hard_0", "outcome": "timeout", "trajectory": short},
+        {"model": 1, "level": "hard", "scene": "hard_0", "outcome": "collision", "trajectory": straight},
+        {"model": 1, "level": "easy", "scene": "easy_0", "outcome": "success", "trajectory": straight},
+    ]
+    counts = route_counts(_folder(tmp_path, trials))
+    assert counts["a"] == {("corridor", "collision"): 1, ("entrance", "timeout"): 1}
+    assert counts["b"] == {("corridor", "collision"): 1}  # the easy trial is not counted
+    table = routes_table(counts)
+    assert "| a | corridor | 1 | 0 | 1 | 0 |" in table and "| a | entrance | 1 | 0 | 0 | 1 |" in table
+    assert main(["routes", str(tmp_path)]) == 0
+    assert "| b | corridor | 1 | 0 | 1 | 0 |" in capsys.readouterr().out
+
+
+def test_route_counts_refuses_a_folder_it_cannot_read(tmp_path, capsys):
+    with pytest.raises(RoutesError, match=r"results\.json: not found"):
+        route_counts(tmp_path)
+    _folder(tmp_path, [])
+    results = json.loads((tmp_path / "results.json").read_text())
+    results["scenes"]["hard"]["scenes"] = ["hard_0", "corner_1"]  # a suite of its own scenes
+    (tmp_path / "results.json").write_text(json.dumps(results))
+    with pytest.raises(RoutesError, match=r"are not viden\.sim\.suites\.hard\(seed=0, n=2\)"):
+        route_counts(tmp_path)
+    del results["scenes"]["hard"]
+    (tmp_path / "results.json").write_text(json.dumps(results))
+    assert main(["routes", str(tmp_path)]) == 2
+    assert "has no hard level" in capsys.readouterr().err
