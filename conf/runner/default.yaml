@@ -12,6 +12,8 @@ selection:                  # how one of K candidates is chosen (SelectionParams
   target_clearance: 0.6     # m: depth points this close to the target are the person, not an obstacle
   hysteresis: 0.3           # m of goal distance a candidate on the other side of the previous choice pays (with a goal)
   commit_steps: 0           # all rejected: 0 stops; N > 0 drives the clearest if its first N waypoints keep the radius
+  prefer: goal              # among the clear ones: goal (the one ending nearest the goal) | policy (the candidates'
+                            # medoid, whatever the goal: selection only vetoes)
 monitor:                    # collision monitor on the executed trajectory (MonitorParams; nav2 semantics)
   enabled: false
   stop: {ahead: 0.15, behind: 0.0, side: 0.0}      # m beyond the footprint; or {polygon: [[x, y], ...]}

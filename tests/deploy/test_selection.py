@@ -23,6 +23,7 @@ from viden.deploy.selection import (
     turn_in_place,
 )
 from viden.deploy.settings import RunnerSettings
+from viden.errors import ConfigError
 
 R = 0.35  # the Go2's footprint radius
 
@@ -94,6 +95,26 @@ def test_with_the_goal_masked_no_side_is_kept():
     assert select(paths, empty, None, R, p).index == 1
     choice = select(paths, empty, None, R, p, previous_side=+1)
     assert choice.index == 1 and choice.side == +1
+
+
+def test_prefer_policy_keeps_the_mode_most_candidates_fall_in_whatever_the_goal():
+    # five candidates swing left (round an obstacle), two go straight at the goal, one swings right
+    paths = np.stack([arc(+1, deg=d) for d in (40, 45, 50, 55, 60)] + [straight(), straight(), arc(-1)])[:, :, :2]
+    goal, empty = np.array([1.6, 0.0]), np.zeros((0, 2))
+    assert select(paths, empty, goal, R, SelectionParams()).index == 5  # the goal's: the first straight one
+    # the medoid: the 45-degree arc (summed end-point distances to all eight, by hand: 40 deg 5.84 m, 45 deg 5.78,
+    # 50 deg 5.99, 55 deg 6.47, 60 deg 7.21, straight 8.10, right 14.94)
+    p = SelectionParams(prefer="policy")
+    assert select(paths, empty, goal, R, p).index == 1
+    assert select(paths, empty, None, R, p).index == 1  # the goal plays no part
+    assert select(paths, empty, goal, R, p, previous_side=-1).index == 1  # nor a previous side
+    # selection still vetoes: a post among the left arcs' ends rejects all five, and the candidate next in the
+    # medoid order that clears it wins: the first straight one
+    post = (paths[1, -1] + np.array([-0.2, 0.2]))[None]
+    choice = select(paths, post, goal, R, p)
+    assert choice.rejected.tolist() == [True] * 5 + [False] * 3 and choice.index == 5
+    with pytest.raises(ConfigError, match="prefer='nearest'"):
+        SelectionParams(prefer="nearest")
 
 
 def test_when_all_are_rejected_the_clearest_is_driven_if_its_next_steps_keep_the_radius():
@@ -527,6 +548,8 @@ def test_row_labels_name_the_runner_options():
     assert runner_label({}) == "" and runner_label({"candidates": 1, "monitor": {"enabled": False}}) == ""
     assert runner_label({"candidates": 8}) == " + selection (K=8)"
     assert runner_label({"candidates": 8, "selection": {"commit_steps": 5}}) == " + selection (K=8, fallback 5)"
+    medoid = {"candidates": 8, "selection": {"commit_steps": 5, "prefer": "policy"}}
+    assert runner_label(medoid) == " + selection (K=8, fallback 5, the policy's medoid)"
     assert runner_label({"candidates": 8, "monitor": {"enabled": True}}) == " + selection (K=8) + monitor"
     assert (
         runner_label({"candidates": 8, "memory_s": 6.0, "monitor": {"enabled": True, "escape_s": 3.0}})

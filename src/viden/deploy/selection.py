@@ -14,7 +14,10 @@ sample (K = 1, the default, which skips all of this). No learning is involved:
   waypoints) passes within ``radius + margin`` of a point is rejected.
 - **Preference.** Among the rest the one whose last executed waypoint is nearest the intermediate goal wins;
   with the goal masked (no target, no memory), the one nearest the mean end point of all candidates (the
-  policy's "typical" plan). With a goal, a candidate on the other side of the previous choice (the sign of
+  policy's "typical" plan). With ``prefer="policy"`` the goal plays no part in it: the one whose end point is
+  nearest, in sum, to all K candidates' end points wins (the medoid: a plan of the mode most samples fall in),
+  so that selection only vetoes, and a policy that goes round an obstacle is not steered into the way nearest
+  the goal. With a goal, a candidate on the other side of the previous choice (the sign of
   its mean lateral offset from the line to the goal) pays ``hysteresis`` metres, so consecutive plans keep to
   one side instead of hopping between the modes of the distribution. With the goal masked there is no line to
   keep a side of: the side would be the turn's, and holding it circles the robot (round a person hidden behind
@@ -59,6 +62,9 @@ from viden.errors import ConfigError
 from viden.geometry import wrap_angle
 from viden.scan import depth_scan, path_clearance, without_target
 
+PREFERENCES = ("goal", "policy")
+"""``SelectionParams.prefer``: the candidate nearest the goal, or the medoid of the candidates."""
+
 
 def _check(name: str, values: dict[str, bool], obj) -> None:
     bad = [k for k, ok in values.items() if not ok]
@@ -78,6 +84,8 @@ class SelectionParams:
             goal only).
         commit_steps: when every candidate is rejected, the waypoints of the clearest one that must keep the bare
             radius for it to be driven anyway (0: stop; the default).
+        prefer: which of the candidates that clear the points wins: "goal" (the default: the one ending nearest
+            the goal) or "policy" (the medoid of the K end points, whatever the goal).
     """
 
     margin: float = 0.1
@@ -86,6 +94,7 @@ class SelectionParams:
     target_clearance: float = 0.6
     hysteresis: float = 0.3
     commit_steps: int = 0
+    prefer: str = "goal"
 
     def __post_init__(self):
         _check(
@@ -99,6 +108,7 @@ class SelectionParams:
                 "commit_steps": isinstance(self.commit_steps, int)
                 and not isinstance(self.commit_steps, bool)
                 and self.commit_steps >= 0,
+                "prefer": self.prefer in PREFERENCES,
             },
             self,
         )
@@ -349,10 +359,13 @@ def select(
     clearance = path_clearance(paths, near_paths(paths, points, radius + params.margin))
     rejected = clearance < radius + params.margin
     ends = paths[:, -1]
-    aim = np.asarray(goal, np.float64)[:2] if goal is not None else ends.mean(axis=0)
-    cost = np.hypot(*(ends - aim).T)
+    if params.prefer == "policy":
+        cost = np.hypot(*(ends[:, None] - ends[None]).transpose(2, 0, 1)).sum(axis=1)
+    else:
+        aim = np.asarray(goal, np.float64)[:2] if goal is not None else ends.mean(axis=0)
+        cost = np.hypot(*(ends - aim).T)
     side = sides(paths, goal)
-    if previous_side:
+    if previous_side and params.prefer == "goal":  # the medoid keeps to its mode without a side to hold
         cost = cost + params.hysteresis * ((side != previous_side) & (side != 0))
     if rejected.all():
         best = int(np.argmax(clearance))

@@ -308,8 +308,11 @@ def runner_label(options: dict[str, Any]) -> str:
     parts = []
     k = int(options.get("candidates", 1) or 1)
     if k > 1:
-        steps = int((options.get("selection") or {}).get("commit_steps", 0) or 0)
-        parts.append(f"selection (K={k}" + (f", fallback {steps})" if steps else ")"))
+        selection = options.get("selection") or {}
+        steps = int(selection.get("commit_steps", 0) or 0)
+        extras = [f"fallback {steps}"] if steps else []
+        extras += ["the policy's medoid"] if selection.get("prefer", "goal") == "policy" else []
+        parts.append(f"selection (K={k}" + (f", {', '.join(extras)})" if extras else ")"))
     monitor = options.get("monitor") or {}
     memory, escape = float(options.get("memory_s", 0) or 0), float(monitor.get("escape_s", 0) or 0)
     hold = float(options.get("memory_hold_m", 0) or 0) if memory else 0.0
