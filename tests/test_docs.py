@@ -211,7 +211,9 @@ def test_the_readme_is_a_front_page():
     text = README.read_text()
     assert len(text.splitlines()) <= 140
     blocks = BLOCK.findall(text)
-    assert [(suite, view) for suite, view in blocks] == [("table1", ""), ("stress", "")], "Table I and the stress suite"
+    assert [(suite, view, group) for suite, view, group in blocks] == [("table1", "", ""), ("stress", "", "")], (
+        "Table I and the stress suite, the rows without a group"
+    )
     assert len(re.findall(r"!\[[^\]]*\]\([^)]+\.(?:png|gif|jpg|mp4)\)", text)) == 1, "one picture"
     assert (REPO / "docs" / "img" / "viewer.png").is_file()
     for command in ("make demo", "make replay", "make test"):

@@ -428,6 +428,7 @@ def cmd_results_add(args) -> int:
     from viden.evaluation.results import add_row
 
     fields = {"model": args.model, "label": args.label, "paper": args.paper, "date": args.date, "machine": args.machine}
+    fields["group"] = args.group
     path = add_row(args.results, args.out, args.row, args.command, force=args.force, **fields)
     print(f"{path}: written; `viden results collect {args.out}` rewrites the tables from it")
     return 0
@@ -465,6 +466,11 @@ def add_results(sub) -> None:
     )
     a.add_argument("--date", default=None, help="YYYY-MM-DD it ran (default: the day results.json was written)")
     a.add_argument("--machine", default=None, help="what it ran on, in words (default: not recorded)")
+    a.add_argument(
+        "--group",
+        default=None,
+        help="a study's group (an ablation): its row shows only in blocks marked +<group> or +all (default: none)",
+    )
     a.add_argument("--out", type=Path, default=Path("docs/results"), help="summaries folder (default docs/results)")
     a.add_argument("--force", action="store_true", help="replace an existing summary of that row")
     a.set_defaults(func=cmd_results_add)

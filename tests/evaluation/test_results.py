@@ -180,3 +180,32 @@ def test_a_summary_edited_by_hand_is_refused_or_shows_as_stale(repo, capsys):
     path.rename(path.with_name("other.json"))
     with pytest.raises(ResultsError, match=r"holds row 'viden_cpu' of suite 'tiny'; expected <suite>/<row>\.json"):
         read_summaries("docs/results")
+
+
+def test_a_grouped_row_shows_only_in_the_blocks_that_name_its_group(repo, capsys):
+    assert main(ADD) == 0
+    ablation = ["results", "add", "outputs/eval/results.json", "--row", "reactive_ablation", "--model", "reactive",
+                "--label", "reactive, ablated", "--group", "ablations", "--command", "python eval.py x"]  # fmt: skip
+    assert main([*ablation[:-4], "--group", "all", "--command", "python eval.py x"]) == 2
+    assert "--group 'all': expected lower-case letters" in capsys.readouterr().err
+    assert main(ablation) == 0
+    summary = json.loads((repo / "docs" / "results" / "tiny" / "reactive_ablation.json").read_text())
+    assert summary["group"] == "ablations"
+    assert "group" not in json.loads((repo / "docs" / "results" / "tiny" / "viden_cpu.json").read_text())
+    page = repo / "docs" / "page.md"
+    page.write_text(
+        "<!-- results:tiny +ablations -->\n<!-- /results -->\n\n"
+        "<!-- results:tiny failures +all -->\n<!-- /results -->\n"
+    )
+    assert main(["results", "collect"]) == 0
+    text = page.read_text()
+    grouped, everything = text.split("<!-- results:tiny failures +all -->")
+    # the group's block: its row alone, without the published rows nobody measured
+    assert "| reactive, ablated | 100% (5/5) [57-100] | 60% (3/5) [23-88] |" in grouped
+    assert "ViDEN" not in grouped and "BC-ConvMLP" not in grouped
+    assert "| ViDEN, `experiment=cpu` | 0 / 0 | 2 (1 fence) / 2 |" in everything
+    assert "| reactive, ablated | 0 / 0 | 0 / 2 |" in everything
+    readme = repo / "docs" / "readme_like.md"
+    readme.write_text("<!-- results:tiny -->\n<!-- /results -->\n")
+    assert main(["results", "collect"]) == 0
+    assert "ablated" not in readme.read_text() and "ViDEN, `experiment=cpu`" in readme.read_text()

@@ -12,13 +12,16 @@ few hundred bytes, ``docs/results/<suite>/<row>.json`` (:func:`row_summary`, ``v
                         "mean_min_clearance"}},
      "command": the command that produced the results, "checkpoint": str, "checkpoint_sha256": str | null,
      "backend": str | null, "runner": {runner options} | null, "seed": int, "scene_seeds": {level: int},
-     "robot": str, "code": {"viden", "commit", "dirty"}, "date": "YYYY-MM-DD", "machine": str | null}
+     "robot": str, "code": {"viden", "commit", "dirty"}, "date": "YYYY-MM-DD", "machine": str | null,
+     "group": str (only in a grouped row: an ablation, a study's points)}
 
 No weights and no trials: the trials stay in the run folder that ``checkpoint_sha256`` and ``code`` name.
 
-The pages hold generated blocks, each between a line ``<!-- results:<suite> [view] -->`` and a line
+The pages hold generated blocks, each between a line ``<!-- results:<suite> [view] [+group] -->`` and a line
 ``<!-- /results -->``. :func:`collect` rewrites exactly those blocks from the summaries (``viden results
-collect``) and leaves every other line as it is. Views:
+collect``) and leaves every other line as it is. A block shows the rows without a group; ``+<group>`` shows that
+group's rows instead, ``+all`` every row (a study's rows stay out of the README's tables and still have their
+summaries). Views:
 
 - ``table`` (the default): rows = measured rows, columns = the suite's levels; a cell reads
   "96% (24/25) [80-99] / 96%": our rate, counts and 95 % Wilson interval, then the paper's number where the
@@ -71,7 +74,13 @@ def _level_fields(level: dict[str, Any]) -> dict[str, Any]:
 
 
 ROW_NAME = re.compile(r"^[a-z0-9][a-z0-9_.-]*$")
-BLOCK = re.compile(r"^<!-- results:(?P<suite>[\w.-]+)(?: (?P<view>\w+))? -->\n.*?^<!-- /results -->$", re.M | re.S)
+BLOCK = re.compile(
+    r"^<!-- results:(?P<suite>[\w.-]+)(?: (?P<view>\w+))?(?: \+(?P<group>[a-z0-9][a-z0-9_.-]*))? -->\n.*?"
+    r"^<!-- /results -->$",
+    re.M | re.S,
+)
+ALL_GROUPS = "all"
+"""``+all`` in a block's marker: every row, grouped or not."""
 ABSENT = "—"
 
 
@@ -89,6 +98,7 @@ def row_summary(
     date: str | None = None,
     machine: str | None = None,
     source: str = "results.json",
+    group: str | None = None,
 ) -> dict[str, Any]:
     """The summary of one row of a closed-loop ``results.json``.
 
@@ -102,6 +112,7 @@ def row_summary(
         date: "YYYY-MM-DD" the evaluation ran; None = today.
         machine: the machine it ran on, in words (for example "2-core Intel Xeon VM"); None = unknown.
         source: the file ``results`` came from, for the error messages.
+        group: the row's group (an ablation, a study), shown only by blocks that name it; None = none.
 
     Returns:
         The summary dict (the module's docstring lists its fields).
@@ -131,8 +142,10 @@ def row_summary(
         raise ResultsError("--command is empty: give the command that produced the results")
     if date is not None and not re.fullmatch(r"\d{4}-\d{2}-\d{2}", date):
         raise ResultsError(f"--date {date!r}: expected YYYY-MM-DD")
+    if group is not None and (not ROW_NAME.match(group) or group == ALL_GROUPS):
+        raise ResultsError(f"--group {group!r}: expected lower-case letters, digits, '_', '.' or '-', and not 'all'")
     robot = results.get("robot")
-    return {
+    summary = {
         "suite": str(results["suite"]),
         "row": "",
         "label": label or model,
@@ -151,6 +164,7 @@ def row_summary(
         "date": date or datetime.date.today().isoformat(),
         "machine": machine,
     }
+    return summary | ({"group": group} if group is not None else {})
 
 
 def _portable(path: str) -> str:
@@ -177,8 +191,8 @@ def add_row(
         row: the row's file name, lower case (``[a-z0-9_.-]``).
         command: the command that produced ``results_file``.
         force: replace an existing summary of that name (refused otherwise).
-        **fields: ``model``, ``label``, ``paper``, ``date`` (default: the day ``results_file`` was written) and
-            ``machine`` of :func:`row_summary`.
+        **fields: ``model``, ``label``, ``paper``, ``date`` (default: the day ``results_file`` was written),
+            ``machine`` and ``group`` of :func:`row_summary`.
     """
     results_file = Path(results_file)
     if not ROW_NAME.match(row):
@@ -287,8 +301,15 @@ def _paper(value: Any) -> str:
     return f"{value:g}%" if isinstance(value, (int, float)) else ""
 
 
-def table(suite: str, rows: list[dict[str, Any]], view: str = "table", conf_dir: str | Path | None = None) -> str:
-    """The Markdown of one generated block (without its marker lines): ``view`` of ``suite``'s measured ``rows``."""
+def table(
+    suite: str,
+    rows: list[dict[str, Any]],
+    view: str = "table",
+    conf_dir: str | Path | None = None,
+    unmeasured: bool = True,
+) -> str:
+    """The Markdown of one generated block (without its marker lines): ``view`` of ``suite``'s measured ``rows``;
+    ``unmeasured``: the table view also shows each published row that no measured row is compared with."""
     if view not in VIEWS:
         raise ResultsError(f"view {view!r} of suite {suite!r}: expected one of {', '.join(VIEWS)}")
     spec = suite_spec(suite, conf_dir)
@@ -304,7 +325,7 @@ def table(suite: str, rows: list[dict[str, Any]], view: str = "table", conf_dir:
             body.append([r["label"], *cells])
         measured = {r.get("paper") for r in rows}
         for name, p in published.items():
-            if name not in measured:
+            if unmeasured and name not in measured:
                 cells = [f"{ABSENT} / {_paper(p[lv])}" if lv in p else ABSENT for lv in levels]
                 body.append([str(p.get("label", name)), *cells])
         if not body:
@@ -352,13 +373,14 @@ def render(
     """``text`` with every generated block rewritten from ``summaries`` (:func:`read_summaries`)."""
 
     def block(m: re.Match) -> str:
-        suite, view = m.group("suite"), m.group("view") or "table"
+        suite, view, group = m.group("suite"), m.group("view") or "table", m.group("group")
+        rows = [r for r in summaries.get(suite, []) if group == ALL_GROUPS or r.get("group") == group]
         try:
-            body = table(suite, summaries.get(suite, []), view, conf_dir)
+            body = table(suite, rows, view, conf_dir, unmeasured=group in (None, ALL_GROUPS))
         except ResultsError as e:
             line = text.count("\n", 0, m.start()) + 1
             raise ResultsError(f"{source}:{line}: {e}") from e
-        head = f"<!-- results:{suite}{'' if view == 'table' else ' ' + view} -->"
+        head = f"<!-- results:{suite}{'' if view == 'table' else ' ' + view}{'' if group is None else ' +' + group} -->"
         return f"{head}\n\n{body}\n\n<!-- /results -->"
 
     return BLOCK.sub(block, text)
