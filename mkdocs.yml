@@ -76,6 +76,7 @@ nav:
           - findings/quick-1400-steps.md
           - findings/viden-m-quick.md
           - findings/viden-m-cpu.md
+          - findings/passage-demos.md
       - Evaluation:
           - findings/held-noise.md
           - findings/reference-rows.md
