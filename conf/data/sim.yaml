@@ -1,6 +1,7 @@
 # The simulator's synthetic dataset; prepare_data() synthesizes the file when it is missing or was written by
-# another synthesizer version (viden.demos.synth.synthesize(path, **synth)). The file name carries the synthesis
-# parameters, so changing one makes (and then reuses) another file. data=h5 never writes its data.path.
+# another synthesizer version (viden.demos.synth.synthesize(path, **synth)). The file name carries the demo count,
+# kappa, seed and environment; a file this version made with other options (hedge_prob, the detector, ...) is
+# refused, never replaced: give such a run its own data.path. data=h5 never writes its data.path.
 defaults:
   - h5
   - _self_

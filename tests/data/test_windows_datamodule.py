@@ -13,6 +13,7 @@ from viden.camera import Intrinsics
 from viden.data.datamodule import DemoDataModule, mix_explore, split_demos
 from viden.demofile.demo import Demo
 from viden.demofile.file import DemoFile, write_demos
+from viden.errors import ConfigError
 
 REPO = Path(__file__).resolve().parents[2]
 CAMERA = Intrinsics.zed_mini(8, 8)
@@ -160,6 +161,22 @@ def test_a_file_from_another_synthesizer_version_is_made_again(tmp_path, monkeyp
     module(old, synth=synth, synthesize=True).prepare_data()  # current now: kept
     module(imported, synth=synth, synthesize=True).prepare_data()  # not a synthesized file: never replaced
     assert calls == [old] and DemoFile(imported).source == "rosbag: run1.bag"
+
+
+def test_a_file_synthesized_with_other_options_is_refused_and_kept(tmp_path, monkeypatch):
+    calls = []
+    fake = types.SimpleNamespace(
+        synthesize=lambda path, **kw: calls.append(path), synth_source=lambda *a: "sim (viden synth v9)"
+    )
+    monkeypatch.setitem(sys.modules, "viden.demos.synth", fake)
+    synth = {"n_demos": 3, "seed": 0, "explore_fraction": 0.0, "env": "outdoor", "workers": 1}
+    other = tmp_path / "outdoor_n3_k0.0_s0.h5"  # the same version, made with hedge_prob 0.7
+    write_demos(other, [demo(k, "target") for k in range(2)], CAMERA, 10.0, 'sim (viden synth v9; {"hedge_prob": 0.7})')
+    before = other.read_bytes()
+    refused = r"outdoor_n3_k0\.0_s0\.h5: synthesized with other options .*hedge_prob.*\(viden synth v9\)'\)"
+    with pytest.raises(ConfigError, match=refused + r"; it is not replaced: give this run a data\.path of its own"):
+        module(other, synth=synth, synthesize=True).prepare_data()
+    assert calls == [] and other.read_bytes() == before
 
 
 def test_synthesize_with_several_files_is_refused_before_any_file_is_touched(tmp_path):

@@ -24,6 +24,7 @@
 from __future__ import annotations
 
 import logging
+import re
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
@@ -37,6 +38,7 @@ from viden.data.dataset import DemoRef, WindowDataset
 from viden.data.normalize import Normalizer
 from viden.data.windows import WindowConfig
 from viden.demofile.file import DemoFile, DemoFileError
+from viden.errors import ConfigError
 from viden.scanmemory import MemorySpec
 
 log = logging.getLogger(__name__)
@@ -65,6 +67,12 @@ def split_demos(
         val += [group[i] for i in order[: n_val[task]]]
         train += [group[i] for i in order[n_val[task] :]]
     return sorted(train), sorted(val)
+
+
+def _synth_version(source: str) -> str:
+    """The synthesizer named by a ``source`` attribute, without its options: "sim (viden synth v6; {...})" ->
+    "sim (viden synth v6"."""
+    return re.split(r"[;)]", source, maxsplit=1)[0]
 
 
 def mix_explore(
@@ -244,9 +252,14 @@ class DemoDataModule(L.LightningDataModule):
             synthesize(path=path, **self.synth)
 
     def _stale_synthesis(self, path: Path) -> bool:
-        """Whether ``path`` was written by the synthesizer of another version or with other detector parameters
-        (its ``source`` starts with "sim" but is not ``viden.demos.synth.synth_source`` of the requested
-        settings); other files (imports, recordings) never are."""
+        """Whether ``path`` was written by the synthesizer of another version (its ``source`` starts with "sim" but
+        names another version than ``viden.demos.synth.synth_source`` of the requested settings): a cache to make
+        again. Other files (imports, recordings) never are.
+
+        Raises:
+            ConfigError: ``path`` was written by this version with other synthesis options (hedge_prob, the
+                detector, ...): it is another run's data, and it is not replaced.
+        """
         try:
             from viden.demos.operator import OperatorParams
             from viden.demos.synth import synth_source
@@ -267,11 +280,16 @@ class DemoDataModule(L.LightningDataModule):
         )
         with DemoFile(path, validate=False) as f:
             source = f.source
-        if source.startswith("sim") and source != expected:
-            msg = "%s was synthesized by another version or detector (%r, now %r): synthesizing it again"
-            log.warning(msg, path, source, expected)
-            return True
-        return False
+        if not source.startswith("sim") or source == expected:
+            return False
+        if _synth_version(source) == _synth_version(expected):
+            raise ConfigError(
+                f"{path}: synthesized with other options ({source!r}) than this run asks for ({expected!r}); it is not "
+                "replaced: give this run a data.path of its own (the findings' commands name one per option), or "
+                "remove the file to make it again"
+            )
+        log.warning("%s was synthesized by another version (%r, now %r): synthesizing it again", path, source, expected)
+        return True
 
     def _all_demos(self) -> tuple[list[DemoRef], list[str]]:
         demos, tasks = [], []
