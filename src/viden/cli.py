@@ -427,8 +427,7 @@ def add_show(sub) -> None:
 def cmd_results_add(args) -> int:
     from viden.evaluation.results import add_row
 
-    fields = {"model": args.model, "label": args.label, "paper": args.paper, "date": args.date, "machine": args.machine}
-    fields["group"] = args.group
+    fields = {k: getattr(args, k) for k in ("model", "label", "paper", "date", "machine", "group")}
     path = add_row(args.results, args.out, args.row, args.command, force=args.force, **fields)
     print(f"{path}: written; `viden results collect {args.out}` rewrites the tables from it")
     return 0

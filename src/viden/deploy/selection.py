@@ -360,7 +360,7 @@ def select(
     rejected = clearance < radius + params.margin
     ends = paths[:, -1]
     if params.prefer == "policy":
-        cost = np.hypot(*(ends[:, None] - ends[None]).transpose(2, 0, 1)).sum(axis=1)
+        cost = np.linalg.norm(ends[:, None] - ends[None], axis=-1).sum(axis=1)  # to every end point, its own too
     else:
         aim = np.asarray(goal, np.float64)[:2] if goal is not None else ends.mean(axis=0)
         cost = np.hypot(*(ends - aim).T)

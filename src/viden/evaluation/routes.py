@@ -27,6 +27,7 @@ import numpy as np
 
 from viden.evaluation.journal import JOURNAL
 from viden.sim.scene import Scene
+from viden.sim.scenegen import line_frame
 
 ROUTES = ("corridor", "round", "entrance")
 CORRIDOR_SPAN = (2.4, 3.0)
@@ -44,10 +45,9 @@ class RoutesError(ValueError):
 def line_frame_coords(scene: Scene, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(along, side) of world points (N, 2) in the frame of the line from ``scene``'s robot start to its human's
     start (side positive to the left)."""
-    start, human = np.asarray(scene.robot_start[:2], np.float64), np.asarray(scene.target.start, np.float64)
-    u = (human - start) / np.linalg.norm(human - start)
+    start, u, left, _ = line_frame(scene.robot_start, scene.target.start)  # the frame the generator draws in
     rel = np.asarray(xy, np.float64).reshape(-1, 2) - start
-    return rel @ u, rel @ np.array([-u[1], u[0]])
+    return rel @ u, rel @ left
 
 
 def hard_route(scene: Scene, trajectory: np.ndarray) -> str:
