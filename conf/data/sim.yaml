@@ -23,3 +23,11 @@ synth:
   search: kept              # where the reactive operator searches: kept (a point set ahead, kept) | ahead | farthest
   passage_prob: 0.0         # share of outdoor scenes drawn as the hard level's kind (a corridor, a low hedge beyond),
                             # their walks to the human started where a hard trial starts
+  student:                  # a trained policy that drives parts of the walks, the operator taking over
+    checkpoint: null        # (viden.demos.student): its checkpoint; null = the operator walks alone
+    rate: 0.1               # per second, the chance that a student segment begins
+    start_prob: 0.5         # the chance that a walk begins with one
+    drive_s: [1.0, 3.0]     # s a segment lasts, unless the policy stops or comes within takeover_m of an obstacle
+    takeover_m: 0.45        # m
+    robot: go2              # whose limits the policy's plans keep
+    ema: true

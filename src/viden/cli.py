@@ -40,7 +40,7 @@ def summarize(path) -> dict:
     from viden.demofile.file import DemoFile
 
     with DemoFile(path) as f:
-        frames = seen = valid = pixels = 0
+        frames = seen = valid = pixels = driven = 0
         tasks, envs = Counter(), Counter()
         seconds = 0.0
         for did in f.demo_ids:
@@ -48,6 +48,7 @@ def summarize(path) -> dict:
             T = meta["length"]
             frames += T
             seen += int(a["target_visible"].sum())
+            driven += int((~a["demonstrated"]).sum()) if "demonstrated" in a else 0
             seconds += T / f.rate_hz
             tasks[meta["task"]] += 1
             envs[meta["environment"]] += 1
@@ -67,6 +68,7 @@ def summarize(path) -> dict:
             "environments": dict(envs),
             "target_visible_fraction": seen / frames if frames else 0.0,
             "depth_valid_fraction": valid / pixels if pixels else 0.0,
+            "student_fraction": driven / frames if frames else 0.0,
         }
 
 
@@ -151,6 +153,8 @@ def cmd_info(args) -> int:
         f"  target visible in {100 * s['target_visible_fraction']:.1f} % of frames; "
         f"valid depth {100 * s['depth_valid_fraction']:.1f} % of pixels"
     )
+    if s["student_fraction"]:
+        print(f"  driven by a student policy (not demonstrated): {100 * s['student_fraction']:.1f} % of frames")
     return 0
 
 
@@ -325,6 +329,7 @@ def cmd_synth(args) -> int:
         env=args.env,
         workers=args.workers,
         image_size=(args.size, args.size),
+        student=None if args.student is None else {"checkpoint": str(args.student)},
         progress=True,
         overwrite=args.force,
     )
@@ -333,6 +338,7 @@ def cmd_synth(args) -> int:
     print(
         f"{args.out}: {s['demos']} demos ({tasks}), {s['frames']} frames, {s['minutes']:.2f} min; "
         f"target visible in {100 * s['target_visible_fraction']:.1f} % of frames"
+        + (f"; the student drove {100 * s['student_fraction']:.1f} %" if s["student_fraction"] else "")
     )
     return 0
 
@@ -347,6 +353,11 @@ def add_synth(sub) -> None:
     p.add_argument("--env", choices=("outdoor", "indoor"), default="outdoor", help="scene generator (default outdoor)")
     p.add_argument("--workers", type=int, default=1, help="processes (the output is the same for any count)")
     p.add_argument("--size", type=int, default=96, help="depth image width and height in pixels (default 96)")
+    p.add_argument(
+        "--student",
+        type=Path,
+        help="a trained checkpoint that drives parts of the walks, the operator taking over (viden.demos.student)",
+    )
     p.set_defaults(func=cmd_synth)
 
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from viden.data.track import DemoTrack
+from viden.data.track import DemoTrack, label_ends
 from viden.data.windows import WindowConfig, context_indices, label_waypoints, make_window, window_starts
 
 
@@ -57,6 +57,34 @@ def test_window_near_the_end_is_padded_and_masked():
     np.testing.assert_array_equal(w.waypoints_mask, [1.0] * 10 + [0.0] * 22)
     np.testing.assert_allclose(w.waypoints[10:], np.repeat(w.waypoints[9:10], 22, 0))  # last pose repeated
     assert w.waypoints[9, 0] == pytest.approx(1.0, abs=1e-5)
+
+
+def test_label_ends_stop_before_the_first_step_another_driver_took():
+    demonstrated = np.array([1, 1, 0, 1, 1, 1, 0, 0, 1, 1], bool)
+    np.testing.assert_array_equal(label_ends(10, demonstrated), [2, 2, 2, 6, 6, 6, 6, 7, 9, 9])
+    np.testing.assert_array_equal(label_ends(4), [3, 3, 3, 3])  # a person's demo: every label may reach the end
+    with pytest.raises(ValueError, match="demonstrated has 3 frames, the demo 4"):
+        label_ends(4, np.ones(3, bool))
+
+
+def test_windows_of_a_student_driven_demo_never_label_the_students_steps():
+    """Frames 20-29 were driven by a policy: a label ends at frame 20 (the last pose the operator reached), and
+    starts keep min_future real steps; without ``demonstrated`` the track is a person's demo as before."""
+    T, cfg = 60, WindowConfig(horizon=32, min_future=8)
+    demonstrated = np.ones(T, bool)
+    demonstrated[20:30] = False
+    base = straight(T)
+    track = DemoTrack(base.pose, np.full((T, 2), np.nan), np.zeros(T, bool), base.stamp, demonstrated=demonstrated)
+    starts = window_starts(T, cfg, track.label_end)
+    np.testing.assert_array_equal(starts, [*range(0, 13), *range(30, 52)])  # 20 - 8 = 12; 59 - 8 = 51
+    w = make_window(track, 5, cfg, np.random.default_rng(0))
+    np.testing.assert_array_equal(w.waypoints_mask, [1.0] * 15 + [0.0] * 17)  # poses 6 .. 20
+    np.testing.assert_allclose(w.waypoints[14:, 0], 1.5, atol=1e-5)  # frame 20, 15 steps of 0.1 m, held
+    np.testing.assert_array_equal(window_starts(T, cfg, label_ends(T)), window_starts(T, cfg))
+    a, ma = label_waypoints(base.pose, np.arange(40), 32)
+    b, mb = label_waypoints(base.pose, np.arange(40), 32, label_ends(T))
+    np.testing.assert_array_equal(a, b)
+    np.testing.assert_array_equal(ma, mb)
 
 
 def test_window_starts_respect_min_future_and_never_leave_the_demo():

@@ -219,3 +219,26 @@ def test_mirror_is_the_same_sample_in_the_mirrored_world(tmp_path):
     torch.testing.assert_close(m[keys.WAYPOINTS], a[keys.WAYPOINTS] * torch.tensor([1.0, -1.0, -1.0]))
     for k in (keys.TARGET_SEEN, keys.GOAL_MASK, keys.MEMORY_AGE, keys.MEMORY_VALID, keys.WAYPOINTS_MASK):
         torch.testing.assert_close(m[k], a[k])
+
+
+def test_a_student_driven_demo_gives_windows_only_where_the_operator_drove(tmp_path):
+    """Demo d1's frames 20-29 were driven by a policy (``demonstrated`` False): with horizon 32 and min_future 8 its
+    windows start at 0-12 and 30-41, labels stop at frame 20, and d0 (no such dataset) keeps every window."""
+    cam = Intrinsics.zed_mini(SIZE, SIZE)
+    driven = coded_demo(1)
+    driven.demonstrated = np.ones(50, bool)
+    driven.demonstrated[20:30] = False
+    path = tmp_path / "student.h5"
+    write_demos(path, [coded_demo(0), driven], cam, 10.0, "test")
+    with DemoFile(path) as f:
+        assert "demonstrated" not in f.arrays("d0") and f.arrays("d1")["demonstrated"].sum() == 40
+    ds = WindowDataset([path], window=WindowConfig(context=2, horizon=32, min_future=8), image_size=(SIZE, SIZE))
+    refs = [ds.sample_ref(i) for i in range(len(ds))]
+    assert [t for (_, d), t in refs if d == "d0"] == list(range(42))
+    assert [t for (_, d), t in refs if d == "d1"] == [*range(13), *range(30, 42)]
+    i = refs.index(((0, "d1"), 5))
+    sample = ds[i]
+    np.testing.assert_array_equal(sample[keys.WAYPOINTS_MASK].numpy(), [1.0] * 15 + [0.0] * 17)
+    np.testing.assert_allclose(sample[keys.WAYPOINTS][14:, 0].numpy(), 1.5, atol=1e-5)  # frame 20's pose, held
+    _, mask = ds.labels()
+    assert mask.shape == (len(ds), 32) and float(mask[i].sum()) == 15.0

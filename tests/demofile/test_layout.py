@@ -31,6 +31,7 @@ def _file(tmp_path, rgb_size=(6, 8)):
         stamp=np.arange(T) / 10.0,
         rgb=rng.integers(0, 255, (T, *rgb_size, 3), dtype=np.uint8),
         bbox=np.zeros((T, 4), np.float32),
+        demonstrated=np.arange(T) % 3 > 0,
     )
     path = tmp_path / "a.h5"
     write_demos(path, [demo], CAM, 10.0, "unit")

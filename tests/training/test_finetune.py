@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
+from viden.demofile.file import DemoFile
 from viden.training.train import train
 
 
@@ -220,3 +221,27 @@ def test_a_replayed_file_whose_bytes_changed_is_replayed_with_a_warning(caplog):
     assert [r.getMessage() for r in caplog.records] == [
         "finetune: replaying a.h5, whose bytes differ from the file x.ckpt was trained on"
     ]
+
+
+def test_experiment_dagger_lets_the_start_drive_new_demos_written_into_the_runs_folder(start, tmp_path, compose_train):
+    from viden.training.finetune import prepare_finetune
+
+    demo_file, start = start
+    cfg = compose_train(tmp_path, ["experiment=dagger", f"checkpoint={start}"])
+    prepare_finetune(cfg)
+    assert cfg.data.synth.student.checkpoint == str(start) and cfg.data.synth.n_demos == 100
+    assert cfg.data.path == str(tmp_path / "run" / "student_demos.h5") and cfg.data.synthesize
+    assert list(cfg.data.replay) == [str(demo_file)] and cfg.data.replay_share == 0.5
+
+
+def test_a_dagger_round_trains_on_demos_its_start_drove(start, tmp_path, compose_train):
+    _, start = start
+    more = ["data.synth.n_demos=2", "data.synth.workers=1", "logger=none", "trainer.max_steps=2", "data.cache=false"]
+    _, objects = train(compose_train(tmp_path, ["experiment=dagger", f"checkpoint={start}", *more]))
+    made = tmp_path / "run" / "student_demos.h5"
+    with DemoFile(made) as f:
+        assert '"student"' in f.source and len(f) == 2
+        assert any((~f.arrays(d)["demonstrated"]).any() for d in f.demo_ids)
+    files = objects["module"].run_config["trained_on"]
+    assert [f["name"] for f in files["demo_files"]] == ["student_demos.h5"]
+    assert [f["name"] for f in files["replayed"]] == ["tiny.h5"]

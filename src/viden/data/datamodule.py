@@ -277,6 +277,7 @@ class DemoDataModule(L.LightningDataModule):
             synth.get("hedge_prob", OUTDOOR_HEDGE_PROB),
             synth.get("search", OperatorParams.search),
             synth.get("passage_prob", 0.0),
+            synth.get("student"),
         )
         with DemoFile(path, validate=False) as f:
             source = f.source

@@ -104,7 +104,7 @@ class WindowDataset(Dataset):
         if wanted is not None and len(self.demos) != len(wanted):
             missing = sorted(wanted - set(self.demos))[:5]
             raise KeyError(f"WindowDataset: demos {missing} are not in {[str(p) for p in self.paths]}")
-        starts = [window_starts(len(tr), self.window) for tr in self.tracks]
+        starts = [window_starts(len(tr), self.window, tr.label_end) for tr in self.tracks]
         self._demo = np.concatenate([np.full(len(s), k) for k, s in enumerate(starts)] or [[]]).astype(np.int64)
         self._t = np.concatenate(starts or [[]]).astype(np.int64)
         short = sum(len(s) == 0 for s in starts)
@@ -265,7 +265,8 @@ class WindowDataset(Dataset):
             sel = np.sort(np.random.default_rng(seed).choice(len(sel), max_windows, replace=False))
         wps, masks = [], []
         for k in np.unique(self._demo[sel]):
-            wp, m = label_waypoints(self.tracks[k].pose, self._t[sel][self._demo[sel] == k], self.window.horizon)
+            tr = self.tracks[k]
+            wp, m = label_waypoints(tr.pose, self._t[sel][self._demo[sel] == k], self.window.horizon, tr.label_end)
             wps.append(wp)
             masks.append(m)
         h = self.window.horizon

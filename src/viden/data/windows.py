@@ -8,7 +8,8 @@ A window is the paper's sequence O_j with its label T_j (section II-C):
 - **target context**: for every context frame, the target in that frame's own body frame and a seen
   flag; unseen -> position (0, 0) and flag 0.
 - **labels**: poses t+1 .. t+h relative to the pose at t, (x, y, yaw) in the body frame at t.
-  Past the demo's end the last pose is repeated and the step is masked (``waypoints_mask`` = 0).
+  Past the demo's end the last pose is repeated and the step is masked (``waypoints_mask`` = 0); so past a
+  step that was not the demonstrator's (``DemoTrack.label_end``: the policy drove it in a student-driven demo).
 - **intermediate goal**: see :mod:`viden.data.goals`.   **memory**: see :mod:`viden.data.memory`.
 
 Everything here is numpy on one demo at a time; :mod:`viden.data.dataset` adds depth frames.
@@ -113,26 +114,37 @@ def default_gaps(cfg: WindowConfig) -> np.ndarray:
     return np.full(cfg.context, cfg.spacing, dtype=np.int64)
 
 
-def window_starts(length: int, cfg: WindowConfig) -> np.ndarray:
-    """Frames t of a demo of ``length`` frames that have at least ``min_future`` real label steps. (N,) int64."""
-    return np.arange(max(length - cfg.min_future, 0), dtype=np.int64)
+def window_starts(length: int, cfg: WindowConfig, label_end: np.ndarray | None = None) -> np.ndarray:
+    """Frames t of a demo of ``length`` frames that have at least ``min_future`` real label steps. (N,) int64.
+
+    ``label_end``: (T,) the last frame a label from each t may reach (``DemoTrack.label_end``); None = the demo's
+    last frame for every t.
+    """
+    if label_end is None:
+        return np.arange(max(length - cfg.min_future, 0), dtype=np.int64)
+    t = np.arange(length, dtype=np.int64)
+    return t[np.asarray(label_end, dtype=np.int64) - t >= cfg.min_future]
 
 
-def label_waypoints(pose: np.ndarray, t: np.ndarray | int, horizon: int) -> tuple[np.ndarray, np.ndarray]:
+def label_waypoints(
+    pose: np.ndarray, t: np.ndarray | int, horizon: int, label_end: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray]:
     """Label trajectories: poses t+1 .. t+h relative to the pose at t, padded and masked at the demo's end.
 
     Args:
         pose: (T, 3) the demo's poses.
         t: int or (N,) start frames.
         horizon: h.
+        label_end: (T,) the last frame a label from each t may reach (``DemoTrack.label_end``); steps past it are
+            padded and masked like steps past the demo's end. None = the demo's last frame.
 
     Returns:
-        waypoints ``(..., h, 3)`` float32 (x, y, yaw) in the body frame at t (the last pose repeated past
+        waypoints ``(..., h, 3)`` float32 (x, y, yaw) in the body frame at t (the last real pose repeated past
         the end) and mask ``(..., h)`` float32 (1 = real step).
     """
     t = np.asarray(t, dtype=np.int64)
     idx = t[..., None] + np.arange(1, horizon + 1)  # (..., h)
-    last = pose.shape[0] - 1
+    last = pose.shape[0] - 1 if label_end is None else np.asarray(label_end, dtype=np.int64)[t][..., None]
     rel = se2_relative(pose[t][..., None, :], pose[np.minimum(idx, last)])  # (..., h, 3)
     return rel.astype(np.float32), (idx <= last).astype(np.float32)
 
@@ -156,7 +168,7 @@ def make_window(
     t_star = sample_goal_time(t, len(track), cfg.horizon, rng)
     goal, goal_mask = intermediate_goal(track, t, t_star, cfg.goal_lambda)
     mem = find_memory(track, t, cfg.memory_max_age)
-    waypoints, mask = label_waypoints(track.pose, t, cfg.horizon)
+    waypoints, mask = label_waypoints(track.pose, t, cfg.horizon, track.label_end)
     return Window(
         context_idx=idx,
         target=track.target[idx].astype(np.float32),

@@ -29,6 +29,9 @@ class Demo:
         source: where it came from, e.g. "sim", "rosbag:<file>", "viden-folder:<dir>".
         rgb: optional (T, H, W, 3) uint8.
         bbox: optional (T, 4) float32 (u_min, v_min, u_max, v_max) pixels, NaN where none.
+        demonstrated: optional (T,) bool: the step from frame t to t + 1 is the demonstrator's own; False where
+            something else drove it (the policy of a student-driven synthesis, ``viden.demos.student``), and the
+            labels of earlier frames end at that step. Left out: every step is (the demos of a person).
         attrs: extra scalar attributes stored on the demo's group.
     """
 
@@ -43,6 +46,7 @@ class Demo:
     source: str = "unknown"
     rgb: np.ndarray | None = None
     bbox: np.ndarray | None = None
+    demonstrated: np.ndarray | None = None
     attrs: dict = field(default_factory=dict)
 
     def __len__(self) -> int:

@@ -121,6 +121,10 @@ def _check_demo(demo: Demo, camera: Intrinsics, path: Path) -> None:
             raise DemoFileError(f"{_where(path, did, 'rgb')}: {rgb.dtype} {rgb.shape}, expected uint8 ({T}, h, w, 3)")
     if demo.bbox is not None and np.asarray(demo.bbox).shape != (T, 4):
         raise DemoFileError(f"{_where(path, did, 'bbox')}: shape {np.asarray(demo.bbox).shape}, expected ({T}, 4)")
+    if demo.demonstrated is not None and np.asarray(demo.demonstrated).shape != (T,):
+        raise DemoFileError(
+            f"{_where(path, did, 'demonstrated')}: shape {np.asarray(demo.demonstrated).shape}, expected ({T},)"
+        )
     _check_stamps(np.asarray(demo.stamp, dtype=np.float64), path, did)
     _check_values(np.asarray(demo.pose), np.asarray(demo.target), np.asarray(demo.target_visible), path, did)
 
@@ -550,14 +554,17 @@ class DemoFile:
         return out
 
     def shapes(self, demo_id: str) -> dict[str, tuple[int, ...]]:
-        """The shape of each dataset the demo holds, optional ones (``rgb``, ``bbox``) included; reads no frames."""
+        """The shape of each dataset the demo holds, optional ones (``rgb``, ``bbox``, ``demonstrated``) included;
+        reads no frames."""
         g = self._group(demo_id)
         return {spec.name: tuple(g[spec.name].shape) for spec in DATASETS if spec.name in g}
 
     def arrays(self, demo_id: str) -> dict[str, np.ndarray]:
-        """The small per-frame arrays: pose (T, 3), target (T, 2), target_visible (T,), stamp (T,)."""
+        """The small per-frame arrays: pose (T, 3), target (T, 2), target_visible (T,), stamp (T,), and
+        demonstrated (T,) where the demo has it."""
         g = self._group(demo_id)
-        return {k: g[k][()] for k in ("pose", "target", "target_visible", "stamp")}
+        names = ("pose", "target", "target_visible", "stamp", *(("demonstrated",) if "demonstrated" in g else ()))
+        return {k: g[k][()] for k in names}
 
     def depth_frames(self, demo_id: str, idx: np.ndarray) -> np.ndarray:
         """Depth of frames ``idx`` (any order, repeats allowed) as (len(idx), H, W) float32 metres."""

@@ -107,6 +107,14 @@ DATASETS = (
     DatasetSpec("stamp", "float64", ("T",), True, "seconds, finite, strictly increasing; T = len(stamp)"),
     DatasetSpec("rgb", "uint8", ("T", "h", "w", 3), False, "colour frames of any size; chunks (1, h, w, 3)"),
     DatasetSpec("bbox", "float32", ("T", 4), False, "box (u_min, v_min, u_max, v_max) in depth pixels; NaN = none"),
+    DatasetSpec(
+        "demonstrated",
+        "bool",
+        ("T",),
+        False,
+        "the step from this frame to the next is the demonstrator's; False = another driver (a student-driven "
+        "synthesis), and labels end there; absent = all",
+    ),
 )
 
 

@@ -27,6 +27,7 @@ import numpy as np
 from viden.camera import Intrinsics
 from viden.demos.demonstrator import Demonstrator, Walk, WalkerParams
 from viden.demos.reactive import SEARCHES, ReactiveController, ReactiveParams
+from viden.demos.student import Student
 from viden.demos.walking import SmoothNoise
 from viden.geometry import se2_compose, wrap_angle
 from viden.sim.world import World
@@ -102,7 +103,13 @@ class Operator:
         return None if chosen is None else chosen[0]
 
     def walk(
-        self, world: World, rng: np.random.Generator, start: np.ndarray, sense: Sense, task: str = "target"
+        self,
+        world: World,
+        rng: np.random.Generator,
+        start: np.ndarray,
+        sense: Sense,
+        task: str = "target",
+        student: Student | None = None,
     ) -> Walk | None:
         """One walk from ``start``; ``sense`` renders and detects each frame (it is called once per frame).
 
@@ -112,10 +119,13 @@ class Operator:
             start: (3,) start pose.
             sense: the camera and the detector (see :data:`Sense`).
             task: "target" (to the human) or "explore" (searching, no human).
+            student: a trained policy that drives parts of the walk (:mod:`viden.demos.student`); its segments
+                are recorded in ``Walk.frames["demonstrated"]`` (False: the policy drove the step from that frame).
+                It draws from its own generator, so a walk without one is unchanged.
 
         Returns:
-            The walk with its recorded frames (``Walk.frames``: depth, target, bbox), or None when a walk to the
-            human did not end within ``max_time``.
+            The walk with its recorded frames (``Walk.frames``: depth, target, bbox and, with a student,
+            demonstrated), or None when a walk to the human did not end within ``max_time``.
         """
         w, p, dt = self.w, self.p, self.dt
         cruise = float(rng.uniform(*w.cruise_range))
@@ -137,7 +147,10 @@ class Operator:
         duration = float(rng.uniform(*w.duration_range)) if task == "explore" else p.max_time
         body = np.asarray(start, dtype=np.float64).copy()  # where the operator is and faces (no hand jitter)
         speed, drift_until, drift = 0.0, -1.0, 0.0
-        rows, depth, target, bbox = [], [], [], []
+        rows, depth, target, bbox, demonstrated = [], [], [], [], []
+        if student is not None:
+            student_rng = np.random.default_rng(rng.integers(2**63))
+            student.begin(student_rng, h0)
         dwell, ended = 0.0, False
         for k in range(round(duration / dt) + 1):
             t = k * dt
@@ -156,20 +169,32 @@ class Operator:
             if dwell >= w.dwell:
                 ended = True
                 break
+            driven = None if student is None else student.plan(frame, t, seen, box, camera)
             # one frame along the plan at an acceleration-limited speed, then the drift, if one is on
-            speed = min(controller.speed, speed + p.accel * dt)
-            step = _step_at(plan.waypoints, speed * dt)
-            if t >= drift_until and rng.random() < p.drift_rate * dt:
-                drift_until = t + float(rng.uniform(*p.drift_s))
-                drift = float(rng.choice([-1.0, 1.0]) * rng.uniform(*p.drift_yaw_rate))
-            if t < drift_until:
-                step[2] += drift * dt
-            moved = se2_compose(camera, step)
+            moved = None
+            if student is not None and student.driving(t, student_rng):
+                speed = min(cruise, speed + p.accel * dt)
+                moved = None if driven is None else se2_compose(camera, _step_at(driven, speed * dt))
+                if moved is None or world.clearance(moved[:2], include_target=False) < student.p.takeover_m:
+                    student.take_over()  # the policy stopped, or its step comes too close: the operator walks on
+                    moved = None
+            demonstrated.append(moved is None)
+            if moved is None:
+                speed = min(controller.speed, speed + p.accel * dt)
+                step = _step_at(plan.waypoints, speed * dt)
+                if t >= drift_until and rng.random() < p.drift_rate * dt:
+                    drift_until = t + float(rng.uniform(*p.drift_s))
+                    drift = float(rng.choice([-1.0, 1.0]) * rng.uniform(*p.drift_yaw_rate))
+                if t < drift_until:
+                    step[2] += drift * dt
+                moved = se2_compose(camera, step)
             body = np.array([moved[0], moved[1], wrap_angle(moved[2] - (camera[2] - body[2]))])
         if task == "target" and not ended:
             return None
         a = np.array(rows, dtype=np.float64)
         frames = {"depth": np.stack(depth), "target": np.array(target), "bbox": np.array(bbox)}
+        if student is not None:  # the last frame's step was never taken: the operator's, as the walk ended
+            frames["demonstrated"] = np.array([*demonstrated, True][: len(depth)], dtype=bool)
         return Walk(
             stamp=a[:, 0], pose=a[:, 1:4], height=a[:, 4], human=a[:, 5:7], task=task, cruise=cruise, frames=frames
         )

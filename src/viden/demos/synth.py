@@ -33,6 +33,7 @@ from viden.demofile.demo import Demo
 from viden.demofile.file import DemoWriter
 from viden.demos.demonstrator import Demonstrator, Walk, WalkerParams
 from viden.demos.operator import Operator, OperatorParams
+from viden.demos.student import Student, StudentParams
 from viden.demos.target import target_from_box
 from viden.sim.camera import DepthCamera, DepthNoise
 from viden.sim.detector import DetectorParams, SimDetector
@@ -64,10 +65,14 @@ def synth_source(
     hedge_prob: float = OUTDOOR_HEDGE_PROB,
     search: str = OperatorParams.search,
     passage_prob: float = 0.0,
+    student: StudentParams | dict | None = None,
 ) -> str:
     """The ``source`` attribute of a synthesized file: the synthesizer's version, and the synthesis options that
     are not the defaults (so that a cached file made with other options is recognised as stale)."""
     extra: dict = {}
+    student = StudentParams.from_dict(student)
+    if student is not None:
+        extra["student"] = student.source_fields()
     if float(look_s) != OperatorParams.look_s:
         extra["look_s"] = float(look_s)
     if float(hedge_prob) != OUTDOOR_HEDGE_PROB:
@@ -107,6 +112,8 @@ class SynthSettings:
         passage_prob: the share of ``outdoor`` scenes drawn as passage scenes, the hard level's kind
             (``viden.sim.suites.outdoor``); a walk to the human in one starts at its robot start, facing the human,
             as a hard trial does, so that it goes through the corridor and round the low hedge.
+        student: a trained policy that drives parts of the reactive operator's walks (:mod:`viden.demos.student`);
+            None = the operator walks alone.
     """
 
     env: str = "outdoor"
@@ -120,8 +127,13 @@ class SynthSettings:
     scene_start_prob: float = 0.0
     hedge_prob: float = OUTDOOR_HEDGE_PROB
     passage_prob: float = 0.0
+    student: StudentParams | None = None
 
     def __post_init__(self) -> None:
+        if self.student is not None and self.operator != "reactive":
+            raise ValueError(
+                f"synth student: only the reactive operator takes a student, got operator={self.operator!r}"
+            )
         if self.env not in ENVIRONMENTS:
             raise ValueError(f"synth env must be one of {ENVIRONMENTS}, got {self.env!r}")
         if self.operator not in OPERATORS:
@@ -230,7 +242,7 @@ def record(walk: Walk, world: World, settings: SynthSettings, rngs: list[np.rand
 
     Returns:
         Dict of depth (T, H, W) float32, pose (T, 3), target (T, 2) float32, target_visible (T,),
-        bbox (T, 4) float32, stamp (T,), target_true (T, 2).
+        bbox (T, 4) float32, stamp (T,), target_true (T, 2), demonstrated (T,) bool or None (no student).
     """
     rng_depth, rng_det, rng_odo = rngs
     n = len(walk)
@@ -271,6 +283,7 @@ def record(walk: Walk, world: World, settings: SynthSettings, rngs: list[np.rand
         "bbox": np.where(visible[:, None], frames["bbox"], np.nan).astype(np.float32),
         "stamp": walk.stamp.astype(np.float64),
         "target_true": true,
+        "demonstrated": frames.get("demonstrated"),
     }
 
 
@@ -308,7 +321,8 @@ def make_demo(seed: int, index: int, task: str, settings: SynthSettings) -> tupl
             elif start is None:
                 start = operator.start(world, rngs[0])
             sense = sensor(world, settings, rngs[1], rngs[2])
-            walk = None if start is None else operator.walk(world, rngs[0], start, sense, task)
+            student = None if settings.student is None else Student(settings.student, 1.0 / settings.rate_hz)
+            walk = None if start is None else operator.walk(world, rngs[0], start, sense, task, student)
         elif explore:
             walk = demonstrator.wander(world, rngs[0])
         else:
@@ -330,6 +344,7 @@ def make_demo(seed: int, index: int, task: str, settings: SynthSettings) -> tupl
         environment=settings.env,
         source="sim",
         bbox=rec["bbox"],
+        demonstrated=rec.get("demonstrated"),
         attrs={
             "scene": scene.name,
             "scene_seed": int(scene_seed),
@@ -362,6 +377,7 @@ def synthesize(
     hedge_prob: float = OUTDOOR_HEDGE_PROB,
     search: str = OperatorParams.search,
     passage_prob: float = 0.0,
+    student: StudentParams | dict | None = None,
     progress: bool = True,
     overwrite: bool = True,
 ) -> Path:
@@ -386,6 +402,8 @@ def synthesize(
         search: how the reactive operator chooses where to search while it has not seen the human
             (``OperatorParams.search``: "kept", "ahead" or "farthest").
         passage_prob: the share of ``outdoor`` scenes drawn as the hard level's kind (``SynthSettings.passage_prob``).
+        student: a trained policy that drives parts of the walks (``StudentParams`` or its fields, e.g.
+            ``{"checkpoint": "<run>/checkpoints/last.ckpt"}``; None or a null checkpoint = none).
         progress: show a progress bar.
         overwrite: replace an existing ``path`` (the default: a synthesized file is remade from its seed);
             False refuses one (``viden synth`` without ``--force``).
@@ -409,6 +427,7 @@ def synthesize(
         operator_params=OperatorParams(look_s=float(look_s), search=str(search)),
         hedge_prob=float(hedge_prob),
         passage_prob=float(passage_prob),
+        student=StudentParams.from_dict(student),
     )
     jobs = [(seed, i, task, settings) for i, task in enumerate(demo_tasks(n_demos, explore_fraction, seed))]
     log.info(
@@ -420,23 +439,45 @@ def synthesize(
         path,
         workers,
     )
-    frames = 0
-    source = synth_source(detector, scene_start_prob, operator, look_s, hedge_prob, search, passage_prob)
+    source = synth_source(
+        detector, scene_start_prob, operator, look_s, hedge_prob, search, passage_prob, settings.student
+    )
     writer = DemoWriter(path, settings.camera, settings.rate_hz, source, overwrite=overwrite)
+    threads = _torch_threads() if settings.student is not None else None  # a student's runner takes one thread
+    try:
+        _write(writer, jobs, workers, progress, n_demos)
+    finally:
+        if threads is not None:
+            import torch
+
+            torch.set_num_threads(threads)
+    log.info(
+        "wrote %d demos, %d frames (%.1f min) to %s",
+        n_demos,
+        writer.frames_written,
+        writer.frames_written / rate_hz / 60,
+        path,
+    )
+    return path
+
+
+def _torch_threads() -> int:
+    import torch
+
+    return torch.get_num_threads()
+
+
+def _write(writer: DemoWriter, jobs: list, workers: int, progress: bool, n_demos: int) -> None:
+    """Makes the jobs' demos (in a pool of ``workers`` processes when > 1) and writes them in order."""
     with writer:
         bar = tqdm(total=n_demos, desc="synth", unit="demo", disable=not progress)
         if workers > 1:
             with multiprocessing.get_context().Pool(min(workers, n_demos)) as pool:
                 for demo in pool.imap(_make, jobs):
                     writer.add(demo)
-                    frames += len(demo)
                     bar.update()
         else:
             for job in jobs:
-                demo = _make(job)
-                writer.add(demo)
-                frames += len(demo)
+                writer.add(_make(job))
                 bar.update()
         bar.close()
-    log.info("wrote %d demos, %d frames (%.1f min) to %s", n_demos, frames, frames / rate_hz / 60, path)
-    return path
