@@ -8,7 +8,19 @@ import numpy as np
 import pytest
 
 from viden.cli import main
-from viden.evaluation.routes import RoutesError, hard_route, line_frame_coords, route_counts, routes_table
+from viden.evaluation.routes import (
+    HARD_PARTS,
+    PARK,
+    RoutesError,
+    collision_counts,
+    collisions_table,
+    hard_route,
+    hit_part,
+    line_frame_coords,
+    route_counts,
+    routes_table,
+)
+from viden.sim.scene import Box
 from viden.sim.suites import hard
 
 SCENE = hard(0, 1)[0]
@@ -82,3 +94,40 @@ def test_route_counts_refuses_a_folder_it_cannot_read(tmp_path, capsys):
     (tmp_path / "results.json").write_text(json.dumps(results))
     assert main(["routes", str(tmp_path)]) == 2
     assert "has no hard level" in capsys.readouterr().err
+
+
+def _centre(o) -> np.ndarray:
+    return np.array([o.x, o.y])
+
+
+def test_hard_parts_are_the_obstacles_the_generator_draws_first():
+    for scene in hard(0, 5):
+        tall, low = scene.obstacles[:4], scene.obstacles[4]
+        assert all(isinstance(o, Box) and o.height >= 1.0 for o in tall)  # corridor walls and wings: tall hedges
+        assert isinstance(low, Box) and low.height <= 0.6  # the low hedge the person shows above
+        along, _ = line_frame_coords(scene, np.array([_centre(o) for o in scene.obstacles[:5]]))
+        assert along[4] > max(along[:4])  # beyond the corridor's exit
+        for i, o in enumerate(scene.obstacles):
+            assert hit_part(scene, _centre(o)) == (HARD_PARTS[i] if i < 5 else PARK)
+
+
+def test_collision_counts_name_what_each_collision_hit(tmp_path, capsys):
+    low = _centre(SCENE.obstacles[4])
+    s = np.linspace(0.0, 1.0, 11)
+    to_low = np.vstack([_world(SCENE, 4 * s, 2.0 * np.sin(np.pi * s)), low]).tolist()  # round a wing, into the hedge
+    straight = _world(SCENE, 4 * s, np.zeros_like(s)).tolist()
+    trials = [
+        {"model": 0, "level": "hard", "scene": "hard_0", "outcome": "collision", "collided_with": "obstacle",
+         "trajectory": to_low},
+        {"model": 0, "level": "hard", "scene": "hard_0", "outcome": "collision", "collided_with": "fence",
+         "trajectory": straight},
+        {"model": 0, "level": "hard", "scene": "hard_0", "outcome": "timeout", "trajectory": straight},
+    ]  # fmt: skip
+    counts = collision_counts(_folder(tmp_path, trials))
+    assert counts == {"a": {("round", "low hedge"): 1, ("corridor", "fence"): 1}, "b": {}}
+    assert collisions_table(counts).splitlines()[2:] == [
+        "| a | corridor | fence | 1 |",
+        "| a | round | low hedge | 1 |",
+    ]
+    assert main(["routes", str(tmp_path)]) == 0
+    assert "| a | round | low hedge | 1 |" in capsys.readouterr().out

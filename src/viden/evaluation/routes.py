@@ -14,11 +14,14 @@ measure on the privileged planner's path), or walk round the wings. In the line'
 - is an ``entrance`` trial when it did neither (it ended before or in the corridor's mouth).
 
 ``viden routes <eval run folder>`` counts a finished evaluation's hard trials by route and outcome, per model, from
-its ``results.json`` and ``trials.jsonl`` (the scenes are drawn again from the recorded scene seed).
+its ``results.json`` and ``trials.jsonl`` (the scenes are drawn again from the recorded scene seed), and the
+collisions by what they hit: a corridor wall, a wing, the low hedge or a park obstacle (the part nearest to where
+the trial ended, :func:`hit_part`), or the fence.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections import Counter
 from pathlib import Path
@@ -59,8 +62,8 @@ def hard_route(scene: Scene, trajectory: np.ndarray) -> str:
     return "round" if float(np.abs(side).max()) > ROUND_SIDE else "entrance"
 
 
-def route_counts(folder: str | Path) -> dict[str, Counter]:
-    """Per model label, the hard trials of the evaluation in ``folder`` counted by ``(route, outcome)``."""
+def _hard_trials(folder: str | Path):
+    """The hard trials of the evaluation in ``folder``: (model label, scene, journal row) each."""
     from viden.sim.suites import hard
 
     folder = Path(folder)
@@ -80,14 +83,57 @@ def route_counts(folder: str | Path) -> dict[str, Counter]:
             f"{results_path}: its hard scenes {names} are not viden.sim.suites.hard(seed={seed}, n={len(names)})"
         )
     labels = list(results["models"])
-    counts: dict[str, Counter] = {label: Counter() for label in labels}
+    trials = []
     with journal_path.open(encoding="utf-8") as f:
         for line in f:
             row = json.loads(line)
-            if row.get("level") != "hard" or "trajectory" not in row:
-                continue
-            route = hard_route(scenes[row["scene"]], np.asarray(row["trajectory"]))
-            counts[labels[int(row["model"])]][(route, row["outcome"])] += 1
+            if row.get("level") == "hard" and "trajectory" in row:
+                trials.append((labels[int(row["model"])], scenes[row["scene"]], row))
+    return labels, trials
+
+
+def route_counts(folder: str | Path) -> dict[str, Counter]:
+    """Per model label, the hard trials of the evaluation in ``folder`` counted by ``(route, outcome)``."""
+    labels, trials = _hard_trials(folder)
+    counts: dict[str, Counter] = {label: Counter() for label in labels}
+    for label, scene, row in trials:
+        counts[label][(hard_route(scene, np.asarray(row["trajectory"])), row["outcome"])] += 1
+    return counts
+
+
+HARD_PARTS = ("corridor", "corridor", "wing", "wing", "low hedge")
+"""The first obstacles of a hard scene, in the order ``viden.sim.suites._hard_scene`` draws them (the corridor's two
+walls, the two wings, the low hedge beyond the exit); the ones after them are park obstacles (trees, bushes,
+benches: :data:`PARK`)."""
+PARK = "tree/bush/bench"
+
+
+def hit_part(scene: Scene, xy: np.ndarray) -> str:
+    """Which part of a hard scene (:data:`HARD_PARTS`, or :data:`PARK`) lies nearest to the world point ``xy``
+    (2,): where a trial that collided with an obstacle ended."""
+    from viden.sim.world import World
+
+    gaps = [
+        World(dataclasses.replace(scene, obstacles=(o,))).clearance(np.asarray(xy, np.float64)[:2], False, False)
+        for o in scene.obstacles
+    ]
+    i = int(np.argmin(gaps))
+    return HARD_PARTS[i] if i < len(HARD_PARTS) else PARK
+
+
+def collision_counts(folder: str | Path) -> dict[str, Counter]:
+    """Per model label, the hard trials of the evaluation in ``folder`` that ended in a collision, counted by
+    ``(route, what was hit)``: a part of the scene (:func:`hit_part`), or what the trial says it hit otherwise
+    (the fence, the person)."""
+    labels, trials = _hard_trials(folder)
+    counts: dict[str, Counter] = {label: Counter() for label in labels}
+    for label, scene, row in trials:
+        if row["outcome"] != "collision":
+            continue
+        trajectory = np.asarray(row["trajectory"])
+        hit = row.get("collided_with") or "obstacle"
+        part = hit_part(scene, trajectory[-1]) if hit == "obstacle" else str(hit)
+        counts[label][(hard_route(scene, trajectory), part)] += 1
     return counts
 
 
@@ -99,4 +145,13 @@ def routes_table(counts: dict[str, Counter]) -> str:
             n = [c[(route, o)] for o in ("success", "collision", "timeout")]
             if sum(n):
                 lines.append(f"| {label} | {route} | {sum(n)} | {n[0]} | {n[1]} | {n[2]} |")
+    return "\n".join(lines)
+
+
+def collisions_table(counts: dict[str, Counter]) -> str:
+    """A Markdown table of :func:`collision_counts`: per model and route, the collisions by what was hit."""
+    lines = ["| model | route | hit | collisions |", "| --- | --- | --- | --- |"]
+    for label, c in counts.items():
+        for (route, part), n in sorted(c.items(), key=lambda kv: (ROUTES.index(kv[0][0]), -kv[1], kv[0][1])):
+            lines.append(f"| {label} | {route} | {part} | {n} |")
     return "\n".join(lines)
