@@ -8,7 +8,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-import torch
 
 from viden.camera import Intrinsics
 from viden.cli import summarize
@@ -116,19 +115,9 @@ def test_student_settings_are_checked_naming_the_field(tmp_path):
 @pytest.fixture(scope="module")
 def student_ckpt(tmp_path_factory):
     """A tiny ViDEN-M trained 2 steps (its memory inputs run in the loop as on the robot)."""
-    from tests.conftest import make_tiny_demos
-    from tests.training.conftest import _compose_train, _tiny_overrides
-    from viden.demofile.file import write_demos
-    from viden.training.train import train
+    from tests.training.conftest import tiny_start
 
-    folder = tmp_path_factory.mktemp("student")
-    camera, demos = make_tiny_demos()
-    demo_file = folder / "tiny.h5"
-    write_demos(demo_file, demos, camera=camera, rate_hz=10.0, source="fixture")
-    torch.set_num_threads(1)
-    more = ("logger=none", "trainer.max_steps=2")
-    train(_compose_train(folder / "parent", _tiny_overrides(demo_file, "viden_m", *more)))
-    return folder / "parent" / "run" / "checkpoints" / "last.ckpt"
+    return tiny_start(tmp_path_factory.mktemp("student"), "viden_m")[1]
 
 
 def test_a_checkpoint_drives_synthesized_walks_and_only_the_operators_steps_are_labels(student_ckpt, tmp_path):

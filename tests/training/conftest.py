@@ -16,6 +16,22 @@ def _compose_train(tmp_path: Path, overrides: list[str]):
     return compose_config("train", overrides, tmp_path / "run")
 
 
+def tiny_start(folder: Path, model: str = "viden") -> tuple[Path, Path]:
+    """A tiny ``model`` trained 2 steps on its own tiny demo file in ``folder``: (the demo file, its last.ckpt)."""
+    import torch
+
+    from tests.conftest import make_tiny_demos
+    from viden.demofile.file import write_demos
+    from viden.training.train import train
+
+    camera, demos = make_tiny_demos()
+    demo_file = folder / "tiny.h5"
+    write_demos(demo_file, demos, camera=camera, rate_hz=10.0, source="fixture")
+    torch.set_num_threads(1)
+    train(_compose_train(folder / "parent", _tiny_overrides(demo_file, model, "logger=none", "trainer.max_steps=2")))
+    return demo_file, folder / "parent" / "run" / "checkpoints" / "last.ckpt"
+
+
 def _tiny_overrides(demo_file: Path, model: str, *more: str) -> list[str]:
     return [f"model={model}", "experiment=tiny", "data=h5", f"data.path={demo_file}", "logger=csv", *more]
 

@@ -18,16 +18,9 @@ def _parent(tmp_path, compose_train, tiny_overrides, demo_file, model="viden", *
 @pytest.fixture(scope="module")
 def start(tmp_path_factory):
     """A tiny ViDEN trained 2 steps on its own tiny demo file: (demo file, its last.ckpt)."""
-    from tests.conftest import make_tiny_demos
-    from tests.training.conftest import _compose_train, _tiny_overrides
-    from viden.demofile.file import write_demos
+    from tests.training.conftest import tiny_start
 
-    folder = tmp_path_factory.mktemp("start")
-    camera, demos = make_tiny_demos()
-    demo_file = folder / "tiny.h5"
-    write_demos(demo_file, demos, camera=camera, rate_hz=10.0, source="fixture")
-    torch.set_num_threads(1)
-    return demo_file, _parent(folder, _compose_train, _tiny_overrides, demo_file)
+    return tiny_start(tmp_path_factory.mktemp("start"))
 
 
 def _finetune(demo_file, start, *more):
