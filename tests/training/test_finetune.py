@@ -99,6 +99,37 @@ def test_replay_draws_its_share_from_the_checkpoints_own_demos(start, tmp_path, 
     assert [f["name"] for f in files["replayed"]] == ["tiny.h5"]
 
 
+def test_a_fine_tune_of_a_fine_tune_replays_everything_its_start_learned_from(start, tmp_path, compose_train):
+    """A second round replays the first round's new demos and the files the first round replayed."""
+    from tests.conftest import make_tiny_demos
+    from viden.demofile.file import write_demos
+    from viden.errors import ConfigError
+    from viden.training.finetune import prepare_finetune
+
+    demo_file, start = start
+    rounds = []
+    for k in (1, 2):
+        camera, demos = make_tiny_demos(n=3, seed=k)
+        rounds.append(tmp_path / f"round{k}.h5")
+        write_demos(rounds[-1], demos, camera=camera, rate_hz=10.0, source="fixture")
+    _, first = train(compose_train(tmp_path / "r1", _finetune(rounds[0], start, "finetune.replay=0.5")))
+    cfg = compose_train(tmp_path / "r2", _finetune(rounds[1], first["last_ckpt"], "finetune.replay=0.5"))
+    prepare_finetune(cfg)
+    assert list(cfg.data.replay) == [str(rounds[0]), str(demo_file)]
+    rounds[0].unlink()
+    cfg = compose_train(tmp_path / "r3", _finetune(rounds[1], first["last_ckpt"], "finetune.replay=0.5"))
+    with pytest.raises(ConfigError, match=r"round1\.h5 \(its data\.path\) is not there"):
+        prepare_finetune(cfg)
+    demo_file.rename(tmp_path / "moved.h5")
+    write_demos(rounds[0], demos, camera=camera, rate_hz=10.0, source="fixture")
+    cfg = compose_train(tmp_path / "r4", _finetune(rounds[1], first["last_ckpt"], "finetune.replay=0.5"))
+    try:
+        with pytest.raises(ConfigError, match=r"tiny\.h5 \(which it replayed\) is not there"):
+            prepare_finetune(cfg)
+    finally:
+        (tmp_path / "moved.h5").rename(demo_file)  # the module's start checkpoint keeps its demo file
+
+
 def test_viden_info_tells_what_a_checkpoint_was_fine_tuned_from_and_on(start, tmp_path, compose_train, capsys):
     import json
 

@@ -62,26 +62,31 @@ def _start_checkpoint(cfg: DictConfig) -> str:
 
 
 def replay_files(parent: dict[str, Any], checkpoint: str) -> list[str]:
-    """The demo files the checkpoint was trained on (its run config's ``data.path``), checked to exist.
+    """The demo files the checkpoint was trained on, checked to exist: its run config's ``data.path`` and, for a
+    fine-tuned checkpoint, the files it replayed (``data.replay`` when its ``data.replay_share`` > 0), so that a
+    fine-tune of a fine-tune (a second round of ``experiment=dagger``) replays everything its start learned from.
 
     Raises:
         ConfigError: the checkpoint records no demo files, or one of them is not where it was.
     """
-    path = (parent.get("data") or {}).get("path")
+    data = parent.get("data") or {}
+    path = data.get("path")
     if not path:
         raise ConfigError(
             f"finetune: finetune.replay needs the demo files {checkpoint} was trained on, and its config records no "
             "data.path; set finetune.replay=0"
         )
-    paths = [str(p) for p in ([path] if isinstance(path, str) else path)]
-    for p in paths:
+    paths = {str(p): "its data.path" for p in ([path] if isinstance(path, str) else path)}
+    if float(data.get("replay_share") or 0.0) > 0:
+        for p in data.get("replay") or []:
+            paths.setdefault(str(p), "which it replayed")
+    for p, origin in paths.items():
         if not Path(p).is_file():
             raise ConfigError(
-                f"finetune: finetune.replay replays the demo files {checkpoint} was trained on, and {p} (its "
-                "data.path) is not there; run from the folder it was trained in, put the file back, or set "
-                "finetune.replay=0"
+                f"finetune: finetune.replay replays the demo files {checkpoint} was trained on, and {p} ({origin}) "
+                "is not there; run from the folder it was trained in, put the file back, or set finetune.replay=0"
             )
-    return paths
+    return list(paths)
 
 
 def prepare_finetune(cfg: DictConfig) -> None:
