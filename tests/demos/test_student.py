@@ -16,7 +16,7 @@ from viden.data.windows import WindowConfig
 from viden.demofile.file import DemoFile
 from viden.demos.demonstrator import WalkerParams
 from viden.demos.operator import Operator, OperatorParams
-from viden.demos.student import StudentParams
+from viden.demos.student import Student, StudentParams
 from viden.demos.synth import SYNTH_SOURCE, SynthSettings, sensor, synth_source, synthesize
 from viden.sim.suites import easy, moderate
 from viden.sim.world import World
@@ -108,6 +108,8 @@ def test_student_settings_are_checked_naming_the_field(tmp_path):
     with pytest.raises(ValueError, match="unknown keys \\['speed'\\]"):
         StudentParams.from_dict({"checkpoint": str(ckpt), "speed": 1})
     assert StudentParams.from_dict({"checkpoint": None, "rate": 0.3}) is None
+    with pytest.raises(ValueError, match=r"data.synth.student.planner: cannot import 'no_such.module.runner'"):
+        Student(StudentParams(str(ckpt), planner="no_such.module.runner"), 0.1)
     with pytest.raises(ValueError, match="only the reactive operator takes a student"):
         SynthSettings(operator="planner", student=StudentParams(str(ckpt)))
 

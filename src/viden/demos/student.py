@@ -24,6 +24,8 @@ follows the executed plan at its own speed (the operator's cruise speed and acce
 from __future__ import annotations
 
 import dataclasses
+import hashlib
+import importlib
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -47,6 +49,9 @@ class StudentParams:
         robot: the robot whose limits the runner's plans keep (``conf/robot/<name>.yaml``; its camera height and
             pitch are replaced by the walk's).
         ema: run the checkpoint's EMA weights (as ``eval.py`` does).
+        planner: the function that builds the policy's runner from these settings, by its dotted path (as a Hydra
+            ``_target_``): the deploy layer's :func:`viden.deploy.student.runner`, which this package does not
+            import.
     """
 
     checkpoint: str
@@ -56,6 +61,7 @@ class StudentParams:
     takeover_m: float = 0.45
     robot: str = ROBOT
     ema: bool = True
+    planner: str = "viden.deploy.student.runner"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "drive_s", tuple(float(v) for v in self.drive_s))
@@ -91,10 +97,9 @@ class StudentParams:
 
     def source_fields(self) -> dict:
         """What the synthesized file's ``source`` records of the student (the checkpoint by its bytes)."""
-        from viden.deploy.artifact import sha256
-
         d = dataclasses.asdict(self)
-        d["checkpoint"] = sha256(self.checkpoint)
+        with open(self.checkpoint, "rb") as f:
+            d["checkpoint"] = hashlib.file_digest(f, "sha256").hexdigest()
         d["drive_s"] = list(self.drive_s)
         return d
 
@@ -149,18 +154,18 @@ class Student:
 
 
 def _runner(params: StudentParams):
-    """The checkpoint's runner of this process, on one torch thread: the synthesizer's workers run side by side, and
-    one thread gives the same walks for any number of them (:func:`viden.demos.synth.synthesize` gives the calling
-    process its thread count back)."""
+    """The checkpoint's runner of this process (built by ``params.planner``, once), on one torch thread: the
+    synthesizer's workers run side by side, and one thread gives the same walks for any number of them
+    (:func:`viden.demos.synth.synthesize` gives the calling process its thread count back)."""
     import torch
 
     torch.set_num_threads(1)
-    key = (params.checkpoint, params.robot, params.ema)
+    key = (params.checkpoint, params.robot, params.ema, params.planner)
     if key not in _RUNNERS:
-        from viden.deploy.runner import PolicyRunner
-        from viden.sim.robots import get_robot
-
-        # a simulated walk waits for the policy: no step is too slow (the walks are the same on any machine)
-        settings = {"timeout_ms": 1e9}
-        _RUNNERS[key] = PolicyRunner.from_checkpoint(params.checkpoint, get_robot(params.robot), params.ema, settings)
+        module, _, name = params.planner.rpartition(".")
+        try:
+            build = getattr(importlib.import_module(module), name)
+        except (ImportError, AttributeError, ValueError) as e:
+            raise ValueError(f"data.synth.student.planner: cannot import {params.planner!r} ({e})") from e
+        _RUNNERS[key] = build(params)
     return _RUNNERS[key]
