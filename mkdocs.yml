@@ -77,6 +77,7 @@ nav:
           - findings/viden-m-quick.md
           - findings/viden-m-cpu.md
           - findings/passage-demos.md
+          - findings/student-driven-demos.md
       - Evaluation:
           - findings/held-noise.md
           - findings/reference-rows.md

@@ -253,7 +253,8 @@ def test_experiment_dagger_lets_the_start_drive_new_demos_written_into_the_runs_
     demo_file, start = start
     cfg = compose_train(tmp_path, ["experiment=dagger", f"checkpoint={start}"])
     prepare_finetune(cfg)
-    assert cfg.data.synth.student.checkpoint == str(start) and cfg.data.synth.n_demos == 100
+    assert cfg.data.synth.student.checkpoint == str(start) and cfg.data.synth.n_demos == 150
+    assert cfg.data.synth.student.start_prob == 1.0 and cfg.trainer.max_epochs == 3
     assert cfg.data.path == str(tmp_path / "run" / "student_demos.h5") and cfg.data.synthesize
     assert list(cfg.data.replay) == [str(demo_file)] and cfg.data.replay_share == 0.5
 
