@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from viden.cli import main
+from viden.sim.suites import PASSAGE_PREFIX
 
 
 def test_info_json_and_text(tiny_demo_file, capsys):
@@ -225,3 +226,20 @@ def test_a_writer_that_wrote_no_demos_makes_no_file(tmp_path):
     with pytest.raises(DemoFileError, match="no demos were written, expected at least one"):
         write_demos(out, [], Intrinsics.zed_mini(8, 8), 10.0, "test")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_synth_passes_the_walk_start_and_passage_shares_to_the_synthesizer(tmp_path, capsys):
+    out = tmp_path / "start.h5"
+    assert main(["synth", "--out", str(out), "--demos", "1", "--size", "16", "--explore-fraction", "0",
+                 "--scene-start-prob", "1.0", "--passage-prob", "1.0"]) == 0  # fmt: skip
+    with h5py.File(out, "r") as f:
+        assert '"passage_prob": 1.0' in f.attrs["source"] and '"scene_start_prob": 1.0' in f.attrs["source"]
+        assert f["sim_0000"].attrs["scene"].startswith(PASSAGE_PREFIX)
+    bad = tmp_path / "bad.h5"
+    assert main(["synth", "--out", str(bad), "--demos", "1", "--scene-start-prob", "1.5"]) == 2
+    assert "--scene-start-prob must be in [0, 1], got 1.5" in capsys.readouterr().err
+    assert main(["synth", "--out", str(bad), "--demos", "1", "--env", "indoor", "--passage-prob", "0.5"]) == 2
+    assert (
+        "--passage-prob 0.5: passage scenes are drawn in the outdoor park, not --env indoor" in capsys.readouterr().err
+    )
+    assert not bad.exists()

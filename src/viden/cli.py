@@ -317,6 +317,13 @@ def cmd_synth(args) -> int:
 
     if not 0.0 <= args.explore_fraction <= 1.0:
         raise UserError(f"--explore-fraction must be in [0, 1], got {args.explore_fraction}")
+    for flag, value in (("--scene-start-prob", args.scene_start_prob), ("--passage-prob", args.passage_prob)):
+        if not 0.0 <= value <= 1.0:
+            raise UserError(f"{flag} must be in [0, 1], got {value}")
+    if args.passage_prob and args.env != "outdoor":
+        raise UserError(
+            f"--passage-prob {args.passage_prob:g}: passage scenes are drawn in the outdoor park, not --env {args.env}"
+        )
     if args.demos < 1 or args.workers < 1:
         raise UserError(f"need --demos and --workers >= 1; got {args.demos}, {args.workers}")
     if not MIN_SIZE <= args.size <= MAX_SIZE:
@@ -328,6 +335,8 @@ def cmd_synth(args) -> int:
         seed=args.seed,
         explore_fraction=args.explore_fraction,
         env=args.env,
+        scene_start_prob=args.scene_start_prob,
+        passage_prob=args.passage_prob,
         workers=args.workers,
         image_size=(args.size, args.size),
         student=None if args.student is None else {"checkpoint": str(args.student)},
@@ -352,6 +361,19 @@ def add_synth(sub) -> None:
     p.add_argument("--seed", type=int, default=0, help="dataset seed (default 0)")
     p.add_argument("--explore-fraction", type=float, default=0.2, help="share of task-agnostic demos (default 0.2)")
     p.add_argument("--env", choices=("outdoor", "indoor"), default="outdoor", help="scene generator (default outdoor)")
+    p.add_argument(
+        "--scene-start-prob",
+        type=float,
+        default=0.0,
+        help="share of walks to the human that start where the scene's robot starts, facing the human (default 0; "
+        "train.py's data.synth.scene_start_prob)",
+    )
+    p.add_argument(
+        "--passage-prob",
+        type=float,
+        default=0.0,
+        help="share of outdoor scenes drawn as the hard level's passage scenes (default 0; data.synth.passage_prob)",
+    )
     p.add_argument("--workers", type=int, default=1, help="processes (the output is the same for any count)")
     p.add_argument("--size", type=int, default=96, help="depth image width and height in pixels (default 96)")
     p.add_argument(
