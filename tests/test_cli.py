@@ -228,12 +228,13 @@ def test_a_writer_that_wrote_no_demos_makes_no_file(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_synth_passes_the_walk_start_and_passage_shares_to_the_synthesizer(tmp_path, capsys):
+def test_synth_passes_the_walk_start_passage_share_and_operator_to_the_synthesizer(tmp_path, capsys):
     out = tmp_path / "start.h5"
     assert main(["synth", "--out", str(out), "--demos", "1", "--size", "16", "--explore-fraction", "0",
-                 "--scene-start-prob", "1.0", "--passage-prob", "1.0"]) == 0  # fmt: skip
+                 "--scene-start-prob", "1.0", "--passage-prob", "1.0", "--operator", "planner"]) == 0  # fmt: skip
     with h5py.File(out, "r") as f:
         assert '"passage_prob": 1.0' in f.attrs["source"] and '"scene_start_prob": 1.0' in f.attrs["source"]
+        assert '"operator": "planner"' in f.attrs["source"]
         assert f["sim_0000"].attrs["scene"].startswith(PASSAGE_PREFIX)
     bad = tmp_path / "bad.h5"
     assert main(["synth", "--out", str(bad), "--demos", "1", "--scene-start-prob", "1.5"]) == 2

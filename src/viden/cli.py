@@ -337,6 +337,7 @@ def cmd_synth(args) -> int:
         env=args.env,
         scene_start_prob=args.scene_start_prob,
         passage_prob=args.passage_prob,
+        operator=args.operator,
         workers=args.workers,
         image_size=(args.size, args.size),
         student=None if args.student is None else {"checkpoint": str(args.student)},
@@ -373,6 +374,13 @@ def add_synth(sub) -> None:
         type=float,
         default=0.0,
         help="share of outdoor scenes drawn as the hard level's passage scenes (default 0; data.synth.passage_prob)",
+    )
+    p.add_argument(
+        "--operator",
+        choices=("reactive", "planner"),
+        default="reactive",
+        help="who walks: the realisable operator by what its camera sees (default), or the planner on the whole map "
+        "(data.synth.operator)",
     )
     p.add_argument("--workers", type=int, default=1, help="processes (the output is the same for any count)")
     p.add_argument("--size", type=int, default=96, help="depth image width and height in pixels (default 96)")
