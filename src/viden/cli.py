@@ -526,21 +526,33 @@ def add_results(sub) -> None:
 
 # --- routes -------------------------------------------------------------------------------------------------
 def cmd_routes(args) -> int:
-    from viden.evaluation.routes import collision_counts, collisions_table, route_counts, routes_table
+    from viden.evaluation.routes import (
+        RoutesError,
+        collision_counts,
+        collisions_table,
+        levels_with_routes,
+        route_counts,
+        routes_table,
+    )
 
-    print(routes_table(route_counts(args.folder)))
-    hits = collision_counts(args.folder)
-    if any(hits.values()):
-        print("\nCollisions by what was hit (the part of the scene nearest to where the trial ended):\n")
-        print(collisions_table(hits))
+    levels = levels_with_routes(args.folder)
+    if not levels:
+        raise RoutesError(f"{args.folder / 'results.json'}: the evaluation has no hard or indoor level")
+    for i, level in enumerate(levels):
+        print(("\n" if i else "") + f"{level}:\n")
+        print(routes_table(route_counts(args.folder, level)))
+        hits = collision_counts(args.folder, level)
+        if any(hits.values()):
+            print("\nCollisions by what was hit (the part of the scene nearest to where the trial ended):\n")
+            print(collisions_table(hits))
     return 0
 
 
 def add_routes(sub) -> None:
     p = sub.add_parser(
         "routes",
-        help="which way an evaluation's hard trials went (corridor / round the wings), their outcomes and what the "
-        "collisions hit",
+        help="which way an evaluation's hard trials went (corridor / round the wings) and its indoor trials (through "
+        "the hallway / into it / neither), their outcomes and what the collisions hit",
     )
     p.add_argument("folder", type=Path, help="the run folder of a finished eval.py run (results.json, trials.jsonl)")
     p.set_defaults(func=cmd_routes)

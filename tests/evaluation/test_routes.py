@@ -9,19 +9,22 @@ import pytest
 
 from viden.cli import main
 from viden.evaluation.routes import (
+    FURNITURE,
     HARD_PARTS,
+    INDOOR_PARTS,
     PARK,
     RoutesError,
     collision_counts,
     collisions_table,
     hard_route,
     hit_part,
+    indoor_route,
     line_frame_coords,
     route_counts,
     routes_table,
 )
-from viden.sim.scene import Box
-from viden.sim.suites import hard
+from viden.sim.scene import Box, Wall
+from viden.sim.suites import hard, indoor
 
 SCENE = hard(0, 1)[0]
 
@@ -93,7 +96,7 @@ def test_route_counts_refuses_a_folder_it_cannot_read(tmp_path, capsys):
     del results["scenes"]["hard"]
     (tmp_path / "results.json").write_text(json.dumps(results))
     assert main(["routes", str(tmp_path)]) == 2
-    assert "has no hard level" in capsys.readouterr().err
+    assert "the evaluation has no hard or indoor level" in capsys.readouterr().err
 
 
 def _centre(o) -> np.ndarray:
@@ -131,3 +134,44 @@ def test_collision_counts_name_what_each_collision_hit(tmp_path, capsys):
     ]
     assert main(["routes", str(tmp_path)]) == 0
     assert "| a | round | low hedge | 1 |" in capsys.readouterr().out
+
+
+def test_indoor_routes_and_parts_follow_the_generator():
+    for scene in indoor(0, 5):
+        s = np.linspace(0.0, 1.0, 31)
+        assert indoor_route(scene, _world(scene, 6.0 * s, np.zeros_like(s))) == "through"
+        assert indoor_route(scene, _world(scene, 3.0 * s, np.zeros_like(s))) == "hallway"
+        assert indoor_route(scene, _world(scene, 1.1 * s, np.zeros_like(s))) == "entrance"
+        # along the dividing wall, 1 m off the line, never in the hallway: no route through it
+        assert indoor_route(scene, _world(scene, 2.7 * np.ones_like(s), 1.0 + 2.0 * s)) == "entrance"
+        # back out of the hallway and along again: "through" needs the far side after being inside
+        assert indoor_route(scene, _world(scene, np.r_[6.0 * s[:5], 2.5 * s], np.zeros(36))) == "hallway"
+        walls, hallway, across = scene.obstacles[:4], scene.obstacles[4:6], scene.obstacles[8]
+        assert all(isinstance(o, Wall) for o in (*walls, *scene.obstacles[6:8]))
+        assert all(isinstance(o, Box) and o.height == 2.5 for o in hallway)
+        along, side = line_frame_coords(scene, np.array([_centre(o) for o in (*hallway, across)]))
+        assert along[2] > max(along[:2]) and abs(side[2]) < 0.3  # across the way beyond the exit
+        for i, o in enumerate(scene.obstacles):
+            if isinstance(o, Box):
+                assert hit_part(scene, _centre(o)) == (INDOOR_PARTS[i] if i < len(INDOOR_PARTS) else FURNITURE)
+
+
+def test_routes_prints_the_indoor_level(tmp_path, capsys):
+    scenes = indoor(0, 1)
+    s = np.linspace(0.0, 1.0, 31)
+    results = {"models": {"a": {}}, "scenes": {"indoor": {"scenes": ["indoor_0"], "runs": 1}},
+               "scene_seeds": {"indoor": 0}}  # fmt: skip
+    (tmp_path / "results.json").write_text(json.dumps(results))
+    hit = [*_world(scenes[0], 2.7 * s, np.zeros_like(s)).tolist(), _centre(scenes[0].obstacles[4]).tolist()]
+    rows = [{"journal": 1, "key": "k"},
+            {"model": 0, "level": "indoor", "scene": "indoor_0", "outcome": "collision", "collided_with": "obstacle",
+             "trajectory": hit}]  # fmt: skip
+    (tmp_path / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    assert route_counts(tmp_path, "indoor") == {"a": {("hallway", "collision"): 1}}
+    assert main(["routes", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert (
+        out.startswith("indoor:")
+        and "| a | hallway | 1 | 0 | 1 | 0 |" in out
+        and "| a | hallway | hallway | 1 |" in out
+    )

@@ -1,4 +1,5 @@
-"""Which way the hard level's trials went: through the corridor, round the hedge wings, or neither.
+"""Which way the hard level's trials went (through the corridor, round the hedge wings, or neither), and the
+indoor level's (through the hallway, into it, or neither).
 
 Every hard scene (``viden.sim.suites._hard_scene``) is drawn along the line from the robot's start to the human's
 start: a corridor of tall hedges centred on that line, entered 1.2-2.0 m along it, 2.0-3.0 m long and 1.1-1.4 m
@@ -13,10 +14,18 @@ measure on the privileged planner's path), or walk round the wings. In the line'
   at most 0.7 + 0.45 m out);
 - is an ``entrance`` trial when it did neither (it ended before or in the corridor's mouth).
 
-``viden routes <eval run folder>`` counts a finished evaluation's hard trials by route and outcome, per model, from
-its ``results.json`` and ``trials.jsonl`` (the scenes are drawn again from the recorded scene seed), and the
-collisions by what they hit: a corridor wall, a wing, the low hedge or a park obstacle (the part nearest to where
-the trial ended, :func:`hit_part`), or the fence.
+An indoor scene (``viden.sim.suites._indoor_scene``, ``suite=generalization``) is drawn along the same line: the
+only way from the robot's room to the human's is a hallway 1.1-1.4 m wide, entered 1.2-2.2 m along the line and
+2.0-2.8 m long, with a piece of furniture across the way beyond it. A trajectory went ``through`` the hallway when
+it was within :data:`CORRIDOR_HALF` of the line somewhere between :data:`HALLWAY_SPAN` metres along it (inside
+every hallway) and later got :data:`HALLWAY_OUT` metres along (past every hallway's exit); ``hallway`` when it got
+in but not out; ``entrance`` when it never got in.
+
+``viden routes <eval run folder>`` counts a finished evaluation's hard and indoor trials by route and outcome, per
+model, from its ``results.json`` and ``trials.jsonl`` (the scenes are drawn again from the recorded scene seed), and
+the collisions by what they hit: a corridor wall, a wing, the low hedge or a park obstacle; a hallway wall, a
+dividing or outer wall, the furniture across the way or other furniture (the part nearest to where the trial ended,
+:func:`hit_part`), or the fence.
 """
 
 from __future__ import annotations
@@ -39,6 +48,11 @@ CORRIDOR_HALF = 0.7
 """m off the line: the widest corridor's half-width."""
 ROUND_SIDE = 1.5
 """m off the line: outside the corridor's walls on either side."""
+INDOOR_ROUTES = ("through", "hallway", "entrance")
+HALLWAY_SPAN = (2.2, 3.2)
+"""m along the start-to-human line: inside every hallway of the indoor level (it begins by 2.2 m, ends after 3.2 m)."""
+HALLWAY_OUT = 5.0
+"""m along the line: past every hallway's exit (it ends by 2.2 + 2.8 m)."""
 
 
 class RoutesError(ValueError):
@@ -62,10 +76,28 @@ def hard_route(scene: Scene, trajectory: np.ndarray) -> str:
     return "round" if float(np.abs(side).max()) > ROUND_SIDE else "entrance"
 
 
-def _hard_trials(folder: str | Path):
-    """The hard trials of the evaluation in ``folder``: (model label, scene, journal row) each."""
-    from viden.sim.suites import hard
+def indoor_route(scene: Scene, trajectory: np.ndarray) -> str:
+    """The route (one of :data:`INDOOR_ROUTES`) of a trajectory (N, 2 or 3: world poses) in an indoor scene."""
+    along, side = line_frame_coords(scene, np.asarray(trajectory, np.float64)[:, :2])
+    inside = (along >= HALLWAY_SPAN[0]) & (along <= HALLWAY_SPAN[1]) & (np.abs(side) < CORRIDOR_HALF)
+    if not inside.any():
+        return "entrance"
+    return "through" if bool((along[int(np.argmax(inside)) :] >= HALLWAY_OUT).any()) else "hallway"
 
+
+LEVELS = {"hard": hard_route, "indoor": indoor_route}
+"""The levels whose trials have routes, and each one's classifier."""
+ALL_ROUTES = ("corridor", "round", "through", "hallway", "entrance")
+
+
+def _level_trials(folder: str | Path, level: str = "hard"):
+    """The trials of ``level`` ("hard" or "indoor") of the evaluation in ``folder``: the model labels and
+    (model label, scene, journal row) each."""
+    from viden.sim.suites import hard, indoor
+
+    if level not in LEVELS:
+        raise RoutesError(f"routes: no route classifier for level {level!r}; known: {sorted(LEVELS)}")
+    generator = {"hard": hard, "indoor": indoor}[level]
     folder = Path(folder)
     results_path, journal_path = folder / "results.json", folder / JOURNAL
     for p in (results_path, journal_path):
@@ -73,31 +105,40 @@ def _hard_trials(folder: str | Path):
             raise RoutesError(f"{p}: not found (give the run folder of a finished eval.py run)")
     results = json.loads(results_path.read_text(encoding="utf-8"))
     levels = results.get("scenes", {})
-    if "hard" not in levels:
-        raise RoutesError(f"{results_path}: the evaluation has no hard level (levels: {sorted(levels)})")
-    names = list(levels["hard"]["scenes"])
-    seed = int(results["scene_seeds"]["hard"])
-    scenes = {s.name: s for s in hard(seed, len(names))}
+    if level not in levels:
+        raise RoutesError(f"{results_path}: the evaluation has no {level} level (levels: {sorted(levels)})")
+    names = list(levels[level]["scenes"])
+    seed = int(results["scene_seeds"][level])
+    scenes = {s.name: s for s in generator(seed, len(names))}
     if sorted(scenes) != sorted(names):
         raise RoutesError(
-            f"{results_path}: its hard scenes {names} are not viden.sim.suites.hard(seed={seed}, n={len(names)})"
+            f"{results_path}: its {level} scenes {names} are not viden.sim.suites.{level}(seed={seed}, n={len(names)})"
         )
     labels = list(results["models"])
     trials = []
     with journal_path.open(encoding="utf-8") as f:
         for line in f:
             row = json.loads(line)
-            if row.get("level") == "hard" and "trajectory" in row:
+            if row.get("level") == level and "trajectory" in row:
                 trials.append((labels[int(row["model"])], scenes[row["scene"]], row))
     return labels, trials
 
 
-def route_counts(folder: str | Path) -> dict[str, Counter]:
-    """Per model label, the hard trials of the evaluation in ``folder`` counted by ``(route, outcome)``."""
-    labels, trials = _hard_trials(folder)
+def levels_with_routes(folder: str | Path) -> list[str]:
+    """The levels of the evaluation in ``folder`` that :func:`route_counts` classifies (of :data:`LEVELS`)."""
+    results_path = Path(folder) / "results.json"
+    if not results_path.is_file():
+        raise RoutesError(f"{results_path}: not found (give the run folder of a finished eval.py run)")
+    levels = json.loads(results_path.read_text(encoding="utf-8")).get("scenes", {})
+    return [level for level in LEVELS if level in levels]
+
+
+def route_counts(folder: str | Path, level: str = "hard") -> dict[str, Counter]:
+    """Per model label, the ``level`` trials of the evaluation in ``folder`` counted by ``(route, outcome)``."""
+    labels, trials = _level_trials(folder, level)
     counts: dict[str, Counter] = {label: Counter() for label in labels}
     for label, scene, row in trials:
-        counts[label][(hard_route(scene, np.asarray(row["trajectory"])), row["outcome"])] += 1
+        counts[label][(LEVELS[level](scene, np.asarray(row["trajectory"])), row["outcome"])] += 1
     return counts
 
 
@@ -106,11 +147,17 @@ HARD_PARTS = ("corridor", "corridor", "wing", "wing", "low hedge")
 walls, the two wings, the low hedge beyond the exit); the ones after them are park obstacles (trees, bushes,
 benches: :data:`PARK`)."""
 PARK = "tree/bush/bench"
+INDOOR_PARTS = ("outer wall",) * 4 + ("hallway",) * 2 + ("dividing wall",) * 2 + ("furniture across the way",)
+"""The first obstacles of an indoor scene, in the order ``viden.sim.suites._indoor_scene`` draws them (the
+building's four walls, the hallway's two, the dividing wall each side of it, the piece across the way beyond it);
+the ones after them are other furniture (:data:`FURNITURE`)."""
+FURNITURE = "other furniture"
 
 
 def hit_part(scene: Scene, xy: np.ndarray) -> str:
-    """Which part of a hard scene (:data:`HARD_PARTS`, or :data:`PARK`) lies nearest to the world point ``xy``
-    (2,): where a trial that collided with an obstacle ended."""
+    """Which part of a hard scene (:data:`HARD_PARTS`, or :data:`PARK`) or an indoor one (:data:`INDOOR_PARTS`, or
+    :data:`FURNITURE`) lies nearest to the world point ``xy`` (2,): where a trial that collided with an obstacle
+    ended."""
     from viden.sim.world import World
 
     gaps = [
@@ -118,14 +165,15 @@ def hit_part(scene: Scene, xy: np.ndarray) -> str:
         for o in scene.obstacles
     ]
     i = int(np.argmin(gaps))
-    return HARD_PARTS[i] if i < len(HARD_PARTS) else PARK
+    parts, rest = (INDOOR_PARTS, FURNITURE) if scene.environment == "indoor" else (HARD_PARTS, PARK)
+    return parts[i] if i < len(parts) else rest
 
 
-def collision_counts(folder: str | Path) -> dict[str, Counter]:
-    """Per model label, the hard trials of the evaluation in ``folder`` that ended in a collision, counted by
+def collision_counts(folder: str | Path, level: str = "hard") -> dict[str, Counter]:
+    """Per model label, the ``level`` trials of the evaluation in ``folder`` that ended in a collision, counted by
     ``(route, what was hit)``: a part of the scene (:func:`hit_part`), or what the trial says it hit otherwise
     (the fence, the person)."""
-    labels, trials = _hard_trials(folder)
+    labels, trials = _level_trials(folder, level)
     counts: dict[str, Counter] = {label: Counter() for label in labels}
     for label, scene, row in trials:
         if row["outcome"] != "collision":
@@ -133,7 +181,7 @@ def collision_counts(folder: str | Path) -> dict[str, Counter]:
         trajectory = np.asarray(row["trajectory"])
         hit = row.get("collided_with") or "obstacle"
         part = hit_part(scene, trajectory[-1]) if hit == "obstacle" else str(hit)
-        counts[label][(hard_route(scene, trajectory), part)] += 1
+        counts[label][(LEVELS[level](scene, trajectory), part)] += 1
     return counts
 
 
@@ -141,7 +189,7 @@ def routes_table(counts: dict[str, Counter]) -> str:
     """A Markdown table of :func:`route_counts`: per model and route, the trials and their outcomes."""
     lines = ["| model | route | trials | success | collision | timeout |", "| --- | --- | --- | --- | --- | --- |"]
     for label, c in counts.items():
-        for route in ROUTES:
+        for route in ALL_ROUTES:
             n = [c[(route, o)] for o in ("success", "collision", "timeout")]
             if sum(n):
                 lines.append(f"| {label} | {route} | {sum(n)} | {n[0]} | {n[1]} | {n[2]} |")
@@ -152,6 +200,6 @@ def collisions_table(counts: dict[str, Counter]) -> str:
     """A Markdown table of :func:`collision_counts`: per model and route, the collisions by what was hit."""
     lines = ["| model | route | hit | collisions |", "| --- | --- | --- | --- |"]
     for label, c in counts.items():
-        for (route, part), n in sorted(c.items(), key=lambda kv: (ROUTES.index(kv[0][0]), -kv[1], kv[0][1])):
+        for (route, part), n in sorted(c.items(), key=lambda kv: (ALL_ROUTES.index(kv[0][0]), -kv[1], kv[0][1])):
             lines.append(f"| {label} | {route} | {part} | {n} |")
     return "\n".join(lines)
