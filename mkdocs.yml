@@ -84,6 +84,7 @@ nav:
           - findings/table1-cpu-budget.md
           - findings/table2-robustness.md
           - findings/finetune-indoor.md
+          - findings/finetune-hallway.md
           - findings/paper-models-cpu.md
           - findings/stress-suite.md
           - findings/hard-level.md

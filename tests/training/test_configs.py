@@ -34,7 +34,9 @@ def test_experiment_quick_is_experiment_cpu_stopped_at_1400_steps(compose_train,
         k: cpu[k] for k in ("data", "model", "module", "trainer", "diffusion", "size")
     }
     ft = cfg("experiment=finetune_indoor", "checkpoint=x.ckpt")
-    assert (ft.data.synth.env, ft.data.explore_fraction, ft.finetune.replay) == ("indoor", 0.2, 0.0)
+    assert (ft.data.synth.env, ft.data.explore_fraction, ft.finetune.replay) == ("indoor", 0.2, 0.5)
+    assert (ft.data.synth.scene_start_prob, ft.data.synth.operator) == (0.5, "planner")
+    assert cfg("experiment=finetune", "checkpoint=x.ckpt").finetune.replay == 0.0  # the generic fine-tune replays none
     assert (ft.data.batch_size, ft.data.turn_weight, ft.trainer.max_steps, ft.trainer.max_epochs) == (32, 0.0, -1, 4)
 
 
