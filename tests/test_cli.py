@@ -243,4 +243,9 @@ def test_synth_passes_the_walk_start_passage_share_and_operator_to_the_synthesiz
     assert (
         "--passage-prob 0.5: passage scenes are drawn in the outdoor park, not --env indoor" in capsys.readouterr().err
     )
+    assert main(["synth", "--out", str(bad), "--demos", "1", "--operator", "planner", "--student", "x.ckpt"]) == 2
+    assert (
+        "--student x.ckpt: only the reactive operator takes a student, not --operator planner"
+        in capsys.readouterr().err
+    )
     assert not bad.exists()

@@ -324,6 +324,10 @@ def cmd_synth(args) -> int:
         raise UserError(
             f"--passage-prob {args.passage_prob:g}: passage scenes are drawn in the outdoor park, not --env {args.env}"
         )
+    if args.student is not None and args.operator != "reactive":
+        raise UserError(
+            f"--student {args.student}: only the reactive operator takes a student, not --operator {args.operator}"
+        )
     if args.demos < 1 or args.workers < 1:
         raise UserError(f"need --demos and --workers >= 1; got {args.demos}, {args.workers}")
     if not MIN_SIZE <= args.size <= MAX_SIZE:

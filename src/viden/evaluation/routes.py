@@ -93,11 +93,10 @@ ALL_ROUTES = ("corridor", "round", "through", "hallway", "entrance")
 def _level_trials(folder: str | Path, level: str = "hard"):
     """The trials of ``level`` ("hard" or "indoor") of the evaluation in ``folder``: the model labels and
     (model label, scene, journal row) each."""
-    from viden.sim.suites import hard, indoor
+    from viden.sim.suites import make_suite
 
     if level not in LEVELS:
         raise RoutesError(f"routes: no route classifier for level {level!r}; known: {sorted(LEVELS)}")
-    generator = {"hard": hard, "indoor": indoor}[level]
     folder = Path(folder)
     results_path, journal_path = folder / "results.json", folder / JOURNAL
     for p in (results_path, journal_path):
@@ -109,7 +108,7 @@ def _level_trials(folder: str | Path, level: str = "hard"):
         raise RoutesError(f"{results_path}: the evaluation has no {level} level (levels: {sorted(levels)})")
     names = list(levels[level]["scenes"])
     seed = int(results["scene_seeds"][level])
-    scenes = {s.name: s for s in generator(seed, len(names))}
+    scenes = {s.name: s for s in make_suite(level, seed, len(names))}
     if sorted(scenes) != sorted(names):
         raise RoutesError(
             f"{results_path}: its {level} scenes {names} are not viden.sim.suites.{level}(seed={seed}, n={len(names)})"
