@@ -16,6 +16,9 @@ defaults:
   - _self_
 
 data:
+  # the synthesizer's cache names the walks' starts and who walks them, so this file and experiment=finetune's
+  # (same count and seed, other walks) never meet under one name
+  path: ${paths.data_dir}/sim/${.synth.env}_n${.synth.n_demos}_k${.synth.explore_fraction}_s${.synth.seed}_start${.synth.scene_start_prob}_${.synth.operator}.h5
   synth:
     env: indoor
     scene_start_prob: 0.5

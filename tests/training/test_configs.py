@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import pytest
 import torch
 from hydra.utils import instantiate
@@ -38,6 +40,11 @@ def test_experiment_quick_is_experiment_cpu_stopped_at_1400_steps(compose_train,
     assert (ft.data.synth.scene_start_prob, ft.data.synth.operator) == (0.5, "planner")
     assert cfg("experiment=finetune", "checkpoint=x.ckpt").finetune.replay == 0.0  # the generic fine-tune replays none
     assert (ft.data.batch_size, ft.data.turn_weight, ft.trainer.max_steps, ft.trainer.max_epochs) == (32, 0.0, -1, 4)
+    # synthesized, its file is named by the walks' starts and walker too (the name viden synth's curve files carry)
+    sim = compose_train(tmp_path, ["experiment=finetune_indoor", "checkpoint=x.ckpt", "data.synth.n_demos=80"])
+    assert Path(sim.data.path).name == "indoor_n80_k0.2_s1_start0.5_planner.h5" and sim.data.synthesize
+    generic = compose_train(tmp_path, ["experiment=finetune", "checkpoint=x.ckpt", "data.synth.n_demos=80"])
+    assert Path(generic.data.path).name == "indoor_n80_k0.2_s1.h5"
 
 
 def test_variants_are_overrides_of_viden(compose_train, tmp_path):
