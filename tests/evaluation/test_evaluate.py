@@ -128,6 +128,18 @@ def test_the_fine_tuning_curve_takes_rows_with_the_same_minutes(tmp_path):
     assert finetune_curve(results, tmp_path / "f.png").stat().st_size > 0
 
 
+def test_legends_leave_out_the_runner_settings():
+    from viden.evaluation.plots import legend_name
+
+    label = (
+        "viden_m + selection (K=8, fallback 5) + monitor (memory 6 s, hold 0.5 m, view-cleared 0.15 m, escape 3 s, "
+        "progress 0.5 m in 2 s within 1.5 m) (20.16 min) (n80_seed1)"
+    )
+    assert legend_name(label) == "viden_m + selection + monitor (20.16 min) (n80_seed1)"
+    assert legend_name(label, minutes=False) == "viden_m + selection + monitor (n80_seed1)"
+    assert legend_name("viden (0 min)", minutes=False) == "viden" and legend_name("reactive") == "reactive"
+
+
 def test_fine_tuning_minutes_from_run_configs(tiny_demo_file):
     from viden.evaluation.run import fine_tuning_minutes
 

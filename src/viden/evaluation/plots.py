@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -17,6 +18,14 @@ from viden.sim.render import plot_scene
 from viden.sim.scene import Scene
 
 
+def legend_name(label: str, minutes: bool = True) -> str:
+    """A row's label as a legend shows it: without the parenthesised settings of its runner (a group holding a comma
+    or an ``=``, such as ``(K=8, fallback 5)``), which can run to a hundred characters and squeeze the axes; with
+    ``minutes=False`` also without its ``(N min)`` (a curve's x axis says it)."""
+    out = re.sub(r" \([^()]*[,=][^()]*\)", "", label)
+    return out if minutes else re.sub(r" \([0-9.]+ min\)", "", out)
+
+
 def success_bars(results: dict[str, Any], path: str | Path) -> Path:
     """Grouped bars: success rate (%) per level, one bar per model, with the rate's 95 % Wilson interval as an error
     bar (from the counts, :func:`viden.evaluation.report.wilson_interval`); the paper's numbers as black ticks."""
@@ -30,7 +39,7 @@ def success_bars(results: dict[str, Any], path: str | Path) -> Path:
         bounds = np.array([wilson_interval(m["levels"][lv]["successes"], m["levels"][lv]["trials"]) for lv in levels])
         yerr = np.clip([rates - 100 * bounds[:, 0], 100 * bounds[:, 1] - rates], 0.0, None)  # (2, levels)
         bars = ax.bar(
-            x + (i - (len(models) - 1) / 2) * width, rates, width, label=label, yerr=yerr, capsize=2,
+            x + (i - (len(models) - 1) / 2) * width, rates, width, label=legend_name(label), yerr=yerr, capsize=2,
             error_kw={"lw": 0.8, "ecolor": "0.3"},
         )  # fmt: skip
         paper = published.get(m.get("name"), {})
@@ -67,7 +76,8 @@ def finetune_curve(results: dict[str, Any], path: str | Path) -> Path | None:
             low = np.array([100 * c.get("rate_low", c["rate"]) for _, c in cells])
             high = np.array([100 * c.get("rate_high", c["rate"]) for _, c in cells])
             xs = np.array([x for x, _ in cells])
-            tag = name if len(levels) == 1 else f"{name} ({lv})"
+            short = legend_name(name, minutes=False)
+            tag = short if len(levels) == 1 else f"{short} ({lv})"
             bars = ax.errorbar(xs, rate, yerr=[rate - low, high - rate], fmt="o", ms=4, capsize=3, alpha=0.8)
             mean_x = sorted(set(xs.tolist()))
             mean_y = [float(rate[xs == x].mean()) for x in mean_x]
