@@ -129,7 +129,7 @@ def test_the_fine_tuning_curve_takes_rows_with_the_same_minutes(tmp_path):
 
 
 def test_legends_leave_out_the_runner_settings():
-    from viden.evaluation.plots import legend_name
+    from viden.evaluation.plots import legend_name, legend_names
 
     label = (
         "viden_m + selection (K=8, fallback 5) + monitor (memory 6 s, hold 0.5 m, view-cleared 0.15 m, escape 3 s, "
@@ -138,6 +138,9 @@ def test_legends_leave_out_the_runner_settings():
     assert legend_name(label) == "viden_m + selection + monitor (20.16 min) (n80_seed1)"
     assert legend_name(label, minutes=False) == "viden_m + selection + monitor (n80_seed1)"
     assert legend_name("viden (0 min)", minutes=False) == "viden" and legend_name("reactive") == "reactive"
+    # two rows that differ only in their settings keep them, so the legend still tells them apart
+    assert legend_names(["a (K=8, b)", "c (K=8, b)"]) == ["a", "c"]
+    assert legend_names(["a (K=8, b)", "a (K=4, b)"]) == ["a (K=8, b)", "a (K=4, b)"]
 
 
 def test_fine_tuning_minutes_from_run_configs(tiny_demo_file):

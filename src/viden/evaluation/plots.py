@@ -26,6 +26,13 @@ def legend_name(label: str, minutes: bool = True) -> str:
     return out if minutes else re.sub(r" \([0-9.]+ min\)", "", out)
 
 
+def legend_names(labels: Sequence[str], minutes: bool = True) -> list[str]:
+    """:func:`legend_name` of each label, or the labels as they are where two would read alike (rows that differ
+    only in their settings keep them)."""
+    short = [legend_name(label, minutes) for label in labels]
+    return short if len(set(short)) == len(short) else list(labels)
+
+
 def success_bars(results: dict[str, Any], path: str | Path) -> Path:
     """Grouped bars: success rate (%) per level, one bar per model, with the rate's 95 % Wilson interval as an error
     bar (from the counts, :func:`viden.evaluation.report.wilson_interval`); the paper's numbers as black ticks."""
@@ -34,12 +41,12 @@ def success_bars(results: dict[str, Any], path: str | Path) -> Path:
     fig, ax = plt.subplots(figsize=(1.8 + 1.6 * len(levels), 3.6))
     width = 0.8 / max(1, len(models))
     x = np.arange(len(levels))
-    for i, (label, m) in enumerate(models.items()):
+    for i, (m, name) in enumerate(zip(models.values(), legend_names(list(models)))):
         rates = np.array([100 * m["levels"][lv]["rate"] for lv in levels])
         bounds = np.array([wilson_interval(m["levels"][lv]["successes"], m["levels"][lv]["trials"]) for lv in levels])
         yerr = np.clip([rates - 100 * bounds[:, 0], 100 * bounds[:, 1] - rates], 0.0, None)  # (2, levels)
         bars = ax.bar(
-            x + (i - (len(models) - 1) / 2) * width, rates, width, label=legend_name(label), yerr=yerr, capsize=2,
+            x + (i - (len(models) - 1) / 2) * width, rates, width, label=name, yerr=yerr, capsize=2,
             error_kw={"lw": 0.8, "ecolor": "0.3"},
         )  # fmt: skip
         paper = published.get(m.get("name"), {})
@@ -69,14 +76,13 @@ def finetune_curve(results: dict[str, Any], path: str | Path) -> Path | None:
     if not groups:
         return None
     fig, ax = plt.subplots(figsize=(5.0, 3.6))
-    for name, pts in groups.items():
+    for pts, short in zip(groups.values(), legend_names(list(groups), minutes=False)):
         for lv in levels:
             cells = [(x, models[label]["levels"][lv]) for x, label in pts]
             rate = np.array([100 * c["rate"] for _, c in cells])
             low = np.array([100 * c.get("rate_low", c["rate"]) for _, c in cells])
             high = np.array([100 * c.get("rate_high", c["rate"]) for _, c in cells])
             xs = np.array([x for x, _ in cells])
-            short = legend_name(name, minutes=False)
             tag = short if len(levels) == 1 else f"{short} ({lv})"
             bars = ax.errorbar(xs, rate, yerr=[rate - low, high - rate], fmt="o", ms=4, capsize=3, alpha=0.8)
             mean_x = sorted(set(xs.tolist()))
