@@ -78,6 +78,7 @@ nav:
           - findings/viden-m-cpu.md
           - findings/passage-demos.md
           - findings/student-driven-demos.md
+          - findings/indoor-operator.md
       - Evaluation:
           - findings/held-noise.md
           - findings/reference-rows.md

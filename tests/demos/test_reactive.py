@@ -106,6 +106,31 @@ def test_a_farthest_search_heads_through_the_opening_of_a_wall_ahead():
     np.testing.assert_allclose(goal, [6.0, 0.0], atol=0.1)
 
 
+def _looked_around(c: ReactiveController, obstacles, target: np.ndarray):
+    """The plan after turning to look left and right (the memory then holds all of a wall 4 m to each side)."""
+    scene = Scene("r", (0, 0, 0), Target((50.0, 50.0)), tuple(obstacles), fence=False, bounds=(-60, -60, 60, 60))
+    camera, world = DepthCamera(K, 0.3), World(scene)
+    for i, yaw in enumerate((-0.8, 0.8, 0.0)):
+        pose = np.array([0.0, 0.0, yaw])
+        plan = c.step(camera.render(world, pose), 0.1 * i, target=None if yaw else target, pose=pose)
+    return plan
+
+
+def test_with_detour_a_doorway_is_taken_instead_of_the_way_round_its_wall():
+    """A wall 2 m ahead, 4 m to each side (seen to about 3 m), with a 1.0 m doorway: too narrow at the full margin
+    (a 0.7 m robot needs 1.0 m there), wide enough at the tight one. By default the route goes round the end of what
+    was seen of the wall (8.3 m against the doorway's 4.9: it ends at the goal, so the tight margin is not tried);
+    with ``detour=1.5`` that is a detour (8.3 > 1.5 x 4.9 + 1) and the route goes through the doorway's middle."""
+    wall = [Box(2.2, 2.25, 0.4, 3.5, 0.0, 1.0), Box(2.2, -2.25, 0.4, 3.5, 0.0, 1.0)]
+    target = np.array([5.0, 0.0])
+    around = _looked_around(_controller(), wall, target)
+    assert np.abs(around.route[:, 1]).max() > 2.5  # round the end of what it saw of the wall
+    through = _looked_around(_controller(detour=1.5), wall, target)
+    at_wall = np.abs(through.route[:, 0] - 2.2) < 0.3
+    assert at_wall.any() and np.abs(through.route[at_wall, 1]).max() < 0.15  # the doorway's middle
+    assert np.hypot(*np.diff(through.route, axis=0).T).sum() < 5.5 and through.route[-1, 0] > 4.0
+
+
 def test_params_are_validated_by_name():
     with pytest.raises(ValueError, match="margin"):
         ReactiveParams(margin=-0.1)

@@ -84,6 +84,7 @@ class ReactiveParams:
     radius: float = 0.35
     margin: float = 0.15
     tight_margin: float = 0.04
+    detour: float = 0.0
     max_speed: float = 1.0
     max_yaw_rate: float = 1.5
     carrot: float = 1.0
@@ -267,14 +268,21 @@ class ReactiveController:
     def _best_route(
         self, points: np.ndarray, goal: np.ndarray, previous: np.ndarray | None, side: float
     ) -> tuple[np.ndarray, float] | None:
-        """The route at the full margin, or at the tight one when that gets nearer the goal (a narrow gap)."""
+        """The route at the full margin, or at the tight one when that gets nearer the goal (a narrow gap) or,
+        with ``detour``, when the full one is a detour against it (a doorway instead of the way round its wall)."""
         p = self.p
         found = self.route(points, goal, p.margin, previous, side)
-        if found is None or found[1] > 0.5:
+        if found is None or found[1] > 0.5 or p.detour > 0:
             tight = self.route(points, goal, p.tight_margin, previous, side)
-            if tight is not None and (found is None or tight[1] < found[1] - 0.5):
+            if tight is not None and (found is None or tight[1] < found[1] - 0.5 or self._detour(found, tight)):
                 found = tight
         return found
+
+    def _detour(self, found: tuple[np.ndarray, float], tight: tuple[np.ndarray, float]) -> bool:
+        """Whether the route at the full margin is a detour against the tight one (``ReactiveParams.detour``)."""
+        if self.p.detour <= 0 or tight[1] > found[1] + 0.1:
+            return False
+        return _length(found[0]) > self.p.detour * _length(tight[0]) + 1.0
 
     def _cells(self, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Column and row indices of body-frame points in the local raster, and which lie inside it."""
@@ -391,6 +399,11 @@ class ReactiveController:
             yaw += float(np.clip(wrap_angle(want - yaw), -p.max_yaw_rate * p.dt, p.max_yaw_rate * p.dt))
             wp[i] = (xy[0], xy[1], yaw)
         return ReactivePlan(wp, speed, heading, mode, goal, route)
+
+
+def _length(route: np.ndarray) -> float:
+    """A body-frame route's length (m)."""
+    return float(np.hypot(*np.diff(route, axis=0).T).sum()) if len(route) > 1 else 0.0
 
 
 def _initial_turn(route: np.ndarray) -> float:
