@@ -92,6 +92,7 @@ nav:
           - findings/cpu-viden-paper-hard.md
       - Deployment:
           - findings/safety-memory.md
+          - findings/monitor-veto.md
           - findings/candidate-selection.md
           - findings/k8-latency.md
           - findings/backends.md
