@@ -157,6 +157,22 @@ def run_with_blocked_imports(blocked: tuple[str, ...], body: str) -> subprocess.
     return subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
 
 
+def test_the_runners_selection_preference_travels_with_the_export(tiny_ckpt, tmp_path):
+    """``runner=monitor runner.selection.prefer=policy`` (the vetoing safety layer, docs/findings/monitor-veto.md)
+    is written into runner.yaml, and the runner made from the artifact selects by it."""
+    from tests.deploy.conftest import compose
+    from viden.deploy.export import deploy
+    from viden.deploy.runner import PolicyRunner
+
+    out = tmp_path / "art"
+    overrides = [f"checkpoint={tiny_ckpt}", f"out={out}", "formats=[torchscript]", "runner=monitor"]
+    deploy(compose("deploy", [*overrides, "runner.selection.prefer=policy"], tmp_path / "run"))
+    m = read_manifest(out)
+    assert m["settings"]["candidates"] == 8 and m["settings"]["selection"]["prefer"] == "policy"
+    runner = PolicyRunner.from_artifact(out, "torchscript", threads=1)
+    assert runner.settings.selection.prefer == "policy" and runner.settings.monitor.enabled
+
+
 def test_onnx_runner_runs_without_torch_lightning_or_training_code(artifact):
     proc = run_with_blocked_imports(
         BLOCKED,
