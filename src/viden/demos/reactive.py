@@ -59,6 +59,10 @@ class ReactiveParams:
         radius: footprint radius.
         margin: clearance kept beyond the footprint; tight_margin: the clearance accepted when no route exists
             with ``margin`` (a gap of 1.0 m for a 0.7 m robot).
+        detour: 0 (off), or the ratio above which the route at ``margin`` counts as a detour: when it is longer than
+            ``detour`` times the route at ``tight_margin`` plus 1 m, and the tight one ends as near the goal (within
+            0.1 m), the tight one is taken (a seen gap, say a doorway, over the way round a wall whose end is out of
+            view, and so free). With it on, the tight route is planned every frame (two shortest-path searches).
         max_speed: cruise speed (m/s); max_yaw_rate: the plan's yaw rate limit (rad/s).
         carrot: the route point the heading aims at (m along the route).
         room, roominess: a route cell less than ``room`` beyond the margin from an obstacle costs up to
@@ -305,7 +309,7 @@ class ReactiveController:
         if not inside.all() or not free[i, j].all():
             return None
         old_gap = float(np.hypot(*(goal - rest[-1])))
-        old_length = float(np.hypot(*np.diff(rest, axis=0).T).sum())
+        old_length = _length(rest)
         if old_gap > end_gap + 0.5 or old_length > 1.3 * length + 1.0:
             return None
         rest[0] = 0.0
@@ -345,7 +349,7 @@ class ReactiveController:
             self._side = 0.0  # the target in view decides the way
         elif self._side and turn * self._side < -math.radians(25):  # it would switch sides: keep to the chosen one
             kept = self._best_route(points, goal, previous, self._side)
-            if kept is not None and float(np.hypot(*np.diff(kept[0], axis=0).T).sum()) >= 1.0:  # still a way on
+            if kept is not None and _length(kept[0]) >= 1.0:  # still a way on
                 found, turn = kept, _initial_turn(kept[0])
         if abs(turn) > math.radians(25) and mode != "target":
             self._side = math.copysign(1.0, turn) if not self._side else self._side
