@@ -531,12 +531,15 @@ def add_results(sub) -> None:
 # --- routes -------------------------------------------------------------------------------------------------
 def cmd_routes(args) -> int:
     from viden.evaluation.routes import (
+        LOST_EARLY_S,
         RoutesError,
         collision_counts,
         collisions_table,
         levels_with_routes,
         route_counts,
         routes_table,
+        sight_counts,
+        sights_table,
     )
 
     levels = levels_with_routes(args.folder)
@@ -549,6 +552,13 @@ def cmd_routes(args) -> int:
         if any(hits.values()):
             print("\nCollisions by what was hit (the part of the scene nearest to where the trial ended):\n")
             print(collisions_table(hits))
+        sights = sight_counts(args.folder, level)
+        if any(c["counts"] for c in sights.values()):
+            print(
+                "\nFailed trials by when the person was last in view (the detector's rule, misses aside; early: in "
+                f"the first {LOST_EARLY_S:g} s, at the end: in the last second):\n"
+            )
+            print(sights_table(sights))
     return 0
 
 
@@ -556,7 +566,8 @@ def add_routes(sub) -> None:
     p = sub.add_parser(
         "routes",
         help="which way an evaluation's hard trials went (corridor / round the wings) and its indoor trials (through "
-        "the hallway / into it / neither), their outcomes and what the collisions hit",
+        "the hallway / into it / neither), their outcomes, what the collisions hit and when the failed trials last "
+        "saw the person",
     )
     p.add_argument("folder", type=Path, help="the run folder of a finished eval.py run (results.json, trials.jsonl)")
     p.set_defaults(func=cmd_routes)

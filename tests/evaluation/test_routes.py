@@ -22,6 +22,9 @@ from viden.evaluation.routes import (
     line_frame_coords,
     route_counts,
     routes_table,
+    sight_counts,
+    sightings,
+    sights_table,
 )
 from viden.sim.scene import Box, Wall
 from viden.sim.suites import hard, indoor
@@ -58,8 +61,10 @@ def _folder(tmp_path, trials):
         "models": {"a": {}, "b": {}},
         "scenes": {"hard": {"scenes": names, "runs": 1}, "easy": {"scenes": ["easy_0"], "runs": 1}},
         "scene_seeds": {"hard": 0, "easy": 0},
+        "robot": {"name": "go2", "camera_height": 0.28},
     }
     (tmp_path / "results.json").write_text(json.dumps(results))
+    trials = [{"time": 0.1 * (len(t["trajectory"]) - 1), **t} for t in trials]  # 10 Hz unless a trial says
     rows = [{"journal": 1, "key": "k"}, *trials]
     (tmp_path / "trials.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
     return tmp_path
@@ -160,7 +165,7 @@ def test_routes_prints_the_indoor_level(tmp_path, capsys):
     scenes = indoor(0, 1)
     s = np.linspace(0.0, 1.0, 31)
     results = {"models": {"a": {}}, "scenes": {"indoor": {"scenes": ["indoor_0"], "runs": 1}},
-               "scene_seeds": {"indoor": 0}}  # fmt: skip
+               "scene_seeds": {"indoor": 0}, "robot": {"name": "go2", "camera_height": 0.28}}  # fmt: skip
     (tmp_path / "results.json").write_text(json.dumps(results))
     hit = [*_world(scenes[0], 2.7 * s, np.zeros_like(s)).tolist(), _centre(scenes[0].obstacles[4]).tolist()]
     rows = [{"journal": 1, "key": "k"},
@@ -175,3 +180,29 @@ def test_routes_prints_the_indoor_level(tmp_path, capsys):
         and "| a | hallway | 1 | 0 | 1 | 0 |" in out
         and "| a | hallway | hallway | 1 |" in out
     )
+
+
+def test_sightings_follow_the_detector_rule_and_failed_trials_are_counted_by_when_the_person_was_last_seen(
+    tmp_path, capsys
+):
+    """At the start of hard_0 the person stands 7.4 m ahead, in view through the corridor: seen while the robot
+    faces them, not once it faces away. A timeout that faced them for 1 s then turned away lost them early and walked
+    on 2 m; one that always faced away never saw them; a success is not counted."""
+    start, human = np.array(SCENE.robot_start[:2]), np.array(SCENE.target.start)
+    yaw = float(np.arctan2(*(human - start)[::-1]))
+    facing, away = [[*start, yaw]] * 10, [[*start, yaw + np.pi]] * 10
+    assert sightings(SCENE, np.array(facing + away), 0.28, 0.1).tolist() == [True] * 10 + [False] * 10
+    back = _world(SCENE, np.linspace(0.0, -2.0, 11), np.zeros(11))  # walks 2 m straight back, facing away
+    lost = facing + [[*p, yaw + np.pi] for p in back]
+    trials = [
+        {"model": 0, "level": "hard", "scene": "hard_0", "outcome": "timeout", "time": 2.0, "trajectory": lost},
+        {"model": 0, "level": "hard", "scene": "hard_0", "outcome": "timeout", "time": 1.9, "trajectory": away * 2},
+        {"model": 0, "level": "hard", "scene": "hard_0", "outcome": "success", "time": 0.9, "trajectory": facing},
+    ]
+    folder = _folder(tmp_path, trials)
+    c = sight_counts(folder)["a"]
+    assert c["counts"] == {("timeout", "early"): 1, ("timeout", "never"): 1}
+    np.testing.assert_allclose(c["walked"][("timeout", "early")], [2.0], atol=1e-9)
+    assert "| a | timeout | early | 1 | 2.0 |" in sights_table(sight_counts(folder))
+    assert main(["routes", str(folder)]) == 0
+    assert "| a | timeout | never | 1 |" in capsys.readouterr().out

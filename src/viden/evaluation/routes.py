@@ -25,7 +25,9 @@ in but not out; ``entrance`` when it never got in.
 model, from its ``results.json`` and ``trials.jsonl`` (the scenes are drawn again from the recorded scene seed), and
 the collisions by what they hit: a corridor wall, a wing, the low hedge or a park obstacle; a hallway wall, a
 dividing or outer wall, the furniture across the way or other furniture (the part nearest to where the trial ended,
-:func:`hit_part`), or the fence.
+:func:`hit_part`), or the fence; and the trials that failed by when the person was last in view (:func:`sight_counts`:
+never, in the first :data:`LOST_EARLY_S` seconds, later, or in the last second), with the median distance walked
+after that: a robot that lost the person early and walked on is searching, not held.
 """
 
 from __future__ import annotations
@@ -201,4 +203,81 @@ def collisions_table(counts: dict[str, Counter]) -> str:
     for label, c in counts.items():
         for (route, part), n in sorted(c.items(), key=lambda kv: (ALL_ROUTES.index(kv[0][0]), -kv[1], kv[0][1])):
             lines.append(f"| {label} | {route} | {part} | {n} |")
+    return "\n".join(lines)
+
+
+SIGHTS = ("never", "early", "later", "at the end")
+"""When a failed trial last had the person in view: never, within :data:`LOST_EARLY_S` of the start, later, or within
+the last second."""
+LOST_EARLY_S = 5.0
+
+
+def sightings(scene: Scene, trajectory: np.ndarray, camera_height: float, dt: float, detector=None) -> np.ndarray:
+    """(N,) bool: whether the simulator's detector rule (``viden.sim.detector.SimDetector.sees``: range, view and
+    occlusion, misses aside) has the person in view from each pose of a trajectory (N, 3: world x, y, yaw), the
+    i-th at ``i * dt`` seconds, the person where their walk has them then."""
+    from viden.camera import Intrinsics
+    from viden.sim.detector import SimDetector
+    from viden.sim.world import World
+
+    world, rule = World(scene), SimDetector(Intrinsics.zed_mini(), detector)
+    out = np.zeros(len(trajectory), bool)
+    for i, pose in enumerate(np.asarray(trajectory, np.float64)):
+        world.step(i * dt)
+        out[i] = rule.sees(world, pose, camera_height)
+    return out
+
+
+def sight_counts(folder: str | Path, level: str = "hard") -> dict[str, dict[str, Counter | dict]]:
+    """Per model label, the ``level`` trials of the evaluation in ``folder`` that failed, counted by ``(outcome, when
+    the person was last in view)`` (:data:`SIGHTS`), and per such pair the metres walked after that moment (lists).
+    Trajectories recorded without headings (N, 2) are not counted."""
+    from viden.sim.detector import DetectorParams
+
+    labels, trials = _level_trials(folder, level)
+    results = json.loads((Path(folder) / "results.json").read_text(encoding="utf-8"))
+    if "camera_height" not in (results.get("robot") or {}):
+        raise RoutesError(f"{Path(folder) / 'results.json'}: no robot.camera_height (give a finished eval.py run)")
+    camera_height = float(results["robot"]["camera_height"])
+    detector = DetectorParams.from_dict(results.get("detector"))
+    out: dict[str, dict] = {label: {"counts": Counter(), "walked": {}} for label in labels}
+    for label, scene, row in trials:
+        if row["outcome"] == "success":
+            continue
+        trajectory = np.asarray(row["trajectory"], np.float64)
+        if trajectory.ndim != 2 or trajectory.shape[1] < 3:
+            continue  # positions without headings: what the camera faced is unknown
+        if "time" not in row:
+            raise RoutesError(f"{Path(folder) / JOURNAL}: trial {row.get('scene')}/{row.get('run')} has no 'time'")
+        dt = float(row["time"]) / max(len(trajectory) - 1, 1)
+        seen = np.nonzero(sightings(scene, trajectory, camera_height, dt, detector))[0]
+        end = (len(trajectory) - 1) * dt
+        last = None if not len(seen) else seen[-1] * dt
+        when = (
+            "never"
+            if last is None
+            else "at the end"
+            if last >= end - 1.0
+            else "early"
+            if last <= LOST_EARLY_S
+            else "later"
+        )
+        tail = trajectory[(0 if not len(seen) else seen[-1]) :, :2]
+        walked = float(np.linalg.norm(np.diff(tail, axis=0), axis=1).sum())
+        key = (row["outcome"], when)
+        out[label]["counts"][key] += 1
+        out[label]["walked"].setdefault(key, []).append(walked)
+    return out
+
+
+def sights_table(counts: dict[str, dict]) -> str:
+    """A Markdown table of :func:`sight_counts`: per model, outcome and when the person was last in view, the trials
+    and the median metres walked after it."""
+    lines = ["| model | outcome | person last in view | trials | walked after (median m) |"]
+    lines.append("| --- | --- | --- | --- | --- |")
+    for label, c in counts.items():
+        for (outcome, when), n in sorted(c["counts"].items(), key=lambda kv: (kv[0][0], SIGHTS.index(kv[0][1]))):
+            lines.append(
+                f"| {label} | {outcome} | {when} | {n} | {float(np.median(c['walked'][(outcome, when)])):.1f} |"
+            )
     return "\n".join(lines)
