@@ -9,7 +9,15 @@ import pytest
 
 from viden.camera import Intrinsics
 from viden.scan import FreeView
-from viden.scanmemory import RasterGrid, ScanMemory, SearchState, search_states, window_points, window_rasters
+from viden.scanmemory import (
+    RasterGrid,
+    ScanMemory,
+    SearchState,
+    free_ahead,
+    search_states,
+    window_points,
+    window_rasters,
+)
 
 
 def test_a_point_passed_is_carried_by_odometry_and_forgotten_when_old():
@@ -141,6 +149,22 @@ def test_the_search_state_forgets_on_request_on_a_jump_and_without_odometry():
     np.testing.assert_allclose(s.update(2.5, np.array([3.0, 0, 0]), None)[0], [6.0, 0.0])  # a 2.5 m jump: anew
     for stamp in (2.6, 2.7):  # no odometry: a point 6 m ahead every frame
         np.testing.assert_allclose(s.update(stamp, None, None)[0], [6.0, 0.0])
+
+
+def test_free_ahead_sets_a_search_point_short_of_the_first_point_in_the_way():
+    # a post 3.2 m ahead, 0.2 m left (in the way of a 0.35 m radius), a wall 2.0 m ahead but 0.5 m right (not)
+    pts = np.array([[3.2, 0.2], [2.0, -0.5], [2.0, -0.6], [-1.0, 0.0]])
+    np.testing.assert_allclose(free_ahead(pts, 6.0, 0.35, 1.0), [2.2, 0.0])
+    np.testing.assert_allclose(free_ahead(pts, 2.0, 0.35, 1.0), [2.0, 0.0])  # the search distance is nearer
+    np.testing.assert_allclose(free_ahead(pts, 6.0, 0.35, 4.0), [0.0, 0.0])  # never behind the robot
+    np.testing.assert_allclose(free_ahead(np.zeros((0, 2)), 6.0, 0.35, 1.0), [6.0, 0.0])
+    # the search state sets its point with it, and one within reach is a look around at once
+    s = SearchState(6.0, look_s=2.0)
+    np.testing.assert_allclose(s.update(0.0, np.zeros(3), None, offset=lambda: free_ahead(pts, 6.0, 0.35, 1.0))[0],
+                               [2.2, 0.0])  # fmt: skip
+    s = SearchState(6.0, look_s=2.0)
+    point, flag = s.update(0.0, np.zeros(3), None, offset=lambda: np.array([0.5, 0.0]))
+    assert flag == 1.0 and not point.any()
 
 
 def test_the_search_state_of_a_recording_is_the_operators_own_goal_frame_for_frame(monkeypatch):

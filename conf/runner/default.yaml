@@ -13,7 +13,8 @@ selection:                  # how one of K candidates is chosen (SelectionParams
   hysteresis: 0.3           # m of goal distance a candidate on the other side of the previous choice pays (with a goal)
   commit_steps: 0           # all rejected: 0 stops; N > 0 drives the clearest if its first N waypoints keep the radius
   prefer: goal              # among the clear ones: goal (the one ending nearest the goal) | policy (the candidates'
-                            # medoid, whatever the goal: selection only vetoes)
+                            # medoid, whatever the goal: selection only vetoes) | sample (the first candidate, the
+                            # paper runner's plan, unless it is rejected; then the others' medoid)
 monitor:                    # collision monitor on the executed trajectory (MonitorParams; nav2 semantics)
   enabled: false
   stop: {ahead: 0.15, behind: 0.0, side: 0.0}      # m beyond the footprint; or {polygon: [[x, y], ...]}
@@ -32,3 +33,6 @@ memory_hold_m: 0.0          # with memory_s > 0: older points are kept until the
                             # they were seen
 memory_clear_m: 0.0         # with memory_s > 0: remembered points the current depth frame sees through by more
                             # than this (m) are forgotten: inside the view the current frame decides (0 = off)
+# ViDEN-M's search state: a new search point no further straight ahead than its obstacle memory leaves free, this
+# many metres short of the first point (one within reach is a look around); 0 = the operator's rule, 6 m ahead.
+search_free_m: 0.0

@@ -117,6 +117,19 @@ def test_prefer_policy_keeps_the_mode_most_candidates_fall_in_whatever_the_goal(
         SelectionParams(prefer="nearest")
 
 
+def test_prefer_sample_drives_the_first_candidate_unless_it_is_rejected():
+    # the first candidate swings right (the single-sample runner's draw), five left, two straight at the goal
+    paths = np.stack([arc(-1)] + [arc(+1, deg=d) for d in (40, 45, 50, 55, 60)] + [straight(), straight()])[:, :, :2]
+    goal, empty = np.array([1.6, 0.0]), np.zeros((0, 2))
+    p = SelectionParams(prefer="sample")
+    assert select(paths, empty, goal, R, p).index == 0  # neither the goal's (6) nor the medoid (2) wins
+    assert select(paths, empty, goal, R, p, previous_side=+1).index == 0  # no side is held
+    # a post at the first candidate's end vetoes it alone: the medoid of the rest, the 45-degree arc, is driven
+    post = (paths[0, -1] + np.array([0.0, -0.1]))[None]
+    choice = select(paths, post, goal, R, p)
+    assert choice.rejected.tolist() == [True] + [False] * 7 and choice.index == 2
+
+
 def test_when_all_are_rejected_the_clearest_is_driven_if_its_next_steps_keep_the_radius():
     paths = np.stack([straight(), arc(+1), arc(-1)])[:, :, :2]
     far_wall = wall(1.0, half_width=3.0)  # every path reaches it within 16 steps; none within 5 (0.5 m)

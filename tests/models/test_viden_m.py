@@ -139,6 +139,24 @@ def test_a_sighting_the_progress_check_gives_up_is_given_up_by_the_search_state_
     assert not seen[2]["search"].any() and not seen[3]["search"].any()
 
 
+@pytest.mark.parametrize(
+    ("free", "wall", "point", "flag"), [(0.0, 2.5, 6.0, 1.0), (1.0, 2.5, 1.5, 1.0), (1.0, 1.8, 0.0, 1.0)]
+)
+def test_search_free_m_sets_the_search_point_short_of_a_wall_ahead(normalizer, free, wall, point, flag):
+    """Nothing seen from the first frame, a wall ``wall`` m ahead filling the view: the operator's rule (0) sets the
+    search point 6 m ahead, through the wall; ``search_free_m=1`` sets it 1 m short of the wall's points, and a
+    wall 1.8 m ahead leaves 0.8 m, within reach: the search state looks around at once (its own place, flag 1)."""
+    settings = RunnerSettings(context=CONTEXT, image_size=SIZE, camera=Intrinsics.zed_mini(*SIZE), memory_inputs=SPEC,
+                              timeout_ms=1e9, search_free_m=free)  # fmt: skip
+    runner = PolicyRunner.from_policy(_policy(normalizer).eval(), settings, warmup=False)
+    seen: list[dict] = []
+    plan = runner.backend.plan
+    runner.backend.plan = lambda inputs: (seen.append(inputs), plan(inputs))[1]
+    runner.step(np.full(SIZE, wall, np.float32), 0.0, target=None, odom=np.zeros(3))
+    np.testing.assert_allclose(seen[0]["search"][0], [point, 0.0], atol=1e-5)
+    assert seen[0]["search_valid"][0] == flag
+
+
 def test_a_memory_spec_is_checked():
     with pytest.raises(ValueError, match="neither raster nor search"):
         MemorySpec(raster=False, search=False)

@@ -40,7 +40,7 @@ from viden.deploy.safety import check_inputs, check_outputs, check_stamp, clip_s
 from viden.deploy.selection import monitor, obstacle_points, open_bearing, select, turn_in_place
 from viden.deploy.settings import RunnerSettings
 from viden.scan import depth_scan, free_view, without_target
-from viden.scanmemory import ScanMemory
+from viden.scanmemory import ScanMemory, free_ahead
 
 log = logging.getLogger(__name__)
 
@@ -249,19 +249,25 @@ class PolicyRunner:
         compute them (``viden.data.dataset.WindowDataset``). ``forgot``: the progress check gave up the remembered
         detection this frame, and the search state gives it up too. ``dry``: zeros, the state untouched (warm-up).
         """
-        spec, out = self.settings.memory_inputs, {}
+        spec, out, s = self.settings.memory_inputs, {}, self.settings
         if spec is None:
             return out
+        kept = None
+        if not dry and (self.obstacles is not None or s.search_free_m > 0):
+            kept = depth_scan(metres, s.camera, s.camera_height, s.camera_pitch, spec.min_height, spec.max_height)
         if self.obstacles is not None:
             if dry:
                 out["scan_raster"] = np.zeros((1, 1, *spec.grid.shape), np.float32)
             else:
-                s = self.settings
-                pts = depth_scan(metres, s.camera, s.camera_height, s.camera_pitch, spec.min_height, spec.max_height)
-                kept = self.obstacles.add(stamp, pts.astype(np.float32), odom)
+                kept = self.obstacles.add(stamp, kept.astype(np.float32), odom)
                 out["scan_raster"] = spec.grid.raster(kept)[None, None]
         if self.search is not None:
-            point, flag = (np.zeros(2, np.float32), 0.0) if dry else self.search.update(stamp, odom, target, forgot)
+            offset = None
+            if kept is not None and s.search_free_m > 0:  # a new search point short of what the memory holds
+                offset = lambda: free_ahead(kept, spec.search_distance, s.radius, s.search_free_m)  # noqa: E731
+            point, flag = (
+                (np.zeros(2, np.float32), 0.0) if dry else self.search.update(stamp, odom, target, forgot, offset)
+            )
             out["search"], out["search_valid"] = point[None], np.array([flag], np.float32)
         return out
 

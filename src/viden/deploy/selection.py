@@ -17,7 +17,9 @@ sample (K = 1, the default, which skips all of this). No learning is involved:
   policy's "typical" plan). With ``prefer="policy"`` the goal plays no part in it: the one whose end point is
   nearest, in sum, to all K candidates' end points wins (the medoid: a plan of the mode most samples fall in),
   so that selection only vetoes, and a policy that goes round an obstacle is not steered into the way nearest
-  the goal. With a goal, a candidate on the other side of the previous choice (the sign of
+  the goal. With ``prefer="sample"`` the first candidate (the plan a single-sample runner draws from the same
+  noise stream) wins unless it is rejected, and the medoid of the others otherwise: the paper's runner with a
+  veto. With a goal, a candidate on the other side of the previous choice (the sign of
   its mean lateral offset from the line to the goal) pays ``hysteresis`` metres, so consecutive plans keep to
   one side instead of hopping between the modes of the distribution. With the goal masked there is no line to
   keep a side of: the side would be the turn's, and holding it circles the robot (round a person hidden behind
@@ -62,8 +64,9 @@ from viden.errors import ConfigError
 from viden.geometry import wrap_angle
 from viden.scan import depth_scan, path_clearance, without_target
 
-PREFERENCES = ("goal", "policy")
-"""``SelectionParams.prefer``: the candidate nearest the goal, or the medoid of the candidates."""
+PREFERENCES = ("goal", "policy", "sample")
+"""``SelectionParams.prefer``: the candidate nearest the goal, the medoid of the candidates, or the first candidate
+unless it is rejected (then the medoid of the rest)."""
 
 
 def _check(name: str, values: dict[str, bool], obj) -> None:
@@ -85,7 +88,8 @@ class SelectionParams:
         commit_steps: when every candidate is rejected, the waypoints of the clearest one that must keep the bare
             radius for it to be driven anyway (0: stop; the default).
         prefer: which of the candidates that clear the points wins: "goal" (the default: the one ending nearest
-            the goal) or "policy" (the medoid of the K end points, whatever the goal).
+            the goal), "policy" (the medoid of the K end points, whatever the goal) or "sample" (the first
+            candidate, the single-sample runner's plan, unless it is rejected; then the medoid of the others).
     """
 
     margin: float = 0.1
@@ -359,8 +363,10 @@ def select(
     clearance = path_clearance(paths, near_paths(paths, points, radius + params.margin))
     rejected = clearance < radius + params.margin
     ends = paths[:, -1]
-    if params.prefer == "policy":
+    if params.prefer in ("policy", "sample"):
         cost = np.linalg.norm(ends[:, None] - ends[None], axis=-1).sum(axis=1)  # to every end point, its own too
+        if params.prefer == "sample":
+            cost[0] = -np.inf  # the single-sample runner's own plan, whenever it clears the points
     else:
         aim = np.asarray(goal, np.float64)[:2] if goal is not None else ends.mean(axis=0)
         cost = np.hypot(*(ends - aim).T)
