@@ -9,15 +9,7 @@ import pytest
 
 from viden.camera import Intrinsics
 from viden.scan import FreeView
-from viden.scanmemory import (
-    RasterGrid,
-    ScanMemory,
-    SearchState,
-    free_ahead,
-    search_states,
-    window_points,
-    window_rasters,
-)
+from viden.scanmemory import RasterGrid, ScanMemory, SearchState, search_states, window_points, window_rasters
 
 
 def test_a_point_passed_is_carried_by_odometry_and_forgotten_when_old():
@@ -151,20 +143,20 @@ def test_the_search_state_forgets_on_request_on_a_jump_and_without_odometry():
         np.testing.assert_allclose(s.update(stamp, None, None)[0], [6.0, 0.0])
 
 
-def test_free_ahead_sets_a_search_point_short_of_the_first_point_in_the_way():
-    # a post 3.2 m ahead, 0.2 m left (in the way of a 0.35 m radius), a wall 2.0 m ahead but 0.5 m right (not)
-    pts = np.array([[3.2, 0.2], [2.0, -0.5], [2.0, -0.6], [-1.0, 0.0]])
-    np.testing.assert_allclose(free_ahead(pts, 6.0, 0.35, 1.0), [2.2, 0.0])
-    np.testing.assert_allclose(free_ahead(pts, 2.0, 0.35, 1.0), [2.0, 0.0])  # the search distance is nearer
-    np.testing.assert_allclose(free_ahead(pts, 6.0, 0.35, 4.0), [0.0, 0.0])  # never behind the robot
-    np.testing.assert_allclose(free_ahead(np.zeros((0, 2)), 6.0, 0.35, 1.0), [6.0, 0.0])
-    # the search state sets its point with it, and one within reach is a look around at once
+def test_a_search_point_given_up_is_a_look_around_then_a_new_point_ahead():
     s = SearchState(6.0, look_s=2.0)
-    np.testing.assert_allclose(s.update(0.0, np.zeros(3), None, offset=lambda: free_ahead(pts, 6.0, 0.35, 1.0))[0],
-                               [2.2, 0.0])  # fmt: skip
-    s = SearchState(6.0, look_s=2.0)
-    point, flag = s.update(0.0, np.zeros(3), None, offset=lambda: np.array([0.5, 0.0]))
-    assert flag == 1.0 and not point.any()
+    np.testing.assert_allclose(s.update(0.0, np.zeros(3), None)[0], [6.0, 0.0])
+    assert s.mode == "search"
+    on = np.array([0.5, 0.0, 0.3])  # walked 0.5 m and turned a little: the kept point is 5.5 m off, to the right
+    kept = s.update(0.1, on, None)[0]
+    assert kept[1] < 0 and np.hypot(*kept) == pytest.approx(5.5)
+    point, flag = s.update(0.2, on, None, give_up=True)  # looks around at its own place
+    assert (flag, s.mode) == (1.0, "look") and not point.any()
+    np.testing.assert_allclose(s.update(2.3, on, None)[0], [6.0, 0.0], atol=1e-6)  # then 6 m ahead of now
+    s.update(2.4, on, np.array([3.0, 0.0]))  # a sighting is not a search point: giving it up does nothing
+    s.give_up(2.5)
+    point, flag = s.update(2.5, on, None)
+    assert (flag, s.mode) == (0.0, "memory")
 
 
 def test_the_search_state_of_a_recording_is_the_operators_own_goal_frame_for_frame(monkeypatch):

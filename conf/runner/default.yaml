@@ -26,6 +26,8 @@ monitor:                    # collision monitor on the executed trajectory (Moni
   progress_s: 0.0           # s within which the robot must get progress_m on while its goal is the remembered
   progress_m: 0.5           # detection (the person out of view), or the detection is forgotten (0 = no check)
   progress_near: 1.5        # m: only a remembered spot this near is checked (where the policy slows to arrive)
+  search_progress_s: 0.0    # s within which the robot must get progress_m on while a ViDEN-M searches, or its search
+                            # point is given up: look around, then a new one ahead (0 = no check: kept till reached)
 # Seconds of depth scan points that selection and the monitor remember, moved by odometry (0 = the current frame
 # only): a wall that has left the camera's view as the robot turns round its end still counts.
 memory_s: 0.0
@@ -33,6 +35,3 @@ memory_hold_m: 0.0          # with memory_s > 0: older points are kept until the
                             # they were seen
 memory_clear_m: 0.0         # with memory_s > 0: remembered points the current depth frame sees through by more
                             # than this (m) are forgotten: inside the view the current frame decides (0 = off)
-# ViDEN-M's search state: a new search point no further straight ahead than its obstacle memory leaves free, this
-# many metres short of the first point (one within reach is a look around); 0 = the operator's rule, 6 m ahead.
-search_free_m: 0.0

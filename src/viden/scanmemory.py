@@ -304,11 +304,18 @@ class SearchState:
         self._search: np.ndarray | None = None  # the search point (odometry frame)
         self._look_until = -math.inf
         self._pose: np.ndarray | None = None
+        self.mode = ""  # the last frame's mode (:meth:`update`)
 
     def forget(self, stamp: float) -> None:
         """Gives up the remembered sighting as on arriving at it: look around, then search."""
         if self._target is not None:
             self._target, self._look_until = None, float(stamp) + self.look_s
+
+    def give_up(self, stamp: float) -> None:
+        """Gives up the search point as on reaching it: look around, then set the next point ahead (a search
+        point beyond a fence is never reached; the runner's ``monitor.search_progress_s``)."""
+        if self.mode == "search":
+            self._search, self._look_until, self.mode = None, float(stamp) + self.look_s, "look"
 
     def goal(
         self,
@@ -354,15 +361,15 @@ class SearchState:
         pose: np.ndarray | None,
         target: np.ndarray | None,
         forget: bool = False,
-        offset: Callable[[], np.ndarray] | None = None,
+        give_up: bool = False,
     ) -> tuple[np.ndarray, float]:
-        """ViDEN-M's search state at this frame: ((2,) float32 body-frame point, flag 1.0 / 0.0).
+        """ViDEN-M's search state at this frame: ((2,) float32 body-frame point, flag 1.0 / 0.0); ``mode`` is then
+        this frame's (:meth:`goal`).
 
         Args:
             stamp: seconds; pose: (3,) odometry pose, None = motion unknown; target: the detection now or None.
             forget: the runner gave up the remembered sighting this frame (:meth:`forget`).
-            offset: where a new search point lies (:meth:`goal`; None: ``distance`` straight ahead, the operator's
-                rule and the training windows'; the runner's ``search_free_m`` gives :func:`free_ahead`).
+            give_up: the runner gave up the search point this frame (:meth:`give_up`).
         """
         pose_now = np.zeros(3) if pose is None else np.asarray(pose, dtype=np.float64)
         if self._pose is not None and _jumped(self._pose, pose_now, JUMP_M, JUMP_RAD):
@@ -372,26 +379,13 @@ class SearchState:
             self._search = None
         if forget:
             self.forget(stamp)
-        goal, mode = self.goal(float(stamp), pose_now, target, offset)
+        if give_up:
+            self.give_up(stamp)
+        goal, mode = self.goal(float(stamp), pose_now, target)
+        self.mode = mode
         if mode in ("target", "memory"):
             return np.zeros(2, np.float32), 0.0
         return goal.astype(np.float32), 1.0
-
-
-def free_ahead(points: np.ndarray, distance: float, half_width: float, margin: float) -> np.ndarray:
-    """(2,) body-frame offset of a search point straight ahead that the obstacle points leave free: ``distance`` m,
-    or ``margin`` m short of the nearest point ahead within ``half_width`` of the way (0 when that is nearer than
-    ``margin``). A point within :class:`SearchState`'s reach is a look around at once, so that a search facing a
-    wall or a fence turns instead of walking up to it and standing before a point beyond it.
-
-    Args:
-        points: (N, 2) body-frame obstacle points (the remembered scans).
-        distance: the search distance (m); half_width: the robot's footprint radius (m); margin: metres kept short.
-    """
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    ahead = pts[(pts[:, 0] > 0.0) & (np.abs(pts[:, 1]) < half_width), 0]
-    d = float(distance) if not len(ahead) else min(float(distance), max(0.0, float(ahead.min()) - margin))
-    return np.array([d, 0.0])
 
 
 def search_states(

@@ -12,6 +12,7 @@ from viden.data.dataset import WindowDataset
 from viden.data.windows import WindowConfig
 from viden.demofile.file import DemoFile
 from viden.deploy.runner import PolicyRunner
+from viden.deploy.selection import MonitorParams
 from viden.deploy.settings import RunnerSettings
 from viden.models.io import load_policy, save_policy
 from viden.models.viden import ViDEN, VidenConfig
@@ -139,24 +140,6 @@ def test_a_sighting_the_progress_check_gives_up_is_given_up_by_the_search_state_
     assert not seen[2]["search"].any() and not seen[3]["search"].any()
 
 
-@pytest.mark.parametrize(
-    ("free", "wall", "point", "flag"), [(0.0, 2.5, 6.0, 1.0), (1.0, 2.5, 1.5, 1.0), (1.0, 1.8, 0.0, 1.0)]
-)
-def test_search_free_m_sets_the_search_point_short_of_a_wall_ahead(normalizer, free, wall, point, flag):
-    """Nothing seen from the first frame, a wall ``wall`` m ahead filling the view: the operator's rule (0) sets the
-    search point 6 m ahead, through the wall; ``search_free_m=1`` sets it 1 m short of the wall's points, and a
-    wall 1.8 m ahead leaves 0.8 m, within reach: the search state looks around at once (its own place, flag 1)."""
-    settings = RunnerSettings(context=CONTEXT, image_size=SIZE, camera=Intrinsics.zed_mini(*SIZE), memory_inputs=SPEC,
-                              timeout_ms=1e9, search_free_m=free)  # fmt: skip
-    runner = PolicyRunner.from_policy(_policy(normalizer).eval(), settings, warmup=False)
-    seen: list[dict] = []
-    plan = runner.backend.plan
-    runner.backend.plan = lambda inputs: (seen.append(inputs), plan(inputs))[1]
-    runner.step(np.full(SIZE, wall, np.float32), 0.0, target=None, odom=np.zeros(3))
-    np.testing.assert_allclose(seen[0]["search"][0], [point, 0.0], atol=1e-5)
-    assert seen[0]["search_valid"][0] == flag
-
-
 def test_a_memory_spec_is_checked():
     with pytest.raises(ValueError, match="neither raster nor search"):
         MemorySpec(raster=False, search=False)
@@ -199,3 +182,26 @@ def test_onnx_openvino_torchscript_and_eager_viden_m_agree_and_the_artifact_reco
 
     with pytest.raises(ValueError, match="memory inputs"):
         PolicyRunner.from_policy(policy, RS.from_dict({**bare["settings"], "camera": settings.camera.to_dict()}))
+
+
+@pytest.mark.parametrize(("check", "moving"), [(0.0, False), (1.0, True), (1.0, False)])
+def test_a_search_point_the_robot_makes_no_progress_toward_is_given_up(normalizer, check, moving):
+    """Nothing ever seen: the search point is 6 m ahead. With ``monitor.search_progress_s=1`` a robot standing still
+    gives it up after 1 s (a look around: its own place, flag 1); one walking on 0.2 m a frame keeps it, as does
+    a runner without the check."""
+    settings = RunnerSettings(context=CONTEXT, image_size=SIZE, camera=Intrinsics.zed_mini(*SIZE), memory_inputs=SPEC,
+                              timeout_ms=1e9, monitor=MonitorParams(enabled=True, search_progress_s=check))  # fmt: skip
+    runner = PolicyRunner.from_policy(_policy(normalizer).eval(), settings, warmup=False)
+    seen: list[dict] = []
+    plan = runner.backend.plan
+    runner.backend.plan = lambda inputs: (seen.append(inputs), plan(inputs))[1]
+    depth = np.full(SIZE, 5.0, np.float32)
+    for i in range(15):
+        odom = np.array([0.2 * i if moving else 0.0, 0.0, 0.0])
+        runner.step(depth, 0.1 * i, target=None, odom=odom)
+    gave_up = [not x["search"].any() for x in seen]
+    assert all(float(x["search_valid"][0]) == 1.0 for x in seen)
+    if check and not moving:  # counted from frame 1 (the first after a frame that searched), given up 1 s on
+        assert gave_up == [False] * 11 + [True] * 4
+    else:
+        assert not any(gave_up)

@@ -40,7 +40,7 @@ from viden.deploy.safety import check_inputs, check_outputs, check_stamp, clip_s
 from viden.deploy.selection import monitor, obstacle_points, open_bearing, select, turn_in_place
 from viden.deploy.settings import RunnerSettings
 from viden.scan import depth_scan, free_view, without_target
-from viden.scanmemory import ScanMemory, free_ahead
+from viden.scanmemory import ScanMemory
 
 log = logging.getLogger(__name__)
 
@@ -212,6 +212,7 @@ class PolicyRunner:
         self._side = 0
         self._blocked_since: float | None = None  # the stamp at which every way on became blocked
         self._progress: tuple[float, np.ndarray] | None = None  # (stamp, odometry xy) the progress check counts from
+        self._search_progress: tuple[float, np.ndarray] | None = None  # the same, for a ViDEN-M's search point
         self.rng = np.random.default_rng(self.seed)
         self._stopping = None  # the reason of the stop in progress (logged once, not every frame)
 
@@ -252,21 +253,19 @@ class PolicyRunner:
         spec, out, s = self.settings.memory_inputs, {}, self.settings
         if spec is None:
             return out
-        kept = None
-        if not dry and (self.obstacles is not None or s.search_free_m > 0):
-            kept = depth_scan(metres, s.camera, s.camera_height, s.camera_pitch, spec.min_height, spec.max_height)
         if self.obstacles is not None:
             if dry:
                 out["scan_raster"] = np.zeros((1, 1, *spec.grid.shape), np.float32)
             else:
-                kept = self.obstacles.add(stamp, kept.astype(np.float32), odom)
+                pts = depth_scan(metres, s.camera, s.camera_height, s.camera_pitch, spec.min_height, spec.max_height)
+                kept = self.obstacles.add(stamp, pts.astype(np.float32), odom)
                 out["scan_raster"] = spec.grid.raster(kept)[None, None]
         if self.search is not None:
-            offset = None
-            if kept is not None and s.search_free_m > 0:  # a new search point short of what the memory holds
-                offset = lambda: free_ahead(kept, spec.search_distance, s.radius, s.search_free_m)  # noqa: E731
+            gave_up = not dry and self._no_search_progress(stamp, odom)
+            if gave_up:
+                log.debug("runner: no progress toward the search point in %g s: given up", s.monitor.search_progress_s)
             point, flag = (
-                (np.zeros(2, np.float32), 0.0) if dry else self.search.update(stamp, odom, target, forgot, offset)
+                (np.zeros(2, np.float32), 0.0) if dry else self.search.update(stamp, odom, target, forgot, gave_up)
             )
             out["search"], out["search_valid"] = point[None], np.array([flag], np.float32)
         return out
@@ -474,7 +473,7 @@ class PolicyRunner:
                 if part is not None:
                     part.reset()
             self._blocked_since = None  # a block's time is measured on the clock it began on
-            self._progress = None
+            self._progress = self._search_progress = None
             reason += "; the clock jumped back: context and memory reset"
         reason = reason or check_inputs(depth, target, box, odom, rgb_size)
         if reason:
@@ -605,6 +604,23 @@ class PolicyRunner:
         if stamp - self._progress[0] < m.progress_s:
             return False
         self._progress = None
+        return True
+
+    def _no_search_progress(self, stamp: float, odom: np.ndarray | None) -> bool:
+        """The progress check on a ViDEN-M's search point (``settings.monitor.search_progress_s``): True when the
+        search state searched the previous frame and the robot has stayed within ``progress_m`` of where it stood
+        ``search_progress_s`` seconds ago (counted as :meth:`_no_progress` counts)."""
+        m = self.settings.monitor
+        if not (m.enabled and m.search_progress_s > 0 and self.search.mode == "search" and odom is not None):
+            self._search_progress = None
+            return False
+        xy = np.asarray(odom[:2], np.float64)
+        if self._search_progress is None or math.hypot(*(xy - self._search_progress[1])) > m.progress_m:
+            self._search_progress = (stamp, xy)
+            return False
+        if stamp - self._search_progress[0] < m.search_progress_s:
+            return False
+        self._search_progress = None
         return True
 
 

@@ -176,6 +176,10 @@ class MonitorParams:
             with the goal masked (0: no check).
         progress_near: metres from the robot within which a remembered spot is checked: where the policy slows
             to arrive. A robot crawling through a corridor toward a person further on is not checked.
+        search_progress_s: the same check on a ViDEN-M's search point, wherever it lies: while the search state
+            searches, the robot must get ``progress_m`` metres from where it stood within this many seconds, or
+            the point is given up (``viden.scanmemory.SearchState.give_up``: look around, then a new point ahead;
+            0: no check, the operator's rule keeps a point until it is reached).
     """
 
     enabled: bool = False
@@ -188,6 +192,7 @@ class MonitorParams:
     progress_s: float = 0.0
     progress_m: float = 0.5
     progress_near: float = 1.5
+    search_progress_s: float = 0.0
 
     def __post_init__(self):
         for name in ("stop", "slowdown"):
@@ -205,6 +210,7 @@ class MonitorParams:
                 "progress_s": math.isfinite(self.progress_s) and self.progress_s >= 0,
                 "progress_m": math.isfinite(self.progress_m) and self.progress_m > 0,
                 "progress_near": math.isfinite(self.progress_near) and self.progress_near > 0,
+                "search_progress_s": math.isfinite(self.search_progress_s) and self.search_progress_s >= 0,
             },
             self,
         )

@@ -91,11 +91,6 @@ class RunnerSettings:
         memory_clear_m: with ``memory_s`` > 0 and this > 0, a remembered point that the current depth frame sees
             through by more than this margin (m) is forgotten (``viden.scan.FreeView``): what the camera shows now
             decides inside its view, the memory only outside it (0 = remembered points are kept regardless).
-        search_free_m: with ViDEN-M's search state and this > 0, a new search point is set no further straight ahead
-            than the obstacle points of ViDEN-M's raster memory (the current scan's without a raster) leave free,
-            this many metres short of the first one (``viden.scanmemory.free_ahead``; one within reach is a look
-            around); 0 = the operator's rule, the training windows': ``search_distance`` ahead, through a wall or a
-            fence as well.
         memory_inputs: ViDEN-M's memory inputs (``viden.scanmemory.MemorySpec``: the obstacle raster's
             ``memory_s`` and grid, the search distance), the policy's own; None = the paper's inputs.
     """
@@ -128,7 +123,6 @@ class RunnerSettings:
     memory_s: float = 0.0
     memory_hold_m: float = 0.0
     memory_clear_m: float = 0.0
-    search_free_m: float = 0.0
     memory_inputs: MemorySpec | None = None
 
     def __post_init__(self):
@@ -169,10 +163,6 @@ class RunnerSettings:
             and not isinstance(self.memory_clear_m, bool)
             and math.isfinite(self.memory_clear_m)
             and self.memory_clear_m >= 0,
-            "search_free_m": isinstance(self.search_free_m, (int, float))
-            and not isinstance(self.search_free_m, bool)
-            and math.isfinite(self.search_free_m)
-            and self.search_free_m >= 0,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -338,9 +328,9 @@ def runner_label(options: dict[str, Any]) -> str:
         if progress:
             m, near = (float(monitor.get(k, getattr(MonitorParams, k))) for k in ("progress_m", "progress_near"))
             extras.append(f"progress {m:g} m in {progress:g} s within {near:g} m")
+        searching = float(monitor.get("search_progress_s", 0) or 0)
+        extras += [f"search progress in {searching:g} s"] if searching else []
         parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
     elif kept and k > 1:
         parts[-1] = parts[-1][:-1] + f", {', '.join(kept)})"
-    free = float(options.get("search_free_m", 0) or 0)
-    parts += [f"search points {free:g} m short of obstacles"] if free else []
     return "".join(f" + {p}" for p in parts)
