@@ -594,34 +594,33 @@ class PolicyRunner:
         ``progress_s`` seconds ago. The check counts from a new spot whenever the robot gets that far from the
         last one (nav2's ``SimpleProgressChecker``), and starts over without a remembered goal or odometry."""
         m = self.settings.monitor
-        if not (m.enabled and m.progress_s > 0 and remembered and odom is not None):
-            self._progress = None
-            return False
-        xy = np.asarray(odom[:2], np.float64)
-        if self._progress is None or math.hypot(*(xy - self._progress[1])) > m.progress_m:
-            self._progress = (stamp, xy)
-            return False
-        if stamp - self._progress[0] < m.progress_s:
-            return False
-        self._progress = None
-        return True
+        on = m.enabled and m.progress_s > 0 and remembered and odom is not None
+        self._progress, stalled = _stalled(self._progress, on, stamp, odom, m.progress_m, m.progress_s)
+        return stalled
 
     def _no_search_progress(self, stamp: float, odom: np.ndarray | None) -> bool:
         """The progress check on a ViDEN-M's search point (``settings.monitor.search_progress_s``): True when the
         search state searched the previous frame and the robot has stayed within ``progress_m`` of where it stood
         ``search_progress_s`` seconds ago (counted as :meth:`_no_progress` counts)."""
         m = self.settings.monitor
-        if not (m.enabled and m.search_progress_s > 0 and self.search.mode == "search" and odom is not None):
-            self._search_progress = None
-            return False
-        xy = np.asarray(odom[:2], np.float64)
-        if self._search_progress is None or math.hypot(*(xy - self._search_progress[1])) > m.progress_m:
-            self._search_progress = (stamp, xy)
-            return False
-        if stamp - self._search_progress[0] < m.search_progress_s:
-            return False
-        self._search_progress = None
-        return True
+        on = m.enabled and m.search_progress_s > 0 and self.search.mode == "search" and odom is not None
+        self._search_progress, stalled = _stalled(
+            self._search_progress, on, stamp, odom, m.progress_m, m.search_progress_s
+        )
+        return stalled
+
+
+def _stalled(since, on: bool, stamp: float, odom, metres: float, seconds: float) -> tuple:
+    """One frame of a progress check: (the (stamp, xy) it now counts from or None, whether the robot stayed within
+    ``metres`` of that spot for ``seconds``). Off (``on`` False) it starts over; a stall starts it over too."""
+    if not on:
+        return None, False
+    xy = np.asarray(odom[:2], np.float64)
+    if since is None or math.hypot(*(xy - since[1])) > metres:
+        return (stamp, xy), False
+    if stamp - since[0] < seconds:
+        return since, False
+    return None, True
 
 
 def _behind(last: float, stamp) -> float:
