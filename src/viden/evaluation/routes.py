@@ -253,21 +253,22 @@ def sight_counts(folder: str | Path, level: str = "hard") -> dict[str, dict[str,
         seen = np.nonzero(sightings(scene, trajectory, camera_height, dt, detector))[0]
         end = (len(trajectory) - 1) * dt
         last = None if not len(seen) else seen[-1] * dt
-        when = (
-            "never"
-            if last is None
-            else "at the end"
-            if last >= end - 1.0
-            else "early"
-            if last <= LOST_EARLY_S
-            else "later"
-        )
+        when = _when(last, end)
         tail = trajectory[(0 if not len(seen) else seen[-1]) :, :2]
         walked = float(np.linalg.norm(np.diff(tail, axis=0), axis=1).sum())
         key = (row["outcome"], when)
         out[label]["counts"][key] += 1
         out[label]["walked"].setdefault(key, []).append(walked)
     return out
+
+
+def _when(last: float | None, end: float) -> str:
+    """:data:`SIGHTS` of a trial that ended at ``end`` s and last had the person in view at ``last`` s (None: never)."""
+    if last is None:
+        return "never"
+    if last >= end - 1.0:
+        return "at the end"
+    return "early" if last <= LOST_EARLY_S else "later"
 
 
 def sights_table(counts: dict[str, dict]) -> str:
