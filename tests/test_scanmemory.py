@@ -159,34 +159,6 @@ def test_a_search_point_given_up_is_a_look_around_then_a_new_point_ahead():
     assert (flag, s.mode) == (0.0, "memory")
 
 
-def test_after_a_give_up_the_next_search_point_is_the_reroutes_and_only_that_one():
-    """``reroute`` sets the first point after a give-up, from the given-up point in the body frame once the look
-    is over; the first point of a search and the one after a reached point stay straight ahead."""
-    asked: list[np.ndarray] = []
-
-    def reroute(old):
-        asked.append(np.array(old))
-        return np.array([0.0, 6.0])  # 6 m to the left
-
-    s = SearchState(6.0, look_s=2.0)
-    np.testing.assert_allclose(s.update(0.0, np.zeros(3), None, reroute=reroute)[0], [6.0, 0.0])  # the first: ahead
-    s.update(0.1, np.zeros(3), None, give_up=True, reroute=reroute)
-    for k, yaw in enumerate((0.4, 0.8, 1.2, math.pi / 2)):  # the look turns the robot to face +y
-        assert s.update(0.2 + 0.1 * k, np.array([0.0, 0.0, yaw]), None, reroute=reroute)[1] == 1.0
-        assert s.mode == "look" and not asked
-    turned = np.array([0.0, 0.0, math.pi / 2])
-    point = s.update(2.2, turned, None, reroute=reroute)[0]  # the look is over: the reroute's point, 6 m to the left
-    assert s.mode == "search" and len(asked) == 1
-    np.testing.assert_allclose(asked[0], [0.0, -6.0], atol=1e-9)  # the given-up (6, 0) seen facing +y
-    np.testing.assert_allclose(point, [0.0, 6.0], atol=1e-6)
-    for k in range(1, 12):  # walks to it (world (-6, 0)) 0.5 m a frame: a look there, then straight ahead again
-        there = np.array([-0.5 * k, 0.0, math.pi / 2])
-        s.update(2.2 + 0.1 * k, there, None, reroute=reroute)
-    assert s.mode == "look"
-    np.testing.assert_allclose(s.update(5.4, there, None, reroute=reroute)[0], [6.0, 0.0], atol=1e-6)
-    assert len(asked) == 1
-
-
 def test_the_search_state_of_a_recording_is_the_operators_own_goal_frame_for_frame(monkeypatch):
     """The operator's controller runs the rule while it walks; replayed on what the walk recorded (stamps, the
     controller's poses, its detections) it gives the controller's own goal at every frame it searched or looked

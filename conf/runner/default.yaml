@@ -28,8 +28,6 @@ monitor:                    # collision monitor on the executed trajectory (Moni
   progress_near: 1.5        # m: only a remembered spot this near is checked (where the policy slows to arrive)
   search_progress_s: 0.0    # s within which the robot must get progress_m on while a ViDEN-M searches, or its search
                             # point is given up: look around, then a new one ahead (0 = no check: kept till reached)
-  search_reroute: false     # true: the point set after such a give-up lies along the most open bearing of the
-                            # remembered scan points (escape_reach; ties toward the given-up point), not straight ahead
 # Seconds of depth scan points that selection and the monitor remember, moved by odometry (0 = the current frame
 # only): a wall that has left the camera's view as the robot turns round its end still counts.
 memory_s: 0.0

@@ -302,7 +302,6 @@ class SearchState:
         """Forgets the sighting, the search and the look."""
         self._target: tuple[float, np.ndarray] | None = None  # (stamp, (2,) odometry-frame position)
         self._search: np.ndarray | None = None  # the search point (odometry frame)
-        self._gave_up: np.ndarray | None = None  # the search point last given up, until the next one is set
         self._look_until = -math.inf
         self._pose: np.ndarray | None = None
         self.mode = ""  # the last frame's mode (:meth:`update`)
@@ -316,8 +315,7 @@ class SearchState:
         """Gives up the search point as on reaching it: look around, then set the next point ahead (a search
         point beyond a fence is never reached; the runner's ``monitor.search_progress_s``)."""
         if self.mode == "search":
-            self._gave_up, self._search = self._search, None
-            self._look_until, self.mode = float(stamp) + self.look_s, "look"
+            self._search, self._look_until, self.mode = None, float(stamp) + self.look_s, "look"
 
     def goal(
         self,
@@ -325,7 +323,6 @@ class SearchState:
         pose: np.ndarray,
         target: np.ndarray | None,
         offset: Callable[[], np.ndarray] | None = None,
-        reroute: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> tuple[np.ndarray, str]:
         """This frame's goal in the body frame and the mode.
 
@@ -333,13 +330,9 @@ class SearchState:
             stamp: seconds; pose: (3,) odometry pose; target: (2,) the target seen now (body frame) or None.
             offset: gives the (2,) body-frame offset of a new search point, called only when one is set (default
                 ``distance`` straight ahead).
-            reroute: gives the (2,) body-frame offset of the first search point set after a give-up
-                (:meth:`give_up`) from the given-up point's (2,) body-frame position, called once the look is over
-                (default: as ``offset``).
         """
         if target is not None:
             self._target, self._search, self._look_until = (stamp, to_world(pose, np.asarray(target, float))), None, -1
-            self._gave_up = None
             return np.asarray(target, dtype=np.float64), "target"
         if self._target is not None and stamp - self._target[0] <= self.target_memory_s:
             goal = to_body(pose, self._target[1])
@@ -351,11 +344,7 @@ class SearchState:
             return np.zeros(2), "look"
         ahead = np.array([self.distance, 0.0])
         if self._search is None or not self.kept:
-            if self._gave_up is not None and reroute is not None:
-                new = reroute(to_body(pose, self._gave_up))
-            else:
-                new = ahead if offset is None else offset()
-            self._search, self._gave_up = to_world(pose, np.asarray(new, dtype=np.float64)), None
+            self._search = to_world(pose, ahead if offset is None else np.asarray(offset(), dtype=np.float64))
         goal = to_body(pose, self._search)
         if float(np.hypot(*goal)) < self.reach:  # there: look around (for look_s), then search on ahead
             self._search = None
@@ -373,7 +362,6 @@ class SearchState:
         target: np.ndarray | None,
         forget: bool = False,
         give_up: bool = False,
-        reroute: Callable[[np.ndarray], np.ndarray] | None = None,
     ) -> tuple[np.ndarray, float]:
         """ViDEN-M's search state at this frame: ((2,) float32 body-frame point, flag 1.0 / 0.0); ``mode`` is then
         this frame's (:meth:`goal`).
@@ -382,7 +370,6 @@ class SearchState:
             stamp: seconds; pose: (3,) odometry pose, None = motion unknown; target: the detection now or None.
             forget: the runner gave up the remembered sighting this frame (:meth:`forget`).
             give_up: the runner gave up the search point this frame (:meth:`give_up`).
-            reroute: gives the body-frame offset of the next search point after a give-up (:meth:`goal`).
         """
         pose_now = np.zeros(3) if pose is None else np.asarray(pose, dtype=np.float64)
         if self._pose is not None and _jumped(self._pose, pose_now, JUMP_M, JUMP_RAD):
@@ -394,7 +381,7 @@ class SearchState:
             self.forget(stamp)
         if give_up:
             self.give_up(stamp)
-        goal, mode = self.goal(float(stamp), pose_now, target, reroute=reroute)
+        goal, mode = self.goal(float(stamp), pose_now, target)
         self.mode = mode
         if mode in ("target", "memory"):
             return np.zeros(2, np.float32), 0.0

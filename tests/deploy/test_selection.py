@@ -578,9 +578,5 @@ def test_row_labels_name_the_runner_options():
     assert runner_label(options) == label[:-1] + ", progress 0.5 m in 2 s within 1.5 m)"
     options["monitor"].update(progress_m=0.3, progress_near=2.0)
     assert runner_label(options) == label[:-1] + ", progress 0.3 m in 2 s within 2 m)"
-    options["monitor"].update(search_progress_s=10.0)
-    assert runner_label(options).endswith(", search progress in 10 s)")
-    options["monitor"].update(search_reroute=True)
-    assert runner_label(options).endswith(", search progress in 10 s, rerouted)")
     selection_only = {"candidates": 8, "memory_s": 6.0, "memory_hold_m": 0.5, "memory_clear_m": 0.15}
     assert runner_label(selection_only) == " + selection (K=8, memory 6 s, hold 0.5 m, view-cleared 0.15 m)"

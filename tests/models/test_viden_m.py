@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 import torch
@@ -207,23 +205,3 @@ def test_a_search_point_the_robot_makes_no_progress_toward_is_given_up(normalize
         assert gave_up == [False] * 11 + [True] * 4
     else:
         assert not any(gave_up)
-
-
-@pytest.mark.parametrize("reroute", [False, True])
-def test_after_a_give_up_a_rerouted_search_point_lies_along_the_most_open_bearing(normalizer, reroute):
-    """A robot standing still gives up the point 6 m ahead after 1 s and turns to face +y while it looks around
-    (4 s). Nothing lies within 2 m (the depth is 5 m away), so every bearing is as open as any: rerouted, the next
-    point is the one given up, 6 m along the old heading (to the right now); else 6 m ahead of the new heading."""
-    monitor = MonitorParams(enabled=True, search_progress_s=1.0, search_reroute=reroute)
-    settings = RunnerSettings(context=CONTEXT, image_size=SIZE, camera=Intrinsics.zed_mini(*SIZE), memory_inputs=SPEC,
-                              timeout_ms=1e9, monitor=monitor)  # fmt: skip
-    runner = PolicyRunner.from_policy(_policy(normalizer).eval(), settings, warmup=False)
-    seen: list[dict] = []
-    plan = runner.backend.plan
-    runner.backend.plan = lambda inputs: (seen.append(inputs), plan(inputs))[1]
-    depth = np.full(SIZE, 5.0, np.float32)
-    for i in range(56):  # given up at 1.1 s, looks round until 5.1 s, then searches again
-        yaw = min(max(i - 20, 0) * 0.1, math.pi / 2)  # turns from 2 s on, 0.1 rad a frame
-        runner.step(depth, 0.1 * i, target=None, odom=np.array([0.0, 0.0, yaw]))
-    assert not seen[50]["search"].any() and seen[55]["search"].any()
-    np.testing.assert_allclose(seen[55]["search"][0], [0.0, -6.0] if reroute else [6.0, 0.0], atol=1e-5)

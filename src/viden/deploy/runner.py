@@ -253,25 +253,19 @@ class PolicyRunner:
         spec, out, s = self.settings.memory_inputs, {}, self.settings
         if spec is None:
             return out
-        points = None  # this frame's scan points (body frame), then with the remembered ones where kept
-        if not dry and (self.obstacles is not None or s.monitor.search_reroute):
-            pts = depth_scan(metres, s.camera, s.camera_height, s.camera_pitch, spec.min_height, spec.max_height)
-            points = pts.astype(np.float32)
         if self.obstacles is not None:
             if dry:
                 out["scan_raster"] = np.zeros((1, 1, *spec.grid.shape), np.float32)
             else:
-                points = self.obstacles.add(stamp, points, odom)
-                out["scan_raster"] = spec.grid.raster(points)[None, None]
+                pts = depth_scan(metres, s.camera, s.camera_height, s.camera_pitch, spec.min_height, spec.max_height)
+                kept = self.obstacles.add(stamp, pts.astype(np.float32), odom)
+                out["scan_raster"] = spec.grid.raster(kept)[None, None]
         if self.search is not None:
             gave_up = not dry and self._no_search_progress(stamp, odom)
             if gave_up:
                 log.debug("runner: no progress toward the search point in %g s: given up", s.monitor.search_progress_s)
-            reroute = (lambda old: self._reroute(points, old)) if s.monitor.search_reroute else None
             point, flag = (
-                (np.zeros(2, np.float32), 0.0)
-                if dry
-                else self.search.update(stamp, odom, target, forgot, gave_up, reroute)
+                (np.zeros(2, np.float32), 0.0) if dry else self.search.update(stamp, odom, target, forgot, gave_up)
             )
             out["search"], out["search_valid"] = point[None], np.array([flag], np.float32)
         return out
@@ -614,15 +608,6 @@ class PolicyRunner:
             self._search_progress, on, stamp, odom, m.progress_m, m.search_progress_s
         )
         return stalled
-
-    def _reroute(self, points: np.ndarray, old: np.ndarray) -> np.ndarray:
-        """The (2,) body-frame search point set after a give-up (``settings.monitor.search_reroute``): the search
-        distance along the most open bearing of ``points`` (the remembered scan points; the current frame's
-        without an obstacle raster), ties going to the given-up point ``old``'s bearing."""
-        s, spec = self.settings, self.settings.memory_inputs
-        bearing, free = open_bearing(points, s.radius + s.selection.margin, old, s.monitor.escape_reach)
-        log.debug("runner: next search point along %+.0f deg (%.1f m open)", math.degrees(bearing), free)
-        return spec.search_distance * np.array([math.cos(bearing), math.sin(bearing)])
 
 
 def _stalled(since, on: bool, stamp: float, odom, metres: float, seconds: float) -> tuple:

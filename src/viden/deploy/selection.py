@@ -180,10 +180,6 @@ class MonitorParams:
             searches, the robot must get ``progress_m`` metres from where it stood within this many seconds, or
             the point is given up (``viden.scanmemory.SearchState.give_up``: look around, then a new point ahead;
             0: no check, the operator's rule keeps a point until it is reached).
-        search_reroute: after such a give-up and its look around, set the next search point along the most open
-            bearing of the remembered scan points (:func:`open_bearing`, with ``escape_reach``; among equally open
-            bearings the one nearest the given-up point's) instead of straight ahead; the first search point,
-            and one set on reaching a point, stay straight ahead (the operator's rule).
     """
 
     enabled: bool = False
@@ -197,7 +193,6 @@ class MonitorParams:
     progress_m: float = 0.5
     progress_near: float = 1.5
     search_progress_s: float = 0.0
-    search_reroute: bool = False
 
     def __post_init__(self):
         for name in ("stop", "slowdown"):
@@ -216,7 +211,6 @@ class MonitorParams:
                 "progress_m": math.isfinite(self.progress_m) and self.progress_m > 0,
                 "progress_near": math.isfinite(self.progress_near) and self.progress_near > 0,
                 "search_progress_s": math.isfinite(self.search_progress_s) and self.search_progress_s >= 0,
-                "search_reroute": isinstance(self.search_reroute, bool),
             },
             self,
         )

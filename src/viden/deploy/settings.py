@@ -329,8 +329,7 @@ def runner_label(options: dict[str, Any]) -> str:
             m, near = (float(monitor.get(k, getattr(MonitorParams, k))) for k in ("progress_m", "progress_near"))
             extras.append(f"progress {m:g} m in {progress:g} s within {near:g} m")
         searching = float(monitor.get("search_progress_s", 0) or 0)
-        rerouted = searching and monitor.get("search_reroute", False)
-        extras += [f"search progress in {searching:g} s" + (", rerouted" if rerouted else "")] if searching else []
+        extras += [f"search progress in {searching:g} s"] if searching else []
         parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
     elif kept and k > 1:
         parts[-1] = parts[-1][:-1] + f", {', '.join(kept)})"
