@@ -79,6 +79,7 @@ nav:
           - findings/passage-demos.md
           - findings/student-driven-demos.md
           - findings/indoor-operator.md
+          - findings/viden-m-training-seed.md
       - Evaluation:
           - findings/held-noise.md
           - findings/reference-rows.md
