@@ -111,6 +111,38 @@ def test_offline_ablations_score_the_same_windows(run_ckpt, tmp_path, helpers):
         _eval(helpers, tmp_path / "bad", f"checkpoint={run_ckpt}", "suite=offline", "offline.ablations=[depth]")
 
 
+def test_a_viden_m_offline_scores_its_windows_in_search_without_each_memory_input(run_ckpt, tmp_path, helpers):
+    from dataclasses import asdict
+
+    import torch
+
+    from viden.evaluation.policies import checkpoint_config
+    from viden.models.io import load_policy, save_policy
+    from viden.models.viden import ViDEN, VidenConfig
+    from viden.scanmemory import MemorySpec, RasterGrid
+
+    paper, _ = load_policy(run_ckpt)
+    spec = MemorySpec(memory_s=2.0, grid=RasterGrid(ahead=4.0, behind=2.0, side=3.0, cell=0.25))
+    torch.manual_seed(0)
+    fields = {**asdict(paper.config), "memory_inputs": spec, "raster_channels": (8, 8, 16, 16)}
+    policy = ViDEN(VidenConfig(**fields), paper.normalizer).eval()
+    model_cfg = checkpoint_config(run_ckpt)["model_cfg"]
+    model_cfg = {**model_cfg, "config": {**model_cfg["config"], **asdict(policy.config)}}
+    ckpt = save_policy(tmp_path / "m" / "last.ckpt", policy, model_cfg, checkpoint_config(run_ckpt)["config"])
+    demos = checkpoint_config(run_ckpt)["config"]["data"]["path"]  # all 4 demos: the last one searches throughout
+    results, out = _eval(helpers, tmp_path, f"checkpoint={ckpt}", "suite=offline", "offline.max_windows=64",
+                         f"offline.path={demos}", "offline.ablations=[search_hidden,raster_cleared]")  # fmt: skip
+    m = next(iter(results["models"].values()))["offline"]
+    assert m["searching"] > 0 and m["ablations"]["search_hidden"]["searching"] == m["searching"]
+    assert m["ablations"]["search_hidden"]["ade_searching"] != m["ade_searching"]  # the search token counts
+    assert m["ablations"]["raster_cleared"]["ade"] != m["ade"]
+    text = (out / "results.md").read_text()
+    assert "The windows in search" in text and f"| {m['searching']} | {m['ade_searching']:.3f} |" in text
+    # the paper's inputs have no search state to take away: refused before scoring
+    with pytest.raises(ValueError, match=r"offline\.ablations: \['search_hidden'\] take away ViDEN-M memory inputs"):
+        _eval(helpers, tmp_path / "bad", f"checkpoint={run_ckpt}", "suite=offline", "offline.ablations=[search_hidden]")
+
+
 def test_generalization_rows_are_keyed_by_minutes(tiny_ckpt, scene_folder, tmp_path, helpers):
     results, out = _eval(helpers, tmp_path, f"checkpoints=[{tiny_ckpt},{tiny_ckpt}]", "minutes=[0,10]", "suite=scenes",
                          f"suite.path={scene_folder}", "runs=1", "gifs=0", "max_scenes=1")  # fmt: skip

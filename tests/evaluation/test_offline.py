@@ -113,6 +113,61 @@ def test_ablations_take_away_exactly_one_input_and_leave_the_batch_alone():
     assert ablate(obs, None) == obs
     with pytest.raises(ValueError, match="unknown ablation 'depth'"):
         ablate(obs, "depth")
+    # ViDEN-M's two memory inputs, each taken away alone
+    memory = {keys.SCAN_RASTER: torch.ones(b, 1, 4, 3), keys.SEARCH: torch.full((b, 2), 5.0),
+              keys.SEARCH_VALID: torch.ones(b)}  # fmt: skip
+    with_memory = {**obs, **memory}
+    cleared, hidden = ablate(with_memory, "raster_cleared"), ablate(with_memory, "search_hidden")
+    assert (cleared[keys.SCAN_RASTER] == 0).all() and (hidden[keys.SEARCH_VALID] == 0).all()
+    assert {k for k in with_memory if not torch.equal(cleared[k], with_memory[k])} == {keys.SCAN_RASTER}
+    assert {k for k in with_memory if not torch.equal(hidden[k], with_memory[k])} == {keys.SEARCH, keys.SEARCH_VALID}
+    assert (with_memory[keys.SCAN_RASTER] == 1).all()
+    with pytest.raises(ValueError, match=r"'search_hidden' takes away \['search', 'search_valid'\].*ViDEN-M"):
+        ablate(obs, "search_hidden")  # the paper's inputs have no search state to hide
+
+
+class Recorder(StandStill):
+    """StandStill with ViDEN-M's memory inputs in its config: records the observations it is given."""
+
+    def __init__(self, spec):
+        super().__init__()
+        self.config.memory_inputs, self.seen = spec, []
+
+    def predict(self, obs, num_steps=None, noise=None):
+        self.seen.append(obs)
+        return super().predict(obs, num_steps, noise)
+
+
+def test_a_viden_m_is_scored_with_the_memory_inputs_of_its_training_windows(tiny_demo_file):
+    from viden.data.dataset import WindowDataset
+    from viden.data.windows import WindowConfig
+    from viden.scanmemory import MemorySpec, RasterGrid
+
+    spec = MemorySpec(memory_s=2.0, grid=RasterGrid(ahead=4.0, behind=2.0, side=3.0, cell=0.25))
+    policy = Recorder(spec)
+    m = offline_metrics(policy, {}, [tiny_demo_file], None, steps=8, max_windows=None, batch_size=16)
+    ds = WindowDataset([tiny_demo_file], window=WindowConfig(context=2, horizon=32, min_future=8),
+                       image_size=(32, 32), deterministic=True, memory=spec)  # fmt: skip
+    assert m["windows"] == len(ds)
+    seen = {k: torch.cat([o[k] for o in policy.seen]) for k in keys.MEMORY_KEYS}
+    for i in (0, len(ds) // 2, len(ds) - 1):  # the raster and the search state of the training window, exactly
+        sample = ds[i]
+        for k in keys.MEMORY_KEYS:
+            assert torch.equal(seen[k][i], sample[k]), (i, k)
+    assert seen[keys.SCAN_RASTER].sum() > 0  # the demos walk towards walls: points are remembered
+    # windows in search and their ADE: standing still, a window's ADE is its label's mean distance
+    searching = seen[keys.SEARCH_VALID] > 0.5
+    assert m["searching"] == int(searching.sum()) > 0
+    labels = torch.stack([ds[i][keys.WAYPOINTS][:8, :2] for i in range(len(ds))])
+    masks = torch.stack([ds[i][keys.WAYPOINTS_MASK][:8] for i in range(len(ds))])
+    ade = (labels.norm(dim=-1) * masks).sum(-1) / masks.sum(-1)
+    assert m["ade_searching"] == pytest.approx(float(ade[searching].mean()), abs=1e-5)
+    assert m["ade"] == pytest.approx(float(ade.mean()), abs=1e-5)
+    hidden = offline_metrics(Recorder(spec), {}, [tiny_demo_file], None, steps=8, max_windows=None,
+                             ablation="search_hidden")  # fmt: skip
+    assert hidden["searching"] == m["searching"]  # the windows in search are the real inputs' windows
+    # the paper's inputs: no memory keys, no search scores
+    assert "searching" not in offline_metrics(StandStill(), {}, [tiny_demo_file], None, steps=8)
 
 
 def test_a_straight_label_leaves_no_room_for_the_mirror(tiny_demo_file):

@@ -11,9 +11,14 @@ scale. Over the valid (unpadded) label steps of the first ``steps`` steps:
 Demos without targets (real imports without detections) still give these: the policy then runs with
 the target unseen and the goal masked, as it would on the robot.
 
+A ViDEN-M (a policy whose config has ``memory_inputs``) gets the windows' obstacle raster and search state,
+computed from the demos' depth and odometry as its training windows compute them; the scores then also give the
+ADE over the windows in search (``ade_searching``, ``searching`` of them: the person neither seen nor remembered).
+
 Input ablations (``ablation=``, :data:`ABLATIONS`) score the same windows with one part of the observation
 taken away, which shows what a policy relies on: a policy whose ADE does not change when its depth is
-swapped for another window's, or mirrored, does not read the depth.
+swapped for another window's, or mirrored, does not read the depth; a ViDEN-M whose ADE in search does not change
+without its search point does not read that.
 
 How far mirroring the depth *can* move the ADE depends on the labels: a window that goes straight has the same
 label mirrored. The real-input run also scores its own plans mirrored left-right (``ade_plan_mirrored``): what
@@ -83,8 +88,10 @@ def held_out_demos(config: dict, path: str | Path | None = None) -> tuple[list[P
     return files, val
 
 
-ABLATIONS = ("depth_swapped", "depth_mirrored", "goal_masked", "no_targets")
+ABLATIONS = ("depth_swapped", "depth_mirrored", "goal_masked", "no_targets", "raster_cleared", "search_hidden")
 """Input ablations of :func:`ablate`."""
+MEMORY_ABLATIONS = {"raster_cleared": (keys.SCAN_RASTER,), "search_hidden": (keys.SEARCH, keys.SEARCH_VALID)}
+"""The ablations of ViDEN-M's memory inputs, and the inputs each needs."""
 
 
 def ablate(obs: dict[str, torch.Tensor], name: str | None) -> dict[str, torch.Tensor]:
@@ -96,10 +103,23 @@ def ablate(obs: dict[str, torch.Tensor], name: str | None) -> dict[str, torch.Te
             ``depth_swapped``: every window gets the context and memory depth of the window half a batch away;
             ``depth_mirrored``: depth images flipped left-right (targets and goal unchanged);
             ``goal_masked``: the goal hidden;
-            ``no_targets``: no per-frame detections and no memory.
+            ``no_targets``: no per-frame detections and no memory;
+            ``raster_cleared``: ViDEN-M's obstacle raster empty (nothing remembered round the robot);
+            ``search_hidden``: ViDEN-M's search state hidden (no search point), as a robot that has the person in
+            view or remembered gets it.
+
+    Raises:
+        ValueError: an unknown name, or a memory ablation of observations without that input (a policy with the
+            paper's inputs).
     """
     if name is None:
         return dict(obs)
+    missing = [k for k in MEMORY_ABLATIONS.get(name, ()) if k not in obs]
+    if missing:
+        raise ValueError(
+            f"offline: ablation {name!r} takes away {missing}, which these observations do not hold: it needs a "
+            "ViDEN-M (a policy with memory_inputs)"
+        )
     out = dict(obs)
     if name == "depth_swapped":
         shift = max(1, obs[keys.DEPTH].shape[0] // 2)
@@ -113,6 +133,9 @@ def ablate(obs: dict[str, torch.Tensor], name: str | None) -> dict[str, torch.Te
         out[keys.GOAL] = torch.zeros_like(obs[keys.GOAL])
     elif name == "no_targets":
         for k in (keys.TARGET, keys.TARGET_SEEN, keys.MEMORY_VALID, keys.MEMORY_TARGET):
+            out[k] = torch.zeros_like(obs[k])
+    elif name in MEMORY_ABLATIONS:
+        for k in MEMORY_ABLATIONS[name]:
             out[k] = torch.zeros_like(obs[k])
     else:
         raise ValueError(f"offline: unknown ablation {name!r}; expected one of {list(ABLATIONS)}")
@@ -169,7 +192,9 @@ def offline_metrics(
 
     Returns:
         ``{"windows", "demos", "ade", "fde", "heading_deg", "steps"}`` (means over windows), and with the real
-        inputs ``ade_plan_mirrored``: the ADE of the same plans mirrored left-right (see the module's docstring).
+        inputs ``ade_plan_mirrored``: the ADE of the same plans mirrored left-right (see the module's docstring);
+        for a ViDEN-M with a search state ``searching`` (windows in search) and ``ade_searching`` (their mean ADE,
+        NaN without one).
     """
     if ablation is not None and ablation not in ABLATIONS:
         raise ValueError(f"offline: unknown ablation {ablation!r}; expected one of {list(ABLATIONS)}")
@@ -191,6 +216,8 @@ def offline_metrics(
         augment=None,
         deterministic=True,
         seed=seed,
+        memory=getattr(pc, "memory_inputs", None),
+        camera_height=float(_get(config, "data.near_camera_height", 0.4)),
     )
     if len(ds) == 0:
         raise ValueError(f"offline: no windows in {[str(f) for f in files]} (demos too short for the horizon?)")
@@ -200,11 +227,14 @@ def offline_metrics(
     steps = int(pc.horizon) if steps is None else min(int(steps), int(pc.horizon))
     gen = torch.Generator().manual_seed(seed)
     errs: dict[str, list[torch.Tensor]] = {"ade": [], "fde": [], "heading": [], "ade_plan_mirrored": []}
+    searching: list[torch.Tensor] = []  # (B,) bool per batch: the window is in search (ViDEN-M's search state)
     mirror = torch.tensor([1.0, -1.0, -1.0])  # (x, y, yaw) -> (x, -y, -yaw)
     for start in range(0, len(idx), batch_size):
         items = [ds[int(i)] for i in idx[start : start + batch_size]]
         batch = {k: torch.stack([it[k] for it in items]) for k in items[0]}
-        obs = ablate({k: batch[k] for k in keys.OBSERVATION_KEYS}, ablation)
+        obs = ablate({k: batch[k] for k in (*keys.OBSERVATION_KEYS, *keys.MEMORY_KEYS) if k in batch}, ablation)
+        if keys.SEARCH_VALID in batch:
+            searching.append(batch[keys.SEARCH_VALID] > 0.5)
         noise = torch.randn(len(items), int(pc.horizon), 4, generator=gen)
         pred = policy.normalizer.unnormalize(policy.predict(obs, num_steps=num_steps, noise=noise))
         true, mask = batch[keys.WAYPOINTS][:, :steps], batch[keys.WAYPOINTS_MASK][:, :steps]
@@ -226,4 +256,8 @@ def offline_metrics(
     }
     if ablation is None:
         out["ade_plan_mirrored"] = mean["ade_plan_mirrored"]
+    if searching:
+        mask = torch.cat(searching)
+        out["searching"] = int(mask.sum())
+        out["ade_searching"] = float(torch.nanmean(cat["ade"][mask])) if mask.any() else float("nan")
     return out

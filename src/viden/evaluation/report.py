@@ -180,6 +180,19 @@ def markdown(results: dict[str, Any]) -> str:
                 ]
                 lines += ["", "Mirrored depth against its ceiling: the real plans mirrored (ADE in m):", ""]
                 lines += _table(["Model", "depth_mirrored", "plans mirrored"], rows)
+            searched = [(lab, o) for lab, o in ablated if o.get("searching")]
+            if searched:  # ViDEN-M: the windows in search alone, where its search state counts
+                rows = [
+                    [
+                        lab,
+                        o["searching"],
+                        f"{o['ade_searching']:.3f}",
+                        *(f"{o['ablations'][a]['ade_searching']:.3f}" for a in names),
+                    ]
+                    for lab, o in searched
+                ]
+                lines += ["", "The windows in search (the person neither seen nor remembered; ADE in m):", ""]
+                lines += _table(["Model", "windows", "real inputs", *names], rows)
         return "\n".join(lines) + "\n"
     curve = any(m.get("minutes") is not None for m in models.values())
     head = ["Model", *(["fine-tuning (min)"] if curve else []), *levels]

@@ -482,7 +482,8 @@ def _figures(results: dict[str, Any], folder: Path) -> None:
 
 
 def _offline(cfg: DictConfig, checkpoints: list[str], names: list[str], labels: list[str]) -> dict:
-    from viden.evaluation.offline import ABLATIONS, held_out_demos, offline_metrics
+    from viden.deploy.backends import memory_input_names
+    from viden.evaluation.offline import ABLATIONS, MEMORY_ABLATIONS, held_out_demos, offline_metrics
     from viden.models.io import load_policy
 
     o = cfg.offline
@@ -495,6 +496,13 @@ def _offline(cfg: DictConfig, checkpoints: list[str], names: list[str], labels: 
         if is_reference(ckpt):
             raise ConfigError(f"offline: the reference policy {ckpt!r} has no trajectory predictions to score")
         policy, config = load_policy(ckpt)
+        held = memory_input_names(getattr(policy.config, "memory_inputs", None))
+        lacking = [a for a in ablations if any(k not in held for k in MEMORY_ABLATIONS.get(a, ()))]
+        if lacking:  # before any scoring of this checkpoint
+            raise ConfigError(
+                f"offline.ablations: {lacking} take away ViDEN-M memory inputs that {ckpt} does not have (its "
+                f"memory inputs: {list(held) or 'none, the paper inputs'})"
+            )
         files, demos = held_out_demos(config, o.path)
         args = (policy, config, files, demos, o.steps, o.max_windows, int(o.batch_size), int(cfg.seed))
         metrics = offline_metrics(*args)
