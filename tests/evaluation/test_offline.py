@@ -55,6 +55,7 @@ def test_standing_still_on_a_straight_demo(tiny_demo_file):
     assert m["ade"] == pytest.approx(0.08 * 4.5, abs=1e-5)
     assert m["fde"] == pytest.approx(0.64, abs=1e-5)
     assert m["heading_deg"] == pytest.approx(0.0, abs=1e-4)
+    assert m["path_m"] == 0.0 and m["label_path_m"] == pytest.approx(0.64, abs=1e-5)  # 8 steps of 0.08 m
 
 
 def test_held_out_demos_follow_the_training_split(tiny_demo_file):
@@ -101,13 +102,22 @@ def test_ablations_take_away_exactly_one_input_and_leave_the_batch_alone():
     assert (masked[keys.GOAL_MASK] == 1).all() and (masked[keys.GOAL] == 0).all()
     blind = ablate(obs, "no_targets")
     assert all((blind[k] == 0).all() for k in (keys.TARGET, keys.TARGET_SEEN, keys.MEMORY_VALID, keys.MEMORY_TARGET))
+    obs[keys.TARGET] = torch.arange(b * 3 * 2, dtype=torch.float32).reshape(b, 3, 2)
+    obs[keys.TARGET_SEEN] = torch.tensor([[0.0, 1, 1], [1, 0, 1], [1, 1, 0], [0, 0, 0]])
+    before = {k: v.clone() for k, v in obs.items()}
+    frozen = ablate(obs, "context_frozen")  # every frame is the current one, as for a robot standing still
+    for k in (keys.DEPTH, keys.TARGET, keys.TARGET_SEEN):
+        for i in range(3):
+            assert torch.equal(frozen[k][:, i], obs[k][:, -1]), (k, i)
     expected = {
         "depth_swapped": {keys.DEPTH, keys.MEMORY_DEPTH},
         "depth_mirrored": {keys.DEPTH, keys.MEMORY_DEPTH},
         "goal_masked": {keys.GOAL, keys.GOAL_MASK},
         "no_targets": {keys.TARGET, keys.TARGET_SEEN, keys.MEMORY_VALID, keys.MEMORY_TARGET},
+        "context_frozen": {keys.DEPTH, keys.TARGET, keys.TARGET_SEEN},
     }
-    for name, out in zip(ABLATIONS, (swapped, mirrored, masked, blind)):  # nothing else changes
+    swapped, mirrored, masked, blind = (ablate(obs, n) for n in ABLATIONS[:4])
+    for name, out in zip(ABLATIONS, (swapped, mirrored, masked, blind, frozen)):  # nothing else changes
         assert {k for k in obs if not torch.equal(out[k], obs[k])} == expected[name], name
     assert all(torch.equal(obs[k], before[k]) for k in obs)
     assert ablate(obs, None) == obs

@@ -88,7 +88,15 @@ def held_out_demos(config: dict, path: str | Path | None = None) -> tuple[list[P
     return files, val
 
 
-ABLATIONS = ("depth_swapped", "depth_mirrored", "goal_masked", "no_targets", "raster_cleared", "search_hidden")
+ABLATIONS = (
+    "depth_swapped",
+    "depth_mirrored",
+    "goal_masked",
+    "no_targets",
+    "context_frozen",
+    "raster_cleared",
+    "search_hidden",
+)
 """Input ablations of :func:`ablate`."""
 MEMORY_ABLATIONS = {"raster_cleared": (keys.SCAN_RASTER,), "search_hidden": (keys.SEARCH, keys.SEARCH_VALID)}
 """The ablations of ViDEN-M's memory inputs, and the inputs each needs."""
@@ -104,6 +112,8 @@ def ablate(obs: dict[str, torch.Tensor], name: str | None) -> dict[str, torch.Te
             ``depth_mirrored``: depth images flipped left-right (targets and goal unchanged);
             ``goal_masked``: the goal hidden;
             ``no_targets``: no per-frame detections and no memory;
+            ``context_frozen``: every context frame (depth, target, seen) replaced by the current one, what a robot
+            that has stood still sees: a policy that reads its own motion from the context slows down;
             ``raster_cleared``: ViDEN-M's obstacle raster empty (nothing remembered round the robot);
             ``search_hidden``: ViDEN-M's search state hidden (no search point), as a robot that has the person in
             view or remembered gets it.
@@ -134,12 +144,21 @@ def ablate(obs: dict[str, torch.Tensor], name: str | None) -> dict[str, torch.Te
     elif name == "no_targets":
         for k in (keys.TARGET, keys.TARGET_SEEN, keys.MEMORY_VALID, keys.MEMORY_TARGET):
             out[k] = torch.zeros_like(obs[k])
+    elif name == "context_frozen":
+        for k in (keys.DEPTH, keys.TARGET, keys.TARGET_SEEN):
+            out[k] = obs[k][:, -1:].expand_as(obs[k]).clone()
     elif name in MEMORY_ABLATIONS:
         for k in MEMORY_ABLATIONS[name]:
             out[k] = torch.zeros_like(obs[k])
     else:
         raise ValueError(f"offline: unknown ablation {name!r}; expected one of {list(ABLATIONS)}")
     return out
+
+
+def path_length(points: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+    """(B,) metres along each (B, h, 2+) path from the robot (the origin) through its valid steps (``mask`` (B, h))."""
+    xy = torch.cat([torch.zeros_like(points[:, :1, :2]), points[..., :2]], dim=1)
+    return (torch.linalg.norm(xy[:, 1:] - xy[:, :-1], dim=-1) * mask).sum(-1)
 
 
 def trajectory_errors(pred: torch.Tensor, true: torch.Tensor, mask: torch.Tensor) -> dict[str, torch.Tensor]:
@@ -191,7 +210,8 @@ def offline_metrics(
         ablation: score with this part of the observation taken away (:func:`ablate`); None = the real inputs.
 
     Returns:
-        ``{"windows", "demos", "ade", "fde", "heading_deg", "steps"}`` (means over windows), and with the real
+        ``{"windows", "demos", "ade", "fde", "heading_deg", "steps", "path_m", "label_path_m"}`` (means over windows;
+        the last two the predicted and the demonstrated path lengths over the scored steps), and with the real
         inputs ``ade_plan_mirrored``: the ADE of the same plans mirrored left-right (see the module's docstring);
         for a ViDEN-M with a search state ``searching`` (windows in search) and ``ade_searching`` (their mean ADE,
         NaN without one).
@@ -226,7 +246,9 @@ def offline_metrics(
         idx = np.unique(np.linspace(0, len(ds) - 1, max_windows).round().astype(int))
     steps = int(pc.horizon) if steps is None else min(int(steps), int(pc.horizon))
     gen = torch.Generator().manual_seed(seed)
-    errs: dict[str, list[torch.Tensor]] = {"ade": [], "fde": [], "heading": [], "ade_plan_mirrored": []}
+    errs: dict[str, list[torch.Tensor]] = {
+        k: [] for k in ("ade", "fde", "heading", "ade_plan_mirrored", "path", "label_path")
+    }
     searching: list[torch.Tensor] = []  # (B,) bool per batch: the window is in search (ViDEN-M's search state)
     mirror = torch.tensor([1.0, -1.0, -1.0])  # (x, y, yaw) -> (x, -y, -yaw)
     for start in range(0, len(idx), batch_size):
@@ -240,6 +262,7 @@ def offline_metrics(
         true, mask = batch[keys.WAYPOINTS][:, :steps], batch[keys.WAYPOINTS_MASK][:, :steps]
         e = trajectory_errors(pred[:, :steps], true, mask)
         e["ade_plan_mirrored"] = trajectory_errors(pred[:, :steps] * mirror, true, mask)["ade"]
+        e["path"], e["label_path"] = path_length(pred[:, :steps], mask), path_length(true, mask)
         for k, v in e.items():
             errs[k].append(v)
     cat = {k: torch.cat(v) for k, v in errs.items()}
@@ -253,6 +276,8 @@ def offline_metrics(
         "ade": mean["ade"],
         "fde": mean["fde"],
         "heading_deg": math.degrees(mean["heading"]),
+        "path_m": mean["path"],
+        "label_path_m": mean["label_path"],
     }
     if ablation is None:
         out["ade_plan_mirrored"] = mean["ade_plan_mirrored"]

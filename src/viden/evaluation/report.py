@@ -180,6 +180,19 @@ def markdown(results: dict[str, Any]) -> str:
                 ]
                 lines += ["", "Mirrored depth against its ceiling: the real plans mirrored (ADE in m):", ""]
                 lines += _table(["Model", "depth_mirrored", "plans mirrored"], rows)
+            walked = [(lab, o) for lab, o in ablated if "path_m" in o]
+            if walked:  # how far the plans go: a policy that reads its own motion from the context slows when frozen
+                rows = [
+                    [
+                        lab,
+                        f"{o['label_path_m']:.3f}",
+                        f"{o['path_m']:.3f}",
+                        *(f"{o['ablations'][a]['path_m']:.3f}" for a in names),
+                    ]
+                    for lab, o in walked
+                ]
+                lines += ["", "Path length of the plans over the scored steps (m):", ""]
+                lines += _table(["Model", "demonstrated", "real inputs", *names], rows)
             searched = [(lab, o) for lab, o in ablated if o.get("searching")]
             if searched:  # ViDEN-M: the windows in search alone, where its search state counts
                 rows = [
