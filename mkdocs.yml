@@ -91,6 +91,7 @@ nav:
           - findings/stress-suite.md
           - findings/hard-level.md
           - findings/cpu-viden-paper-hard.md
+          - findings/trial-noise.md
       - Deployment:
           - findings/safety-memory.md
           - findings/monitor-veto.md

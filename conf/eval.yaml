@@ -64,6 +64,6 @@ offline:
   max_windows: 512    # evenly spaced subsample of the windows
   batch_size: 32
   # Input ablations scored on the same windows (viden.evaluation.offline.ABLATIONS): what the policy relies on,
-  # e.g. offline.ablations=[depth_swapped,depth_mirrored,goal_masked,no_targets]; a ViDEN-M's memory inputs:
-  # raster_cleared, search_hidden
+  # e.g. offline.ablations=[depth_swapped,depth_mirrored,goal_masked,no_targets,context_frozen];
+  # a ViDEN-M's memory inputs: raster_cleared, search_hidden
   ablations: []
