@@ -205,3 +205,37 @@ def test_a_search_point_the_robot_makes_no_progress_toward_is_given_up(normalize
         assert gave_up == [False] * 11 + [True] * 4
     else:
         assert not any(gave_up)
+
+
+@pytest.mark.parametrize("hidden", [("scan_raster",), ("search",)])
+def test_a_hidden_memory_input_reaches_the_policy_hidden_and_is_still_kept(normalizer, hidden):
+    """``hide_inputs``: the closed-loop input ablation. The policy gets an empty raster or no search point, every
+    frame, while the runner keeps computing both (the same state as a runner that shows them)."""
+    from viden.deploy.settings import runner_label
+
+    kw = dict(context=CONTEXT, image_size=SIZE, camera=Intrinsics.zed_mini(*SIZE), memory_inputs=SPEC, timeout_ms=1e9)
+    shown, hiding = (PolicyRunner.from_policy(_policy(normalizer).eval(), RunnerSettings(**kw, hide_inputs=h),
+                                              warmup=False) for h in ((), hidden))  # fmt: skip
+    seen: dict[int, list[dict]] = {0: [], 1: []}
+    for i, runner in enumerate((shown, hiding)):
+        plan = runner.backend.plan
+        runner.backend.plan = lambda inputs, plan=plan, i=i: (seen[i].append(inputs), plan(inputs))[1]
+        _drive(runner)
+    assert any(x["scan_raster"].any() for x in seen[0]) and any(x["search_valid"][0] for x in seen[0])
+    for a, b in zip(seen[0], seen[1], strict=True):
+        if hidden == ("scan_raster",):
+            assert not b["scan_raster"].any() and np.array_equal(a["search"], b["search"])
+        else:
+            assert float(b["search_valid"][0]) == 0.0 and not b["search"].any()
+            assert np.array_equal(a["scan_raster"], b["scan_raster"])
+    kept = [sum(len(q) for _, _, q in r.obstacles._scans) for r in (shown, hiding)]
+    assert kept[0] == kept[1] > 0  # still kept: only the policy is blind
+    assert runner_label({"hide_inputs": list(hidden)}) == f" + {hidden[0]} hidden"
+    assert RunnerSettings.from_dict(hiding.settings.to_dict()).hide_inputs == hidden  # an artifact records it
+    with pytest.raises(ValueError, match=r"hide_inputs has \['goal'\]"):
+        RunnerSettings(**kw, hide_inputs=("goal",))
+    paper = dict(kw, memory_inputs=None)
+    with pytest.raises(ValueError, match=r"the policy has no \['search'\] input"):
+        PolicyRunner.from_policy(
+            _policy(normalizer, spec=None).eval(), RunnerSettings(**paper, hide_inputs=("search",))
+        )

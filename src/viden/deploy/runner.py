@@ -125,6 +125,14 @@ class PolicyRunner:
                     f"memory_inputs give {list(given)} ({settings.memory_inputs}): an artifact's runner.yaml must "
                     "record the memory_inputs its policy was trained with (export it again from its checkpoint)"
                 )
+        spec = settings.memory_inputs
+        held = {"scan_raster": spec is not None and spec.raster, "search": spec is not None and spec.search}
+        missing = [name for name in settings.hide_inputs if not held[name]]
+        if missing:
+            raise ValueError(
+                f"PolicyRunner: hide_inputs={list(settings.hide_inputs)}, but the policy has no {missing} input "
+                f"(its memory inputs: {list(memory_input_names(spec)) or 'none, the paper inputs'})"
+            )
         self.cache_features = cache_features and not self.observes
         self.seed, self.clock = seed, clock
         self.buffer = ContextBuffer(settings.context_offsets(), tolerance=0.5 * settings.frame_dt)
@@ -260,6 +268,8 @@ class PolicyRunner:
                 pts = depth_scan(metres, s.camera, s.camera_height, s.camera_pitch, spec.min_height, spec.max_height)
                 kept = self.obstacles.add(stamp, pts.astype(np.float32), odom)
                 out["scan_raster"] = spec.grid.raster(kept)[None, None]
+                if "scan_raster" in s.hide_inputs:  # the closed-loop ablation: kept, but not shown to the policy
+                    out["scan_raster"] = np.zeros_like(out["scan_raster"])
         if self.search is not None:
             gave_up = not dry and self._no_search_progress(stamp, odom)
             if gave_up:
@@ -267,6 +277,8 @@ class PolicyRunner:
             point, flag = (
                 (np.zeros(2, np.float32), 0.0) if dry else self.search.update(stamp, odom, target, forgot, gave_up)
             )
+            if "search" in s.hide_inputs:
+                point, flag = np.zeros(2, np.float32), 0.0
             out["search"], out["search_valid"] = point[None], np.array([flag], np.float32)
         return out
 

@@ -54,6 +54,10 @@ def check_stream_rate(rate_hz: float, stream_hz: float | None, where: str = "run
         )
 
 
+HIDEABLE_INPUTS = ("scan_raster", "search")
+"""``RunnerSettings.hide_inputs``: ViDEN-M's obstacle raster and its search state (point and flag)."""
+
+
 @dataclass(frozen=True)
 class RunnerSettings:
     """Deployment settings (seconds, metres).
@@ -93,6 +97,10 @@ class RunnerSettings:
             decides inside its view, the memory only outside it (0 = remembered points are kept regardless).
         memory_inputs: ViDEN-M's memory inputs (``viden.scanmemory.MemorySpec``: the obstacle raster's
             ``memory_s`` and grid, the search distance), the policy's own; None = the paper's inputs.
+        hide_inputs: a closed-loop input ablation (:data:`HIDEABLE_INPUTS`): ViDEN-M memory inputs the policy is given
+            hidden, as the offline ablations hide them (``scan_raster``: an empty raster, nothing remembered;
+            ``search``: no search point). The runner still keeps them (the safety layer and the progress checks
+            work as before). () = none, the deployed runner.
     """
 
     context: int = 4
@@ -124,6 +132,7 @@ class RunnerSettings:
     memory_hold_m: float = 0.0
     memory_clear_m: float = 0.0
     memory_inputs: MemorySpec | None = None
+    hide_inputs: tuple[str, ...] = ()
 
     def __post_init__(self):
         object.__setattr__(self, "image_size", tuple(int(v) for v in self.image_size))
@@ -134,6 +143,11 @@ class RunnerSettings:
         object.__setattr__(self, "monitor", params_from_dict(MonitorParams, self.monitor, "runner.monitor"))
         if isinstance(self.memory_inputs, Mapping):
             object.__setattr__(self, "memory_inputs", MemorySpec(**dict(self.memory_inputs)))
+        hidden = (self.hide_inputs,) if isinstance(self.hide_inputs, str) else self.hide_inputs
+        object.__setattr__(self, "hide_inputs", tuple(str(v) for v in hidden))
+        unknown = [v for v in self.hide_inputs if v not in HIDEABLE_INPUTS]
+        if unknown:
+            raise ConfigError(f"RunnerSettings: hide_inputs has {unknown}; expected some of {list(HIDEABLE_INPUTS)}")
         checks = {
             "context": self.context >= 0,
             "spacing": self.spacing >= 1,
@@ -195,6 +209,7 @@ class RunnerSettings:
         d["selection"], d["monitor"] = to_plain(self.selection), to_plain(self.monitor)
         d["memory_inputs"] = None if self.memory_inputs is None else self.memory_inputs.to_dict()
         d["image_size"] = list(self.image_size)
+        d["hide_inputs"] = list(self.hide_inputs)
         return d
 
     @classmethod
@@ -333,4 +348,7 @@ def runner_label(options: dict[str, Any]) -> str:
         parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
     elif kept and k > 1:
         parts[-1] = parts[-1][:-1] + f", {', '.join(kept)})"
+    hidden = options.get("hide_inputs") or ()
+    if hidden:
+        parts.append(f"{' and '.join([hidden] if isinstance(hidden, str) else hidden)} hidden")
     return "".join(f" + {p}" for p in parts)
