@@ -125,13 +125,12 @@ class PolicyRunner:
                     f"memory_inputs give {list(given)} ({settings.memory_inputs}): an artifact's runner.yaml must "
                     "record the memory_inputs its policy was trained with (export it again from its checkpoint)"
                 )
-        spec = settings.memory_inputs
-        held = {"scan_raster": spec is not None and spec.raster, "search": spec is not None and spec.search}
-        missing = [name for name in settings.hide_inputs if not held[name]]
+        held = memory_input_names(settings.memory_inputs)
+        missing = [name for name in settings.hide_inputs if name not in held]
         if missing:
             raise ValueError(
                 f"PolicyRunner: hide_inputs={list(settings.hide_inputs)}, but the policy has no {missing} input "
-                f"(its memory inputs: {list(memory_input_names(spec)) or 'none, the paper inputs'})"
+                f"(its memory inputs: {list(held) or 'none, the paper inputs'})"
             )
         self.cache_features = cache_features and not self.observes
         self.seed, self.clock = seed, clock
@@ -267,9 +266,10 @@ class PolicyRunner:
             else:
                 pts = depth_scan(metres, s.camera, s.camera_height, s.camera_pitch, spec.min_height, spec.max_height)
                 kept = self.obstacles.add(stamp, pts.astype(np.float32), odom)
-                out["scan_raster"] = spec.grid.raster(kept)[None, None]
                 if "scan_raster" in s.hide_inputs:  # the closed-loop ablation: kept, but not shown to the policy
-                    out["scan_raster"] = np.zeros_like(out["scan_raster"])
+                    out["scan_raster"] = np.zeros((1, 1, *spec.grid.shape), np.float32)
+                else:
+                    out["scan_raster"] = spec.grid.raster(kept)[None, None]
         if self.search is not None:
             gave_up = not dry and self._no_search_progress(stamp, odom)
             if gave_up:
