@@ -26,6 +26,8 @@ turn_threshold: 0.3
 near_weight: 0.0            # beyond the paper: windows whose label passes within near_clearance m of the depth's
 near_clearance: 1.0         #   obstacle points get this much more sampling weight (NavDP's proximity; 0 = off)
 near_camera_height: 0.4     # m above the floor, for demos without a camera_height attribute (imported recordings)
+still_weight: 1.0           # beyond the paper: sampling weight of windows whose label stands still on the way
+                            #   (the operator stuck in a pocket till its goal changes; 0 = never drawn, 1 = as all)
 memory: null                # ViDEN-M's inputs (model=viden_m sets it to the model's memory_inputs; null = the paper's)
 replay: []                  # demo files replayed beside data.path's (experiment=finetune sets them: finetune.replay)
 replay_share: 0.0           # share of the training windows drawn from data.replay (0 = none)

@@ -278,6 +278,38 @@ def test_windows_passing_near_an_obstacle_are_drawn_more_often(tmp_path):
         module(path, near_clearance=-0.1)
 
 
+def test_windows_that_stand_still_on_the_way_can_be_left_out(tmp_path):
+    """A walk at 0.2 m per frame that stands on frames 10-19, walks on over frames 20-29 and stands at its end
+    (30-35), and a walk that turns on the spot (0.1 rad per frame) over the same frames. Horizon 8: the label of
+    the window at t is frames t+1 .. t+8, so the first walk's windows at t = 10 and 11 stand still on the way; its
+    final stand never moves on and the turn on the spot turns 0.8 rad, so neither counts."""
+    T = 36
+    hold = np.r_[np.arange(10) * 0.2, np.full(10, 2.0), 2.0 + np.arange(1, 11) * 0.2, np.full(6, 4.0)]
+    walk = demo(0, "target", T)
+    stuck = Demo("stuck", walk.depth, np.stack([hold, np.zeros(T), np.zeros(T)], -1), walk.target,
+                 walk.target_visible, walk.stamp)  # fmt: skip
+    yaw = np.where((np.arange(T) >= 10) & (np.arange(T) < 20), np.arange(T) - 9, 0) * 0.1
+    yaw = np.where(np.arange(T) >= 20, 1.0, yaw)
+    turns = Demo("turns", walk.depth, np.stack([hold, np.zeros(T), yaw], -1), walk.target, walk.target_visible,
+                 walk.stamp)  # fmt: skip
+    path = tmp_path / "stands.h5"
+    write_demos(path, [stuck, turns], CAMERA, 10.0, "test")
+    dm = module(path, val_fraction=0.0, explore_fraction=None, still_weight=0.0)
+    dm.setup("fit")
+    refs = [dm.train_set.sample_ref(i) for i in range(len(dm.train_set))]
+    expected = np.array([r[0][1] == "stuck" and r[1] in (10, 11) for r in refs])
+    np.testing.assert_array_equal(dm.train_set.standing(), expected)
+    weights = dm.sample_weights().numpy()
+    np.testing.assert_array_equal(weights, np.where(expected, 0.0, 1.0))
+    drawn = list(iter(dm.train_dataloader().sampler))
+    assert len(drawn) == len(weights) and not expected[drawn].any()  # an epoch as long, none of them drawn
+    plain = module(path, val_fraction=0.0, explore_fraction=None)  # still_weight 1: plain shuffling, no weights
+    plain.setup("fit")
+    assert not isinstance(plain.train_dataloader().sampler, torch.utils.data.WeightedRandomSampler)
+    with pytest.raises(ValueError, match="still_weight"):
+        module(path, still_weight=-1.0)
+
+
 def test_the_persons_own_body_is_not_an_obstacle_of_the_clearance(tmp_path):
     """The same 1 m wall, now with the person detected on it at (1, 0): the scan points within 0.6 m of the person
     (the four middle columns, |y| = 0.125 and 0.375) are its body, and the nearest obstacle left is at |y| = 0.625."""

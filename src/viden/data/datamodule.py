@@ -133,6 +133,11 @@ class DemoDataModule(L.LightningDataModule):
             11-13 % of the training windows of the default 300 synthesized demos pass within 1 m.
         near_clearance: metres.
         near_camera_height: metres above the floor of demos without a ``camera_height`` attribute.
+        still_weight: beyond the paper: the sampling weight of training windows whose label stands still on the
+            way (:meth:`WindowDataset.standing`: under 0.1 m and 0.3 rad over 16 steps, the walk moving on later);
+            1 = as every other window, 0 = never drawn. The reactive operator stands where the reachable place
+            nearest its goal is under its feet (a search point across a fence, a sighting behind a wing) until
+            its goal changes; a policy that imitates the stand has no clock that changes its goal.
         synthesize: ``path`` is the synthesizer's cache (``data=sim``): make it with ``synth`` when missing or
             written by another synthesizer version. False (``data=h5``): the file is the user's, never written.
         memory: ViDEN-M's inputs (``viden.scanmemory.MemorySpec`` or its fields; None = the paper's inputs).
@@ -169,6 +174,7 @@ class DemoDataModule(L.LightningDataModule):
         near_weight: float = 0.0,
         near_clearance: float = 1.0,
         near_camera_height: float = 0.4,
+        still_weight: float = 1.0,
         memory: Mapping | MemorySpec | None = None,
         replay: Sequence[str | Path] = (),
         replay_share: float = 0.0,
@@ -203,6 +209,9 @@ class DemoDataModule(L.LightningDataModule):
             raise ValueError(f"data.near_camera_height must be > 0 (metres), got {near_camera_height}")
         self.near_weight, self.near_clearance = float(near_weight), float(near_clearance)
         self.near_camera_height = float(near_camera_height)
+        if not still_weight >= 0:
+            raise ValueError(f"data.still_weight must be >= 0, got {still_weight}")
+        self.still_weight = float(still_weight)
         if synthesize and self.synth is None:
             raise ValueError("data.synthesize is true but data.synth is null: expected the synthesizer's arguments")
         self.synthesize = bool(synthesize)
@@ -402,6 +411,13 @@ class DemoDataModule(L.LightningDataModule):
                 self.near_clearance, 100 * float(near.double().mean()), len(near), self.near_weight,
             )  # fmt: skip
             weights = weights + self.near_weight * near.double()
+        if self.still_weight != 1.0:
+            still = torch.from_numpy(self.train_set.standing())
+            log.info(
+                "windows whose label stands still on the way (%.1f %% of %d): sampling weight x %g",
+                100 * float(still.double().mean()), len(still), self.still_weight,
+            )  # fmt: skip
+            weights = torch.where(still, weights * self.still_weight, weights)
         if self.replay_share > 0:
             replayed = self.replayed()
             for group, share in ((replayed, self.replay_share), (~replayed, 1.0 - self.replay_share)):
@@ -411,7 +427,7 @@ class DemoDataModule(L.LightningDataModule):
 
     def train_dataloader(self) -> DataLoader:
         sampler = None
-        if self.turn_weight > 0 or self.near_weight > 0 or self.replay_share > 0:
+        if self.turn_weight > 0 or self.near_weight > 0 or self.still_weight != 1.0 or self.replay_share > 0:
             if self._weights is None:  # the clearances read every frame once: kept for the following epochs
                 self._weights = self.sample_weights()
             n = len(self._weights)

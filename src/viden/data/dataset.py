@@ -274,6 +274,35 @@ class WindowDataset(Dataset):
             return torch.zeros(0, h, 3), torch.zeros(0, h)
         return torch.from_numpy(np.concatenate(wps)), torch.from_numpy(np.concatenate(masks))
 
+    def standing(
+        self, steps: int = 16, still_m: float = 0.1, still_rad: float = 0.3, moves_on_m: float = 0.5
+    ) -> np.ndarray:
+        """Which windows' labels stand still on the way: the walker stays within ``still_m`` metres and
+        ``still_rad`` of heading over the label's first ``steps`` real steps, and later in its demo moves on at
+        least ``moves_on_m`` metres from where it stood. A walk's final stand next to the person never moves on,
+        a look around turns; what is left is the walker stuck in a pocket, where the reachable place nearest its
+        goal is where it stands.
+
+        Returns:
+            (N,) bool in dataset order.
+        """
+        waypoints, mask = (a.numpy() for a in self.labels())
+        n = np.maximum(1, mask[:, :steps].sum(1).astype(np.int64))
+        part = waypoints[:, :steps]
+        real = np.arange(part.shape[1])[None, :] < n[:, None]
+        dist = np.where(real, np.hypot(part[..., 0], part[..., 1]), 0.0).max(1)
+        turn = np.where(real, np.abs(part[..., 2]), 0.0).max(1)
+        out = (dist < still_m) & (turn < still_rad)
+        for k, track in enumerate(self.tracks):
+            rows = np.flatnonzero((self._demo == k) & out)
+            if not len(rows):
+                continue
+            xy = track.pose[:, :2]
+            for r in rows:
+                t = int(self._t[r])
+                out[r] = bool(len(xy) > t + 1 and np.hypot(*(xy[t + 1 :] - xy[t]).T).max() >= moves_on_m)
+        return out
+
     def clearances(
         self,
         steps: int = 16,
