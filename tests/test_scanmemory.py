@@ -159,26 +159,6 @@ def test_a_search_point_given_up_is_a_look_around_then_a_new_point_ahead():
     assert (flag, s.mode) == (0.0, "memory")
 
 
-@pytest.mark.parametrize("rule", ["ahead", "sighting"])
-def test_a_sighting_held_and_never_reached_starts_the_search_ahead_or_toward_it(rule):
-    """Seen 3 m to the left at the start; the robot stays where it is and turns a quarter turn right over 2 s, so
-    the spot is behind it when the 10 s memory runs out. "ahead" searches 6 m ahead of where it faces then (world
-    (0, -6)); "sighting" 6 m along the bearing to the spot (world (0, 6): 6 m behind it, body (-6, 0))."""
-    s = SearchState(6.0, look_s=4.0, target_memory_s=10.0, stop_distance=0.5, after_memory=rule)
-    s.update(0.0, np.zeros(3), np.array([0.0, 3.0]))
-    for k in range(1, 101):  # remembered all the while: 3 m off, never reached
-        assert s.update(k / 10, np.array([0.0, 0.0, -math.pi / 2 * min(1.0, k / 20)]), None)[1] == 0.0
-    point, flag = s.update(10.1, np.array([0.0, 0.0, -math.pi / 2]), None)
-    assert (flag, s.mode) == (1.0, "search")
-    np.testing.assert_allclose(point, [6.0, 0.0] if rule == "ahead" else [-6.0, 0.0], atol=1e-5)
-    arrived = SearchState(6.0, look_s=4.0, target_memory_s=10.0, stop_distance=0.5, after_memory=rule)
-    arrived.update(0.0, np.zeros(3), np.array([1.0, 0.0]))
-    assert arrived.update(1.5, np.array([0.5, 0.0, 0.0]), None)[1] == 1.0 and arrived.mode == "look"  # reached
-    np.testing.assert_allclose(arrived.update(5.6, np.array([0.5, 0.0, 0.0]), None)[0], [6.0, 0.0], atol=1e-6)
-    with pytest.raises(ValueError, match="after_memory"):
-        SearchState(6.0, after_memory="behind")
-
-
 def test_the_search_state_of_a_recording_is_the_operators_own_goal_frame_for_frame(monkeypatch):
     """The operator's controller runs the rule while it walks; replayed on what the walk recorded (stamps, the
     controller's poses, its detections) it gives the controller's own goal at every frame it searched or looked

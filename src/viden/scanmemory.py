@@ -26,8 +26,6 @@ from viden.scan import FreeView
 
 JUMP_M, JUMP_RAD = 1.0, 0.5
 """An odometry step larger than this between two frames (m, rad) is a jump: the memory is cleared."""
-AFTER_MEMORY = ("ahead", "sighting")
-"""Where a search begins after a sighting given up unreached (``SearchState.after_memory``)."""
 
 
 class ScanMemory:
@@ -216,9 +214,6 @@ class MemorySpec:
         look_s, target_memory_s, stop_distance: the rest of the operator's rule (s, s, m; its 4 s, 10 s, 0.5 m):
             how long it looks around at a search point, how long it heads for a sighting, how near the target it
             stops.
-        after_memory: where the first search point lies when a sighting is given up unreached, after
-            ``target_memory_s`` (:data:`AFTER_MEMORY`): "ahead" (the operator's rule: ahead of the robot, wherever
-            it faces then) or "sighting" (``search_distance`` along the bearing to where the person was last seen).
     """
 
     raster: bool = True
@@ -231,11 +226,8 @@ class MemorySpec:
     look_s: float = 4.0
     target_memory_s: float = 10.0
     stop_distance: float = 0.5
-    after_memory: str = "ahead"
 
     def __post_init__(self) -> None:
-        if self.after_memory not in AFTER_MEMORY:
-            raise ValueError(f"MemorySpec.after_memory must be one of {AFTER_MEMORY}, got {self.after_memory!r}")
         if isinstance(self.grid, Mapping):  # from a config, a checkpoint's or an artifact's plain config
             object.__setattr__(self, "grid", RasterGrid(**dict(self.grid)))
         if not (self.raster or self.search):
@@ -260,14 +252,11 @@ class MemorySpec:
             "look_s": self.look_s,
             "target_memory_s": self.target_memory_s,
             "stop_distance": self.stop_distance,
-            "after_memory": self.after_memory,
         }
 
     def search_state(self) -> SearchState:
         """A fresh search state by this spec (the training windows and the runner each run one)."""
-        return SearchState(
-            self.search_distance, self.look_s, self.target_memory_s, self.stop_distance, after_memory=self.after_memory
-        )
+        return SearchState(self.search_distance, self.look_s, self.target_memory_s, self.stop_distance)
 
 
 class SearchState:
@@ -294,10 +283,6 @@ class SearchState:
         stop_distance: how near the target a walk ends (m; the remembered spot is given up 0.3 m beyond).
         reach: how near a search point counts as reached (m).
         kept: keep a search point until reached (the operator's way); False sets one every frame.
-        after_memory: the first search point after a sighting held for ``target_memory_s`` and never reached:
-            "ahead" (``distance`` straight ahead, as every new search point) or "sighting" (``distance`` along the
-            bearing to the sighting: a robot that has turned away while it went round something searches where the
-            person was, not where it happens to face).
     """
 
     def __init__(
@@ -308,11 +293,7 @@ class SearchState:
         stop_distance: float = 0.5,
         reach: float = 1.0,
         kept: bool = True,
-        after_memory: str = "ahead",
     ):
-        if after_memory not in AFTER_MEMORY:
-            raise ValueError(f"SearchState: after_memory must be one of {AFTER_MEMORY}, got {after_memory!r}")
-        self.after_memory = after_memory
         self.distance, self.look_s, self.target_memory_s = float(distance), float(look_s), float(target_memory_s)
         self.stop_distance, self.reach, self.kept = float(stop_distance), float(reach), bool(kept)
         self.reset()
@@ -353,23 +334,16 @@ class SearchState:
         if target is not None:
             self._target, self._search, self._look_until = (stamp, to_world(pose, np.asarray(target, float))), None, -1
             return np.asarray(target, dtype=np.float64), "target"
-        expired = None  # the sighting given up unreached this frame (odometry frame)
         if self._target is not None and stamp - self._target[0] <= self.target_memory_s:
             goal = to_body(pose, self._target[1])
             if float(np.hypot(*goal)) > self.stop_distance + 0.3 or stamp - self._target[0] < 1.0:
                 return goal, "memory"  # (a detection missed for a moment near the target: hold on)
             self._look_until = stamp + self.look_s  # at the remembered place and nothing seen for 1 s: look around
-        elif self._target is not None:
-            expired = self._target[1]
         self._target = None
         if stamp < self._look_until:
             return np.zeros(2), "look"
         ahead = np.array([self.distance, 0.0])
-        if expired is not None and self.after_memory == "sighting" and self.kept:
-            toward = to_body(pose, expired)
-            norm = float(np.hypot(*toward))
-            self._search = to_world(pose, toward * (self.distance / norm) if norm > 1e-6 else ahead)
-        elif self._search is None or not self.kept:
+        if self._search is None or not self.kept:
             self._search = to_world(pose, ahead if offset is None else np.asarray(offset(), dtype=np.float64))
         goal = to_body(pose, self._search)
         if float(np.hypot(*goal)) < self.reach:  # there: look around (for look_s), then search on ahead

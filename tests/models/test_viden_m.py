@@ -239,23 +239,3 @@ def test_a_hidden_memory_input_reaches_the_policy_hidden_and_is_still_kept(norma
         PolicyRunner.from_policy(
             _policy(normalizer, spec=None).eval(), RunnerSettings(**paper, hide_inputs=("search",))
         )
-
-
-def test_the_runner_can_start_a_search_toward_the_sighting_it_never_reached(normalizer):
-    """``search_after_memory``: the runner's search state follows the replaced rule, the spec is otherwise the
-    policy's, an artifact records it, and a policy without a search state refuses it."""
-    from viden.deploy.settings import runner_label
-    from viden.errors import ConfigError
-
-    kw = dict(context=CONTEXT, image_size=SIZE, camera=Intrinsics.zed_mini(*SIZE), memory_inputs=SPEC, timeout_ms=1e9)
-    settings = RunnerSettings(**kw, search_after_memory="sighting")
-    assert settings.memory_inputs == MemorySpec(**{**SPEC.to_dict(), "after_memory": "sighting"})
-    runner = PolicyRunner.from_policy(_policy(normalizer).eval(), settings, warmup=False)
-    assert runner.search.after_memory == "sighting" and runner.search.distance == SPEC.search_distance
-    assert RunnerSettings.from_dict(settings.to_dict()).memory_inputs.after_memory == "sighting"
-    assert RunnerSettings(**kw).memory_inputs.after_memory == "ahead"  # the operator's rule, as trained
-    assert runner_label({"search_after_memory": "sighting"}) == " + search after memory: sighting"
-    with pytest.raises(ConfigError, match="search_after_memory is 'behind'"):
-        RunnerSettings(**kw, search_after_memory="behind")
-    with pytest.raises(ConfigError, match="the policy has no search state"):
-        RunnerSettings(**dict(kw, memory_inputs=None), search_after_memory="sighting")

@@ -14,7 +14,6 @@ replay measures the bag's depth topic.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
@@ -25,7 +24,7 @@ import numpy as np
 from viden.camera import Intrinsics
 from viden.deploy.selection import MonitorParams, SelectionParams, params_from_dict, to_plain
 from viden.errors import ConfigError
-from viden.scanmemory import AFTER_MEMORY, MemorySpec
+from viden.scanmemory import MemorySpec
 
 # A stream this much slower than the training rate still passes (measured rates jitter, a bag drops frames).
 STREAM_RATE_TOLERANCE = 0.05
@@ -102,9 +101,6 @@ class RunnerSettings:
             hidden, as the offline ablations hide them (``scan_raster``: an empty raster, nothing remembered;
             ``search``: no search point). The runner still keeps them (the safety layer and the progress checks
             work as before). () = none, the deployed runner.
-        search_after_memory: where a ViDEN-M's search begins after a sighting it never reached
-            (``MemorySpec.after_memory``, :data:`viden.scanmemory.AFTER_MEMORY`), in place of the rule it was
-            trained with; None = the policy's own (the operator's "ahead").
     """
 
     context: int = 4
@@ -137,7 +133,6 @@ class RunnerSettings:
     memory_clear_m: float = 0.0
     memory_inputs: MemorySpec | None = None
     hide_inputs: tuple[str, ...] = ()
-    search_after_memory: str | None = None
 
     def __post_init__(self):
         object.__setattr__(self, "image_size", tuple(int(v) for v in self.image_size))
@@ -153,16 +148,6 @@ class RunnerSettings:
         unknown = [v for v in self.hide_inputs if v not in HIDEABLE_INPUTS]
         if unknown:
             raise ConfigError(f"RunnerSettings: hide_inputs has {unknown}; expected some of {list(HIDEABLE_INPUTS)}")
-        if self.search_after_memory is not None:
-            rule, spec = self.search_after_memory, self.memory_inputs
-            if rule not in AFTER_MEMORY:
-                raise ConfigError(f"RunnerSettings: search_after_memory is {rule!r}; expected one of {AFTER_MEMORY}")
-            if spec is None or not spec.search:
-                raise ConfigError(
-                    f"RunnerSettings: search_after_memory={rule}, but the policy has no search state (its memory "
-                    f"inputs: {'none, the paper inputs' if spec is None else 'the raster only'})"
-                )
-            object.__setattr__(self, "memory_inputs", dataclasses.replace(spec, after_memory=rule))
         checks = {
             "context": self.context >= 0,
             "spacing": self.spacing >= 1,
@@ -363,9 +348,6 @@ def runner_label(options: dict[str, Any]) -> str:
         parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
     elif kept and k > 1:
         parts[-1] = parts[-1][:-1] + f", {', '.join(kept)})"
-    after = options.get("search_after_memory")
-    if after:
-        parts.append(f"search after memory: {after}")
     hidden = options.get("hide_inputs") or ()
     if hidden:
         parts.append(f"{' and '.join([hidden] if isinstance(hidden, str) else hidden)} hidden")
