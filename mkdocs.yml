@@ -92,6 +92,7 @@ nav:
           - findings/hard-level.md
           - findings/cpu-viden-paper-hard.md
           - findings/trial-noise.md
+          - findings/hard-stands.md
       - Deployment:
           - findings/safety-memory.md
           - findings/monitor-veto.md
