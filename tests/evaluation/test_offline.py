@@ -218,3 +218,35 @@ def test_a_label_that_drifts_left_is_farther_from_the_mirrored_plan(tmp_path):
     k = 0.06 * np.arange(1, 9)
     assert m["ade"] == pytest.approx(float(np.mean(np.hypot(k, k - 0.3))), abs=1e-5)
     assert m["ade_plan_mirrored"] == pytest.approx(float(np.mean(np.hypot(k, k + 0.3))), abs=1e-5)
+
+
+def test_a_person_remembered_beside_the_walker_is_one_out_of_view_60_to_120_degrees_off_and_1_m_on():
+    from viden.evaluation.offline import remembered_beside
+
+    targets = [(0.0, 2.0), (-1.0, 2.0), (2.0, 0.0), (-2.0, 1.0), (0.5, 0.5), (0.0, -3.0), (0.0, 2.0), (0.0, 2.0)]
+    batch = {
+        keys.MEMORY_TARGET: torch.tensor(targets),
+        keys.MEMORY_AGE: torch.tensor([0.5, 0.5, 0.5, 0.5, 0.5, 3.0, 0.0, 0.5]),
+        keys.MEMORY_VALID: torch.tensor([1.0, 1, 1, 1, 1, 1, 1, 0]),
+    }
+    # 90 deg; 116.6 deg; ahead; 153 deg; 0.71 m away; 90 deg to the right; seen now (age 0); no memory
+    assert remembered_beside(batch).tolist() == [True, True, False, False, False, True, False, False]
+
+
+def test_the_windows_with_a_person_remembered_beside_the_walker_are_scored_apart(tmp_path):
+    """A walk along x at 0.1 m per frame past a person at (3, 1.5), seen on frames 0-9 only. The person lies 60-120
+    degrees off the heading while 3 - 0.1 t is within 1.5 / tan 60 = 0.866 m of 0: frames 22-38, 17 windows.
+    Standing still, their ADE is their labels' mean distance (0.1 m a step: 0.45 m over 8 steps) and their plans
+    go nowhere."""
+    T = 60
+    pose = np.stack([np.arange(T) * 0.1, np.zeros(T), np.zeros(T)], -1)
+    seen = np.arange(T) < 10
+    target = np.where(seen[:, None], np.stack([3.0 - pose[:, 0], np.full(T, 1.5)], -1), np.nan).astype(np.float32)
+    depth = np.full((T, 32, 32), 5.0, np.float32)
+    path = tmp_path / "past.h5"
+    write_demos(path, [Demo("past", depth, pose, target, seen, np.arange(T) / 10.0)], Intrinsics.zed_mini(32, 32),
+                10.0, "test")  # fmt: skip
+    m = offline_metrics(StandStill(), {}, [path], None, steps=8, max_windows=None, batch_size=16)
+    assert m["beside"] == 17
+    assert m["ade_beside"] == pytest.approx(0.45, abs=1e-5)
+    assert m["path_beside_m"] == 0.0 and m["label_path_beside_m"] == pytest.approx(0.8, abs=1e-5)

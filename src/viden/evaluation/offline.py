@@ -15,6 +15,11 @@ A ViDEN-M (a policy whose config has ``memory_inputs``) gets the windows' obstac
 computed from the demos' depth and odometry as its training windows compute them; the scores then also give the
 ADE over the windows in search (``ade_searching``, ``searching`` of them: the person neither seen nor remembered).
 
+Every policy's scores also single out the windows whose person is remembered beside the walker (``beside`` of them:
+out of view, the memory token's target 1 m or more away and 60-120 degrees off the heading), with their ADE
+(``ade_beside``) and their predicted and demonstrated path lengths (``path_beside_m``, ``label_path_beside_m``): the
+state where a policy that turned away from a person who went behind something has to turn back.
+
 Input ablations (``ablation=``, :data:`ABLATIONS`) score the same windows with one part of the observation
 taken away, which shows what a policy relies on: a policy whose ADE does not change when its depth is
 swapped for another window's, or mirrored, does not read the depth; a ViDEN-M whose ADE in search does not change
@@ -214,7 +219,8 @@ def offline_metrics(
         the last two the predicted and the demonstrated path lengths over the scored steps), and with the real
         inputs ``ade_plan_mirrored``: the ADE of the same plans mirrored left-right (see the module's docstring);
         for a ViDEN-M with a search state ``searching`` (windows in search) and ``ade_searching`` (their mean ADE,
-        NaN without one).
+        NaN without one); ``beside``, ``ade_beside``, ``path_beside_m`` and ``label_path_beside_m`` over the windows
+        whose person is remembered beside the walker (see the module's docstring; NaN without one).
     """
     if ablation is not None and ablation not in ABLATIONS:
         raise ValueError(f"offline: unknown ablation {ablation!r}; expected one of {list(ABLATIONS)}")
@@ -250,6 +256,7 @@ def offline_metrics(
         k: [] for k in ("ade", "fde", "heading", "ade_plan_mirrored", "path", "label_path")
     }
     searching: list[torch.Tensor] = []  # (B,) bool per batch: the window is in search (ViDEN-M's search state)
+    beside: list[torch.Tensor] = []  # (B,) bool per batch: the person is remembered beside the walker
     mirror = torch.tensor([1.0, -1.0, -1.0])  # (x, y, yaw) -> (x, -y, -yaw)
     for start in range(0, len(idx), batch_size):
         items = [ds[int(i)] for i in idx[start : start + batch_size]]
@@ -257,6 +264,7 @@ def offline_metrics(
         obs = ablate({k: batch[k] for k in (*keys.OBSERVATION_KEYS, *keys.MEMORY_KEYS) if k in batch}, ablation)
         if keys.SEARCH_VALID in batch:
             searching.append(batch[keys.SEARCH_VALID] > 0.5)
+        beside.append(remembered_beside(batch))
         noise = torch.randn(len(items), int(pc.horizon), 4, generator=gen)
         pred = policy.normalizer.unnormalize(policy.predict(obs, num_steps=num_steps, noise=noise))
         true, mask = batch[keys.WAYPOINTS][:, :steps], batch[keys.WAYPOINTS_MASK][:, :steps]
@@ -285,4 +293,17 @@ def offline_metrics(
         mask = torch.cat(searching)
         out["searching"] = int(mask.sum())
         out["ade_searching"] = float(torch.nanmean(cat["ade"][mask])) if mask.any() else float("nan")
+    side = torch.cat(beside)
+    out["beside"] = int(side.sum())
+    for name, key in (("ade_beside", "ade"), ("path_beside_m", "path"), ("label_path_beside_m", "label_path")):
+        out[name] = float(torch.nanmean(cat[key][side])) if side.any() else float("nan")
     return out
+
+
+def remembered_beside(batch: dict[str, torch.Tensor], near: float = 1.0) -> torch.Tensor:
+    """(B,) bool: the window's person is out of view and remembered beside the walker: a memory older than the
+    current frame whose target lies ``near`` metres or more away and 60-120 degrees off the heading."""
+    target = batch[keys.MEMORY_TARGET]
+    bearing = torch.atan2(target[:, 1], target[:, 0]).abs()
+    held = (batch[keys.MEMORY_VALID] > 0.5) & (batch[keys.MEMORY_AGE] > 0)
+    return held & (target.norm(dim=-1) >= near) & (bearing >= math.radians(60)) & (bearing <= math.radians(120))

@@ -159,6 +159,20 @@ def markdown(results: dict[str, Any]) -> str:
             for lab, m in models.items()
         ]
         lines += _table(["Model", "demos", "windows", "ADE (m)", "FDE (m)", "heading error (deg)"], body)
+        beside = [(lab, m["offline"]) for lab, m in models.items() if m["offline"].get("beside")]
+        if beside:  # where the person went out of view and is remembered at the walker's side
+            rows = [
+                [
+                    lab,
+                    o["beside"],
+                    f"{o['ade_beside']:.3f}",
+                    f"{o['label_path_beside_m']:.3f}",
+                    f"{o['path_beside_m']:.3f}",
+                ]
+                for lab, o in beside
+            ]
+            lines += ["", "The windows whose person is remembered beside the walker (60-120 deg off, 1 m on; m):", ""]
+            lines += _table(["Model", "windows", "ADE", "path demonstrated", "path planned"], rows)
         ablated = [(lab, m["offline"]) for lab, m in models.items() if m["offline"].get("ablations")]
         if ablated:
             lines += ["", "Input ablations (the same windows and noise; ADE / FDE in m):", ""]
