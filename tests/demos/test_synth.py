@@ -181,3 +181,29 @@ def test_a_walk_in_a_passage_scene_starts_at_its_robot_start_and_reaches_the_wal
     assert np.hypot(*(walk.human[-1] - walk.pose[-1, :2])) <= gt.scene.goal_radius
     with pytest.raises(ValueError, match="passage_prob"):
         SynthSettings(passage_prob=2.0)
+
+
+def test_an_operator_that_looks_away_from_a_remembered_human_turns_back_and_still_reaches_it():
+    """With look_away_rate so high that a look-away begins on the first frame the human is remembered out of view,
+    the walk is the operator's own up to that frame, then turns one way at 1.0-1.5 rad/s for 0.9 s or more (0.9
+    rad at least, whatever the controller would), and still reaches the human with its berth kept."""
+    camera = Intrinsics.zed_mini(32, 32)
+    plain = make_demo(3, 0, "target", SynthSettings(camera=camera, passage_prob=1.0))
+    looks = OperatorParams(look_away_rate=1000.0)
+    _, gt = make_demo(3, 0, "target", SynthSettings(camera=camera, passage_prob=1.0, operator_params=looks))
+    seen = plain[0].target_visible
+    k = next(i for i in range(1, len(seen)) if seen[i - 1] and not seen[i])  # the first frame it is remembered
+    a, b = plain[1].walk.pose, gt.walk.pose
+    np.testing.assert_array_equal(a[: k + 1], b[: k + 1])
+    assert np.abs(a[k + 1] - b[k + 1]).max() > 1e-6
+    yaw = np.unwrap(b[:, 2])
+    steps = np.diff(yaw[k : k + 10])  # the camera's yaw per frame: the turn plus the hand's smooth jitter
+    assert abs(yaw[k + 9] - yaw[k]) >= 0.8 and (np.sign(steps) == np.sign(steps.sum())).all()
+    world = World(gt.scene)
+    for t, xy in zip(gt.walk.stamp, b[:, :2]):
+        world.step(float(t))
+        assert world.clearance(xy) > 0.35
+    assert np.hypot(*(gt.walk.human[-1] - b[-1, :2])) <= gt.scene.goal_radius
+    assert '"look_away_rate": 0.5' in synth_source(look_away_rate=0.5)
+    with pytest.raises(ValueError, match="look_away_rate"):
+        OperatorParams(look_away_rate=-1.0)

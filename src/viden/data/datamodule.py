@@ -287,6 +287,7 @@ class DemoDataModule(L.LightningDataModule):
             synth.get("search", OperatorParams.search),
             synth.get("passage_prob", 0.0),
             synth.get("student"),
+            synth.get("look_away_rate", 0.0),
         )
         with DemoFile(path, validate=False) as f:
             source = f.source

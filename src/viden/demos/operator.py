@@ -52,6 +52,13 @@ class OperatorParams:
             (``ReactiveParams.look_s``; 0: walks on to the next search point instead).
         search: how the operator chooses where to search while it has not seen the human (``ReactiveParams.search``:
             "kept", "ahead" or "farthest").
+        look_away_rate: beyond the paper, per second while the human is remembered out of view (the controller's
+            "memory" mode), the chance that the operator looks away: it turns at ``look_away_yaw_rate`` for
+            ``look_away_s``, whatever the controller would (a turn of 50-110 degrees, walking on), then the
+            controller turns it back towards where the human was seen.
+            The walks towards a remembered human otherwise keep it within 60 degrees of their heading, so a
+            policy that turns away from it has no demo of the way back (0 = off, the walks unchanged).
+        look_away_yaw_rate, look_away_s: the look-away's yaw-rate range (rad/s) and duration range (s).
     """
 
     radius: float = 0.35
@@ -65,6 +72,9 @@ class OperatorParams:
     max_time: float = 60.0
     look_s: float = 4.0
     search: str = "kept"
+    look_away_rate: float = 0.0
+    look_away_yaw_rate: tuple[float, float] = (1.0, 1.5)
+    look_away_s: tuple[float, float] = (0.9, 1.3)
 
     def __post_init__(self) -> None:
         for name in ("radius", "max_yaw_rate", "accel", "stop_distance", "max_time"):
@@ -77,6 +87,8 @@ class OperatorParams:
             )
         if self.search not in SEARCHES:
             raise ValueError(f"OperatorParams.search must be one of {SEARCHES}, got {self.search!r}")
+        if not self.look_away_rate >= 0:
+            raise ValueError(f"OperatorParams.look_away_rate must be >= 0 per second, got {self.look_away_rate!r}")
 
 
 class Operator:
@@ -152,6 +164,8 @@ class Operator:
             student_rng = np.random.default_rng(rng.integers(2**63))
             student.begin(student_rng, h0)
         dwell, ended = 0.0, False
+        look_rng = rng.spawn(1)[0] if p.look_away_rate > 0 else None  # spawning draws nothing from rng
+        look_until, look_turn = -1.0, 0.0
         for k in range(round(duration / dt) + 1):
             t = k * dt
             world.step(t)
@@ -187,6 +201,12 @@ class Operator:
                     drift = float(rng.choice([-1.0, 1.0]) * rng.uniform(*p.drift_yaw_rate))
                 if t < drift_until:
                     step[2] += drift * dt
+                if look_rng is not None:  # its own stream: the walk's other draws are those of a walk without it
+                    if t >= look_until and plan.mode == "memory" and look_rng.random() < p.look_away_rate * dt:
+                        look_until = t + float(look_rng.uniform(*p.look_away_s))
+                        look_turn = float(look_rng.choice([-1.0, 1.0]) * look_rng.uniform(*p.look_away_yaw_rate))
+                    if t < look_until:  # it turns its way, whatever the controller would
+                        step[2] = look_turn * dt
                 moved = se2_compose(camera, step)
             body = np.array([moved[0], moved[1], wrap_angle(moved[2] - (camera[2] - body[2]))])
         if task == "target" and not ended:

@@ -66,6 +66,7 @@ def synth_source(
     search: str = OperatorParams.search,
     passage_prob: float = 0.0,
     student: StudentParams | dict | None = None,
+    look_away_rate: float = 0.0,
 ) -> str:
     """The ``source`` attribute of a synthesized file: the synthesizer's version, and the synthesis options that
     are not the defaults (so that a cached file made with other options is recognised as stale)."""
@@ -81,6 +82,8 @@ def synth_source(
         extra["search"] = str(search)
     if float(passage_prob):
         extra["passage_prob"] = float(passage_prob)
+    if float(look_away_rate):
+        extra["look_away_rate"] = float(look_away_rate)
     if detector is not None and detector != DetectorParams():
         extra["detector"] = dataclasses.asdict(detector)
     if scene_start_prob:
@@ -378,6 +381,7 @@ def synthesize(
     search: str = OperatorParams.search,
     passage_prob: float = 0.0,
     student: StudentParams | dict | None = None,
+    look_away_rate: float = 0.0,
     progress: bool = True,
     overwrite: bool = True,
 ) -> Path:
@@ -404,6 +408,8 @@ def synthesize(
         passage_prob: the share of ``outdoor`` scenes drawn as the hard level's kind (``SynthSettings.passage_prob``).
         student: a trained policy that drives parts of the walks (``StudentParams`` or its fields, e.g.
             ``{"checkpoint": "<run>/checkpoints/last.ckpt"}``; None or a null checkpoint = none).
+        look_away_rate: per second while the reactive operator heads for a remembered human, the chance that it
+            looks away and turns back (``OperatorParams.look_away_rate``; 0 = never).
         progress: show a progress bar.
         overwrite: replace an existing ``path`` (the default: a synthesized file is remade from its seed);
             False refuses one (``viden synth`` without ``--force``).
@@ -424,7 +430,9 @@ def synthesize(
         detector=detector,
         scene_start_prob=float(scene_start_prob),
         operator=str(operator),
-        operator_params=OperatorParams(look_s=float(look_s), search=str(search)),
+        operator_params=OperatorParams(
+            look_s=float(look_s), search=str(search), look_away_rate=float(look_away_rate)
+        ),
         hedge_prob=float(hedge_prob),
         passage_prob=float(passage_prob),
         student=StudentParams.from_dict(student),
@@ -440,7 +448,8 @@ def synthesize(
         workers,
     )
     source = synth_source(
-        detector, scene_start_prob, operator, look_s, hedge_prob, search, passage_prob, settings.student
+        detector, scene_start_prob, operator, look_s, hedge_prob, search, passage_prob, settings.student,
+        look_away_rate,
     )
     writer = DemoWriter(path, settings.camera, settings.rate_hz, source, overwrite=overwrite)
     threads = _torch_threads() if settings.student is not None else None  # a student's runner takes one thread
