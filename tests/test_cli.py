@@ -248,4 +248,13 @@ def test_synth_passes_the_walk_start_passage_share_and_operator_to_the_synthesiz
         "--student x.ckpt: only the reactive operator takes a student, not --operator planner"
         in capsys.readouterr().err
     )
+    assert main(["synth", "--out", str(bad), "--demos", "1", "--operator", "planner", "--look-away-rate", "1"]) == 2
+    assert "--look-away-rate 1: only the reactive operator looks away" in capsys.readouterr().err
+    assert main(["synth", "--out", str(bad), "--demos", "1", "--look-away-rate", "-1"]) == 2
+    assert "--look-away-rate must be >= 0 per second, got -1.0" in capsys.readouterr().err
     assert not bad.exists()
+    looks = tmp_path / "looks.h5"
+    assert main(["synth", "--out", str(looks), "--demos", "1", "--size", "16", "--explore-fraction", "0",
+                 "--look-away-rate", "0.5"]) == 0  # fmt: skip
+    with h5py.File(looks, "r") as f:
+        assert '"look_away_rate": 0.5' in f.attrs["source"]

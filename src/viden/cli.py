@@ -324,6 +324,13 @@ def cmd_synth(args) -> int:
         raise UserError(
             f"--passage-prob {args.passage_prob:g}: passage scenes are drawn in the outdoor park, not --env {args.env}"
         )
+    if not args.look_away_rate >= 0:
+        raise UserError(f"--look-away-rate must be >= 0 per second, got {args.look_away_rate}")
+    if args.look_away_rate and args.operator != "reactive":
+        raise UserError(
+            f"--look-away-rate {args.look_away_rate:g}: only the reactive operator looks away, not --operator "
+            f"{args.operator}"
+        )
     if args.student is not None and args.operator != "reactive":
         raise UserError(
             f"--student {args.student}: only the reactive operator takes a student, not --operator {args.operator}"
@@ -341,6 +348,7 @@ def cmd_synth(args) -> int:
         env=args.env,
         scene_start_prob=args.scene_start_prob,
         passage_prob=args.passage_prob,
+        look_away_rate=args.look_away_rate,
         operator=args.operator,
         workers=args.workers,
         image_size=(args.size, args.size),
@@ -378,6 +386,13 @@ def add_synth(sub) -> None:
         type=float,
         default=0.0,
         help="share of outdoor scenes drawn as the hard level's passage scenes (default 0; data.synth.passage_prob)",
+    )
+    p.add_argument(
+        "--look-away-rate",
+        type=float,
+        default=0.0,
+        help="per second while the reactive operator heads for a person it remembers out of view, the chance that it "
+        "looks away and turns back (default 0; data.synth.look_away_rate)",
     )
     p.add_argument(
         "--operator",
