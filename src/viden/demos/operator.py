@@ -56,8 +56,9 @@ class OperatorParams:
             "memory" mode), the chance that the operator looks away: it turns at ``look_away_yaw_rate`` for
             ``look_away_s``, whatever the controller would (a turn of 50-110 degrees, walking on), then the
             controller turns it back towards where the human was seen.
-            The walks towards a remembered human otherwise keep it within 60 degrees of their heading, so a
-            policy that turns away from it has no demo of the way back (0 = off, the walks unchanged).
+            The operator's own walks come to a remembered human beside them by walking past; a policy that turns
+            away from a human it has just seen reaches that state by turning, and these walks show the way back
+            from it (0 = off, the walks unchanged).
         look_away_yaw_rate, look_away_s: the look-away's yaw-rate range (rad/s) and duration range (s).
     """
 
