@@ -24,7 +24,7 @@ synth:
   passage_prob: 0.0         # share of outdoor scenes drawn as the hard level's kind (a corridor, a low hedge beyond),
                             # their walks to the human started where a hard trial starts
   look_away_rate: 0.0       # beyond the paper: per s while the human is remembered out of view, the chance the
-                            # reactive operator looks away (a 50-110 deg drift) and turns back (0 = never)
+                            # reactive operator looks away (a 50-110 deg turn) and turns back (0 = never)
   student:                  # a trained policy that drives parts of the walks, the operator taking over
     checkpoint: null        # (viden.demos.student): its checkpoint; null = the operator walks alone
     rate: 0.1               # per second, the chance that a student segment begins

@@ -107,3 +107,12 @@ def test_success_bars_carry_the_wilson_intervals_as_error_bars(tmp_path, monkeyp
     assert path.stat().st_size > 0 and len(drawn) == 2  # one bar series per model
     # viden: easy 2/2 -> 100 % in [34.2, 100]; hard 0/2 -> 0 % in [0, 65.8]; as (below, above) the bar, in %
     np.testing.assert_allclose(drawn[0], [[100 - 34.237, 0.0], [0.0, 65.763]], atol=1e-2)
+
+
+def test_an_offline_report_tables_the_windows_with_a_person_remembered_beside_the_walker():
+    scores = {"demos": 1, "windows": 40, "ade": 0.3, "fde": 0.5, "heading_deg": 4.0}
+    beside = {"beside": 17, "ade_beside": 0.45, "path_beside_m": 0.0, "label_path_beside_m": 0.8}
+    models = {"still": {"offline": {**scores, **beside}}, "none": {"offline": {**scores, "beside": 0}}}
+    md = markdown({"suite": "offline", "kind": "offline", "seed": 0, "levels": [], "models": models})
+    assert "| still | 17 | 0.450 | 0.800 | 0.000 |" in md
+    assert "| none | 0 |" not in md  # a policy without such windows gets no row
