@@ -10,6 +10,8 @@ horizon: 32                 # h label steps (one per frame)
 min_future: 8               # fewest real (unpadded) label steps per window
 goal_lambda: 2.5            # lambda, metres: intermediate goal distance cap
 memory_max_age: 10.0        # seconds; older last detections give "no memory" (null = no limit)
+target_gate_m: 0.0          # beyond the paper: > 0 drops sightings this much nearer than the remembered one (and
+                            #   farther from it than a person walks): an occluder in front of the person (0 = off)
 max_depth: 10.0             # metres mapped to 1.0
 val_fraction: 0.1           # of demos (per task), split by demo
 explore_fraction: 0.2       # kappa: share of task-agnostic demos in the training demos (null = as in the file)

@@ -110,3 +110,35 @@ def test_no_memory_before_the_first_detection_or_when_too_old():
     assert find_memory(track, 59, None).index == 20  # no age limit
     w = make_window(track, 10, WindowConfig(), np.random.default_rng(0))
     assert w.memory_idx == -1 and w.memory_valid == 0.0
+
+
+def test_occluder_sighting_known_answers():
+    from viden.data.track import PERSON_SPEED, occluder_sighting
+
+    person = np.array([6.0, 0.0])
+    assert occluder_sighting(person, 0.1, np.array([2.5, 0.0]), 1.0)  # 3.5 m nearer, 3.5 m off in 0.1 s
+    assert not occluder_sighting(person, 0.1, np.array([5.5, 0.3]), 1.0)  # the person, a step nearer
+    assert not occluder_sighting(person, 0.1, np.array([2.5, 0.0]), 0.0)  # no gate
+    assert not occluder_sighting(np.array([2.5, 0.0]), 0.1, person, 1.0)  # farther is never an occluder
+    # 3.5 m off is within a walk of 1 + 1.5 * age m once age > 5 / 3 s: a person who came nearer meanwhile
+    age = (3.5 - 1.0) / PERSON_SPEED
+    assert occluder_sighting(person, age - 0.05, np.array([2.5, 0.0]), 1.0)
+    assert not occluder_sighting(person, age + 0.05, np.array([2.5, 0.0]), 1.0)
+
+
+def test_gated_track_drops_the_occluder_from_memory_and_goal_sources():
+    """The walker sees the person at world (6, 0) from frame 0; frames 10-12 locate a tree 2 m ahead of it."""
+    T = 30
+    pose = np.stack([np.arange(T) * 0.1, np.zeros(T), np.zeros(T)], -1)
+    target = to_body(pose, np.array([[6.0, 0.0]]))
+    target[10:13] = [2.0, 0.0]
+    vis = np.zeros(T, bool)
+    vis[[0, 5, 10, 11, 12, 20]] = True
+    args = (pose, np.where(vis[:, None], target, np.nan), vis, np.arange(T) / 10.0)
+    plain, gated = DemoTrack(*args), DemoTrack(*args, target_gate_m=1.0)
+    assert plain.seen_idx.tolist() == [0, 5, 10, 11, 12, 20]
+    assert gated.seen_idx.tolist() == [0, 5, 20]
+    np.testing.assert_allclose(find_memory(plain, 12, 10.0).target, [2.0, 0.0], atol=1e-6)  # the tree
+    np.testing.assert_allclose(find_memory(gated, 12, 10.0).target, [6.0 - 1.2, 0.0], atol=1e-6)  # the person
+    with pytest.raises(ValueError, match="target_gate_m"):
+        WindowConfig(target_gate_m=-1.0)

@@ -109,6 +109,9 @@ class DemoDataModule(L.LightningDataModule):
         min_future: fewest real label steps per window.
         goal_lambda: lambda, metres (place_goal).
         memory_max_age: seconds; older detections give no memory (``None`` = no limit).
+        target_gate_m: metres; beyond the paper: > 0 drops the sightings taken for something in front of the
+            person (``viden.data.track.occluder_sighting``), as a runner with the same ``target_gate_m`` does;
+            0 = every sighting counts.
         max_depth: metres mapped to 1.0.
         val_fraction: fraction of demos (per task) held out for validation.
         explore_fraction: kappa, share of task-agnostic demos among the training demos (``None`` = as is).
@@ -155,6 +158,7 @@ class DemoDataModule(L.LightningDataModule):
         min_future: int = 8,
         goal_lambda: float = 2.5,
         memory_max_age: float | None = 10.0,
+        target_gate_m: float = 0.0,
         max_depth: float = 10.0,
         val_fraction: float = 0.1,
         explore_fraction: float | None = 0.2,
@@ -182,7 +186,7 @@ class DemoDataModule(L.LightningDataModule):
         super().__init__()
         self.memory = memory if memory is None or isinstance(memory, MemorySpec) else MemorySpec(**dict(memory))
         self.paths = [Path(p) for p in ([path] if isinstance(path, (str, Path)) else path)]
-        self.window = WindowConfig(context, spacing, horizon, min_future, goal_lambda, memory_max_age)
+        self.window = WindowConfig(context, spacing, horizon, min_future, goal_lambda, memory_max_age, target_gate_m)
         self.image_size = (int(image_size[0]), int(image_size[1]))
         self.max_depth = max_depth
         if not 0.0 <= val_fraction < 1.0:

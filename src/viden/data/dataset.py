@@ -100,7 +100,7 @@ class WindowDataset(Dataset):
                     self._cameras.append((f.camera.scaled(self.image_size[1], self.image_size[0]), height))
                     self.demos.append((i, did))
                     self.tasks.append(task)
-                    self.tracks.append(DemoTrack.from_arrays(f.arrays(did), task))
+                    self.tracks.append(DemoTrack.from_arrays(f.arrays(did), task, self.window.target_gate_m))
         if wanted is not None and len(self.demos) != len(wanted):
             missing = sorted(wanted - set(self.demos))[:5]
             raise KeyError(f"WindowDataset: demos {missing} are not in {[str(p) for p in self.paths]}")

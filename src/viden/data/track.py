@@ -4,7 +4,55 @@ from __future__ import annotations
 
 import numpy as np
 
-from viden.geometry import to_world
+from viden.geometry import to_body, to_world
+
+PERSON_SPEED = 1.5  # m/s: the fastest a remembered person is taken to have walked since (the gate's allowance)
+
+
+def occluder_sighting(remembered: np.ndarray, age: float, seen: np.ndarray, gate_m: float) -> bool:
+    """Whether a located target is taken for something in front of the person rather than the person.
+
+    The target is located at the nearest depth cluster in the centre of the detector's box
+    (``viden.demos.target.target_from_box``); where a tree or a post hides part of a person the detector still
+    boxes, that cluster is the occluder, metres nearer. A sighting is such an occluder when it lies more than
+    ``gate_m`` nearer than the remembered one and farther from it than a person walks in the time between
+    (``gate_m + PERSON_SPEED * age``). The rule is the same in training (:class:`DemoTrack`) and in the runner
+    (``viden.deploy.context.DetectionMemory``).
+
+    Args:
+        remembered: (2,) the last accepted sighting, in the current body frame.
+        age: seconds since it.
+        seen: (2,) the sighting of this frame, in the same frame.
+        gate_m: metres; 0 = no gate (every sighting is the person).
+    """
+    if gate_m <= 0:
+        return False
+    remembered, seen = np.asarray(remembered, np.float64), np.asarray(seen, np.float64)
+    nearer = float(np.hypot(*remembered)) - float(np.hypot(*seen))
+    return nearer > gate_m and float(np.hypot(*(seen - remembered))) > gate_m + PERSON_SPEED * max(0.0, float(age))
+
+
+def gate_sightings(
+    pose: np.ndarray, target: np.ndarray, seen: np.ndarray, stamp: np.ndarray, gate_m: float
+) -> np.ndarray:
+    """(T,) bool: ``seen`` less the sightings :func:`occluder_sighting` takes for occluders, frame by frame.
+
+    Causal, as the runner sees them: each sighting is compared with the last accepted one (moved into its body
+    frame by the poses), whatever its age. ``target`` (T, 2) in each frame's body frame; ``pose`` (T, 3).
+    """
+    kept = np.asarray(seen, dtype=bool).copy()
+    if gate_m <= 0:
+        return kept
+    world = to_world(pose, np.where(kept[:, None], target, 0.0))
+    last = -1
+    for t in np.flatnonzero(kept):
+        if last >= 0:
+            remembered = to_body(pose[t], world[last])
+            if occluder_sighting(remembered, float(stamp[t] - stamp[last]), target[t], gate_m):
+                kept[t] = False
+                continue
+        last = int(t)
+    return kept
 
 
 class DemoTrack:
@@ -16,6 +64,8 @@ class DemoTrack:
         target_visible: (T,) bool.
         stamp: (T,) seconds.
         task: "target" or "explore"; explore demos never get a goal.
+        target_gate_m: metres; > 0 drops the sightings :func:`occluder_sighting` takes for something in front of
+            the person (0: every sighting counts, the paper's rule).
         demonstrated: (T,) bool, the step from frame t to t + 1 is the demonstrator's (the demo file's optional
             dataset); None = every step is. ``label_end[t]`` is then the last frame whose pose a window at t may
             take as a label: the frame before the first step from t on that is not the demonstrator's.
@@ -29,23 +79,27 @@ class DemoTrack:
         stamp: np.ndarray,
         task: str = "target",
         demonstrated: np.ndarray | None = None,
+        target_gate_m: float = 0.0,
     ):
         self.pose = np.asarray(pose, dtype=np.float64)
         target = np.asarray(target, dtype=np.float64)
+        self.stamp = np.asarray(stamp, dtype=np.float64)
         self.seen = np.asarray(target_visible, dtype=bool) & np.isfinite(target).all(axis=-1)  # (T,)
+        self.seen = gate_sightings(
+            self.pose, np.where(self.seen[:, None], target, 0.0), self.seen, self.stamp, target_gate_m
+        )
         self.target = np.where(self.seen[:, None], target, 0.0)  # (T, 2) zeros where unseen
         self.target_world = to_world(self.pose, self.target)  # (T, 2), meaningful where seen
         self.seen_idx = np.flatnonzero(self.seen)  # sorted frame indices with a detection
-        self.stamp = np.asarray(stamp, dtype=np.float64)
         self.task = task
         self.label_end = label_ends(len(self.pose), demonstrated)  # (T,) int64
 
     @classmethod
-    def from_arrays(cls, arrays: dict[str, np.ndarray], task: str = "target") -> DemoTrack:
+    def from_arrays(cls, arrays: dict[str, np.ndarray], task: str = "target", target_gate_m: float = 0.0) -> DemoTrack:
         """Builds a track from ``DemoFile.arrays(...)`` (keys pose, target, target_visible, stamp and, where the
         demo has it, demonstrated)."""
         a = arrays
-        return cls(a["pose"], a["target"], a["target_visible"], a["stamp"], task, a.get("demonstrated"))
+        return cls(a["pose"], a["target"], a["target_visible"], a["stamp"], task, a.get("demonstrated"), target_gate_m)
 
     def __len__(self) -> int:
         return int(self.pose.shape[0])

@@ -38,6 +38,9 @@ class WindowConfig:
         min_future: smallest number of real (unpadded) label steps a window must have; 1 <= it <= h.
         goal_lambda: lambda, metres: the intermediate goal's largest distance (paper: 2.5 m).
         memory_max_age: seconds; an older last detection gives "no memory". ``None`` = no limit.
+        target_gate_m: metres; beyond the paper: > 0 drops the sightings that ``viden.data.track.occluder_sighting``
+            takes for something in front of the person (from the memory and the goals' sources); 0 = every
+            sighting counts (the paper).
     """
 
     context: int = 4
@@ -46,6 +49,7 @@ class WindowConfig:
     min_future: int = 8
     goal_lambda: float = 2.5
     memory_max_age: float | None = 10.0
+    target_gate_m: float = 0.0
 
     def __post_init__(self):
         if self.context < 0:
@@ -60,6 +64,8 @@ class WindowConfig:
             raise ValueError(f"WindowConfig.goal_lambda must be > 0 metres, got {self.goal_lambda}")
         if self.memory_max_age is not None and self.memory_max_age < 0:
             raise ValueError(f"WindowConfig.memory_max_age must be >= 0 s or None, got {self.memory_max_age}")
+        if not self.target_gate_m >= 0:
+            raise ValueError(f"WindowConfig.target_gate_m must be >= 0 metres, got {self.target_gate_m}")
 
 
 @dataclass

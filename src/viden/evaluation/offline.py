@@ -232,6 +232,7 @@ def offline_metrics(
         min_future=min(int(_get(config, "data.min_future", 8)), int(pc.horizon)),
         goal_lambda=float(_get(config, "data.goal_lambda", 2.5)),
         memory_max_age=_get(config, "data.memory_max_age", 10.0),
+        target_gate_m=float(_get(config, "data.target_gate_m", 0.0) or 0.0),
     )
     ds = WindowDataset(
         files,

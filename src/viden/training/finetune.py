@@ -36,7 +36,8 @@ log = logging.getLogger(__name__)
 
 # The data settings a checkpoint's weights were trained with: a fine-tune takes them from its run config.
 WINDOW_FIELDS = (
-    "image_size", "context", "spacing", "horizon", "min_future", "goal_lambda", "memory_max_age", "max_depth", "memory",
+    "image_size", "context", "spacing", "horizon", "min_future", "goal_lambda", "memory_max_age", "target_gate_m",
+    "max_depth", "memory",
 )  # fmt: skip
 
 
