@@ -35,3 +35,7 @@ memory_hold_m: 0.0          # with memory_s > 0: older points are kept until the
                             # they were seen
 memory_clear_m: 0.0         # with memory_s > 0: remembered points the current depth frame sees through by more
                             # than this (m) are forgotten: inside the view the current frame decides (0 = off)
+# Beyond the paper: a sighting this many metres nearer than the last remembered one (and farther from it than a
+# person walks meanwhile) is taken for something in front of the person (the box's nearest depth is a tree that
+# hides part of them) and counts as no detection. null = the checkpoint's data.target_gate_m (its training rule).
+target_gate_m: null

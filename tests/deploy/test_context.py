@@ -99,6 +99,45 @@ def test_memory_matches_the_training_rule():
             assert got.frame.depth[0, 0, 0] == want.index
 
 
+def test_gated_memory_matches_the_gated_training_rule():
+    """With ``target_gate_m``, a walk towards a person at (6, 1) whose box sometimes locates a tree 2.5 m ahead:
+    the runner's memory (gated online) equals ``find_memory`` on the track gated the same way, frame by frame,
+    and neither remembers a tree."""
+    from viden.data.memory import find_memory
+    from viden.data.track import DemoTrack
+    from viden.geometry import to_body
+
+    rng = np.random.default_rng(5)
+    n = 40  # the tree stays more than 1 m nearer than the person
+    pose = np.stack([np.arange(n) * 0.05, np.zeros(n), np.zeros(n)], -1)  # 0.5 m/s along x at 10 Hz
+    person = to_body(pose, np.array([[6.0, 1.0]]))
+    tree = np.tile([2.5, 0.4], (n, 1))  # an occluder 2.5 m ahead of every frame
+    visible = rng.random(n) < 0.7
+    occluded = visible & (rng.random(n) < 0.4)
+    occluded[np.flatnonzero(visible)[0]] = False  # the first sighting is the person
+    target = np.where(occluded[:, None], tree, person)
+    stamp = np.arange(n) * 0.1
+    track = DemoTrack(pose, np.where(visible[:, None], target, np.nan), visible, stamp, target_gate_m=1.0)
+    assert track.seen.tolist() == (visible & ~occluded).tolist()
+    mem = DetectionMemory(max_age=10.0, gate_m=1.0)
+    for t in range(n):
+        if visible[t]:
+            assert mem.occluded(target[t], stamp[t], pose[t]) == occluded[t]
+            if not occluded[t]:
+                mem.update(Frame(stamp[t], np.full((1, 2, 2), t, np.float32), target[t], True), pose[t])
+        got, want = mem.query(stamp[t], pose[t]), find_memory(track, t, 10.0)
+        assert got.valid == want.valid == float(t >= np.flatnonzero(visible)[0])
+        np.testing.assert_allclose(got.target, want.target, atol=1e-5)
+        if got.valid:
+            np.testing.assert_allclose(got.target, person[t], atol=1e-5)  # the person, never the tree
+
+
+def test_memory_without_a_gate_remembers_the_occluder():
+    mem = DetectionMemory(max_age=10.0)
+    mem.update(Frame(0.0, np.zeros((1, 2, 2), np.float32), np.array([6.0, 0.0], np.float32), True), None)
+    assert not mem.occluded(np.array([2.5, 0.0]), 0.1, None)
+
+
 def test_goal_from_target_then_memory_then_masked():
     no_mem = MemoryInputs(None, np.zeros(2, np.float32), 0.0, 0.0)
     goal, mask = deploy_goal(np.array([6.0, 8.0]), no_mem, 2.5)  # |s| = 10 -> 2.5 m along it

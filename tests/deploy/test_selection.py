@@ -580,3 +580,38 @@ def test_row_labels_name_the_runner_options():
     assert runner_label(options) == label[:-1] + ", progress 0.3 m in 2 s within 2 m)"
     selection_only = {"candidates": 8, "memory_s": 6.0, "memory_hold_m": 0.5, "memory_clear_m": 0.15}
     assert runner_label(selection_only) == " + selection (K=8, memory 6 s, hold 0.5 m, view-cleared 0.15 m)"
+    gated = {"candidates": 8, "target_gate_m": 1.0}
+    assert runner_label(gated) == " + selection (K=8) + target gate 1 m"
+    assert runner_label({"candidates": 8, "target_gate_m": None}) == " + selection (K=8)"
+
+
+def test_a_sighting_of_a_tree_in_front_of_the_person_is_not_a_goal_with_target_gate_m():
+    """The person is seen 6 m ahead, then the box's depth gives a tree at (2, 0.5): with the gate the goal stays
+    on the remembered person (lambda = 2.5 m along x) and the memory keeps them; without it the tree is the goal."""
+    depth = floor_image(Intrinsics.zed_mini(32, 32))
+    for gate, want in ((0.0, [2.0, 0.5]), (1.0, [2.5, 0.0])):
+        r = runner(1)
+        r = PolicyRunner(r.backend, replace(r.settings, target_gate_m=gate))
+        odom = np.zeros(3)
+        r.step(depth, 0.0, target=np.array([6.0, 0.0]), odom=odom)
+        out = r.step(depth, 0.1, target=np.array([2.0, 0.5]), odom=odom)
+        np.testing.assert_allclose(out.goal, want, atol=1e-6)
+        np.testing.assert_allclose(r.memory.query(0.2, odom).target, want if not gate else [6.0, 0.0], atol=1e-6)
+
+
+def test_target_gate_m_comes_from_the_checkpoint_unless_the_runner_sets_it():
+    from viden.deploy.settings import runner_overrides, settings_from_config
+    from viden.sim.robots import get_robot
+
+    from .conftest import tiny_policy
+
+    policy, config = tiny_policy(), {"data": {"target_gate_m": 1.0}}
+    go2 = get_robot("go2")
+    assert settings_from_config(config, policy.config, go2).target_gate_m == 1.0
+    assert settings_from_config({}, policy.config, go2).target_gate_m == 0.0
+    none = runner_overrides({"target_gate_m": None})
+    assert none == {} and settings_from_config(config, policy.config, go2, **none).target_gate_m == 1.0
+    off = runner_overrides({"target_gate_m": 0.0})
+    assert settings_from_config(config, policy.config, go2, **off).target_gate_m == 0.0
+    with pytest.raises(ConfigError, match="target_gate_m=-1"):
+        RunnerSettings(target_gate_m=-1.0)

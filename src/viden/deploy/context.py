@@ -9,6 +9,10 @@
   was detected, if at most ``max_age`` seconds old; its frame (depth and features), its target expressed
   in the current body frame (through odometry when given) and its age. Without one, every memory input
   is zero.
+- **Gate** (``target_gate_m`` > 0, beyond the paper): a sighting that ``viden.data.track.occluder_sighting``
+  takes for something in front of the person (metres nearer than the last accepted one, farther from it than
+  a person walks) is not remembered and not a goal: the frame counts as one without a detection, as training's
+  ``DemoTrack`` with the same ``target_gate_m`` counts it.
 - **Goal**: ``geometry.place_goal(s_t, lambda)`` when the target is seen now (``viden.data.goals``).
   When it is not seen now, training still gives a goal whenever the target is detected later in the
   demo (the goal's source frame is the detection nearest to t*, at or after t), so the runner's best
@@ -21,6 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from viden.data.track import occluder_sighting
 from viden.geometry import place_goal, to_body, to_world
 
 
@@ -111,10 +116,13 @@ class DetectionMemory:
 
     Args:
         max_age: seconds; older memories are absent (``None`` = no limit).
+        gate_m: metres; > 0: :meth:`occluded` takes a sighting this much nearer than the last one (and farther from
+            it than a person walks) for an occluder (``viden.data.track.occluder_sighting``); 0 = never.
     """
 
-    def __init__(self, max_age: float | None):
+    def __init__(self, max_age: float | None, gate_m: float = 0.0):
         self.max_age = max_age
+        self.gate_m = float(gate_m)
         self.reset()
 
     def reset(self) -> None:
@@ -130,6 +138,16 @@ class DetectionMemory:
         t = np.asarray(frame.target, dtype=np.float64)
         self._target_world = t if self._pose is None else to_world(self._pose, t)
         self._stamp = float(frame.stamp)
+
+    def occluded(self, target: np.ndarray, stamp: float, odom: np.ndarray | None) -> bool:
+        """Whether the sighting ``target`` (body frame) at ``stamp`` is taken for an occluder in front of the
+        person, against the last remembered detection whatever its age (the training rule's)."""
+        if self.gate_m <= 0 or self._target_world is None:
+            return False
+        remembered = self._target_world
+        if self._pose is not None:
+            remembered = to_body(np.asarray(self._pose if odom is None else odom, dtype=np.float64), remembered)
+        return occluder_sighting(remembered, float(stamp - self._stamp), target, self.gate_m)
 
     def query(self, stamp: float, odom: np.ndarray | None) -> MemoryInputs:
         """The memory inputs at ``stamp`` with the current odometry pose (None = assume no motion)."""

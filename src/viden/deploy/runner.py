@@ -135,7 +135,7 @@ class PolicyRunner:
         self.cache_features = cache_features and not self.observes
         self.seed, self.clock = seed, clock
         self.buffer = ContextBuffer(settings.context_offsets(), tolerance=0.5 * settings.frame_dt)
-        self.memory = DetectionMemory(settings.memory_max_age)
+        self.memory = DetectionMemory(settings.memory_max_age, settings.target_gate_m)
         self.scans = ScanMemory(settings.memory_s, hold_m=settings.memory_hold_m)  # selection's and the monitor's
         spec = settings.memory_inputs
         self.obstacles = ScanMemory(spec.memory_s) if spec is not None and spec.raster else None
@@ -498,6 +498,9 @@ class PolicyRunner:
         rgb_size = None if rgb_size is None else (int(rgb_size[0]), int(rgb_size[1]))
         if target is None and box is not None:
             target = self.locate(box, depth, rgb_size)
+        if target is not None and self.memory.occluded(target, stamp, odom):
+            log.debug("runner: a sighting %.2f m away taken for an occluder in front of the person", np.hypot(*target))
+            target = None
         metres = resize_depth(depth, s.image_size)  # (H, W) at the policy's image size
         x = normalize_depth(metres, s.max_depth)[None]  # (1, H, W), as self.preprocess(depth)
         seen = target is not None

@@ -73,6 +73,10 @@ class RunnerSettings:
         num_steps: DDIM steps (paper: 5).
         goal_lambda: lambda, largest distance of the intermediate goal (paper: 2.5 m).
         memory_max_age: seconds; an older last detection gives "no memory" (``None`` = no limit).
+        target_gate_m: metres; beyond the paper: > 0 takes a sighting this much nearer than the last remembered one
+            (and farther from it than a person walks meanwhile) for something in front of the person, and the frame
+            for one without a detection (``viden.deploy.context.DetectionMemory.occluded``); 0 = every sighting
+            counts. The checkpoint's ``data.target_gate_m`` (its training windows' rule) unless a runner sets it.
         image_size: (H, W) of the policy's depth input.
         max_depth: metres mapped to 1.0.
         camera: intrinsics at ``image_size`` (used to locate boxes; scaled to the input's resolution).
@@ -112,6 +116,7 @@ class RunnerSettings:
     num_steps: int = 5
     goal_lambda: float = 2.5
     memory_max_age: float | None = 10.0
+    target_gate_m: float = 0.0
     image_size: tuple[int, int] = (96, 96)
     max_depth: float = 10.0
     camera: Intrinsics = field(default_factory=Intrinsics.zed_mini)
@@ -177,6 +182,10 @@ class RunnerSettings:
             and not isinstance(self.memory_clear_m, bool)
             and math.isfinite(self.memory_clear_m)
             and self.memory_clear_m >= 0,
+            "target_gate_m": isinstance(self.target_gate_m, (int, float))
+            and not isinstance(self.target_gate_m, bool)
+            and math.isfinite(self.target_gate_m)
+            and self.target_gate_m >= 0,
         }
         bad = [k for k, ok in checks.items() if not ok]
         if bad:
@@ -223,6 +232,9 @@ class RunnerSettings:
 
 _MISSING = object()
 
+# Runner options whose None (``conf/runner/default.yaml``) means "the checkpoint's own": its training rule.
+FROM_CHECKPOINT = ("target_gate_m",)
+
 
 def _without_history(selection: Any) -> Any:
     """A ``selection`` mapping without the former ``history`` (past frames' scans), which ``memory_s`` (seconds)
@@ -252,9 +264,9 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
     Args:
         config: the run's resolved config as a plain dict (``load_policy``'s second value; ``{}`` = unknown,
             then the training defaults apply). Read: ``data.spacing``, ``data.goal_lambda``,
-            ``data.memory_max_age``, ``data.max_depth`` (``conf/data/h5.yaml``) and the demo files' frame rate:
-            ``trained_on.rate_hz``, which training records (``viden.training.record``), else ``data.rate_hz``,
-            else 10 Hz (the project's rate; checkpoints written before training recorded it).
+            ``data.memory_max_age``, ``data.target_gate_m``, ``data.max_depth`` (``conf/data/h5.yaml``) and the demo
+            files' frame rate: ``trained_on.rate_hz``, which training records (``viden.training.record``), else
+            ``data.rate_hz``, else 10 Hz (the project's rate; checkpoints written before training recorded it).
         model_config: the policy's config (``VidenConfig``, or a baseline's): context, horizon, image size,
             DDIM steps (``infer_steps``; a config without it, a regression baseline's, keeps the default).
         robot: a ``viden.sim.robots.RobotSpec`` (name, speed limits, holonomic, radius, camera height and pitch).
@@ -277,6 +289,7 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
         num_steps=int(getattr(model_config, "infer_steps", RunnerSettings.num_steps)),  # regression: unused
         goal_lambda=float(_get(data, "goal_lambda", 2.5)),
         memory_max_age=_get(data, "memory_max_age", 10.0, none_ok=True),
+        target_gate_m=float(_get(data, "target_gate_m", 0.0)),
         image_size=image_size,
         max_depth=max_depth,
         camera=Intrinsics.zed_mini(image_size[1], image_size[0], max_depth),
@@ -290,7 +303,7 @@ def settings_from_config(config: dict, model_config: Any, robot: Any, **override
         camera_pitch=float(robot.camera_pitch),
         memory_inputs=getattr(model_config, "memory_inputs", None),
     )
-    base.update(overrides)
+    base.update({k: v for k, v in overrides.items() if not (k in FROM_CHECKPOINT and v is None)})
     return RunnerSettings(**base)
 
 
@@ -309,7 +322,7 @@ def runner_overrides(options: Any, keep_defaults: bool = True) -> dict[str, Any]
         from omegaconf import OmegaConf
 
         options = OmegaConf.to_container(options, resolve=True)
-    out = dict(options)
+    out = {k: v for k, v in options.items() if not (k in FROM_CHECKPOINT and v is None)}  # None: the checkpoint's
     if not keep_defaults:
         defaults = RunnerSettings()
         plain = {"selection": to_plain(defaults.selection), "monitor": to_plain(defaults.monitor)}
@@ -337,6 +350,7 @@ def runner_label(options: dict[str, Any]) -> str:
     kept = [f"memory {memory:g} s"] if memory else []
     kept += [f"hold {hold:g} m"] if hold else []
     kept += [f"view-cleared {clear:g} m"] if clear else []
+    gate = float(options.get("target_gate_m") or 0)
     if monitor.get("enabled"):
         progress = float(monitor.get("progress_s", 0) or 0)
         extras = kept + ([f"escape {escape:g} s"] if escape else [])
@@ -348,6 +362,8 @@ def runner_label(options: dict[str, Any]) -> str:
         parts.append("monitor" + (f" ({', '.join(extras)})" if extras else ""))
     elif kept and k > 1:
         parts[-1] = parts[-1][:-1] + f", {', '.join(kept)})"
+    if gate:
+        parts.append(f"target gate {gate:g} m")
     hidden = options.get("hide_inputs") or ()
     if hidden:
         parts.append(f"{' and '.join([hidden] if isinstance(hidden, str) else hidden)} hidden")
