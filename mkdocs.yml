@@ -93,6 +93,7 @@ nav:
           - findings/cpu-viden-paper-hard.md
           - findings/trial-noise.md
           - findings/hard-stands.md
+          - findings/occluder-sightings.md
       - Deployment:
           - findings/safety-memory.md
           - findings/monitor-veto.md
