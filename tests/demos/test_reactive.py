@@ -69,6 +69,15 @@ def test_a_lost_target_is_remembered_then_searched_for_ahead_then_looked_around_
     assert c.step(_depth([]), 6.2, None, np.array([6.5, 0.0, 1.0])).mode == "search"  # 3 s later: on
 
 
+def test_with_target_gate_m_a_sighting_of_what_stands_in_front_of_the_person_is_not_headed_for():
+    for gate, mode, goal in ((0.0, "target", [2.0, 0.5]), (1.0, "memory", [5.9, 1.0])):
+        c = _controller(target_gate_m=gate)
+        c.step(_depth([]), 0.0, target=np.array([6.0, 1.0]))
+        plan = c.step(_depth([]), 0.1, target=np.array([2.0, 0.5]), pose=np.array([0.1, 0.0, 0.0]))  # a tree
+        assert plan.mode == mode
+        np.testing.assert_allclose(plan.goal, goal, atol=1e-9)
+
+
 def test_with_look_s_zero_a_search_point_reached_leads_on_to_the_next_one_ahead():
     c = _controller(look_s=0.0, search_distance=6.0)
     assert c.step(_depth([]), 0.0, target=None, pose=np.zeros(3)).mode == "search"

@@ -39,6 +39,7 @@ from scipy.ndimage import distance_transform_edt, minimum_filter1d
 from scipy.sparse.csgraph import dijkstra
 
 from viden.camera import Intrinsics
+from viden.data.track import occluder_sighting
 from viden.geometry import to_body, to_world, wrap_angle
 from viden.scan import depth_scan
 from viden.scanmemory import ScanMemory, SearchState
@@ -80,6 +81,9 @@ class ReactiveParams:
             "farthest" keep no memory of where the search began: a policy that sees only its last frames can
             imitate them.
         scan_memory_s: how long obstacle points are remembered; target_memory_s: the last seen target.
+        target_gate_m: beyond the operator of the demos (0, off): a sighting more than this nearer than the last
+            accepted one, and farther from it than a person walks meanwhile, is taken for something in front of the
+            person and ignored (``viden.data.track.occluder_sighting``, the rule of ``runner.target_gate_m``).
         min_height, max_height: the band above the floor that is an obstacle.
         grid_ahead, grid_behind, grid_side, grid_res: the local raster (m ahead, behind, to each side; cell).
         horizon: waypoints planned; dt: their spacing (s).
@@ -102,6 +106,7 @@ class ReactiveParams:
     search_window: float = 0.19
     scan_memory_s: float = 6.0
     target_memory_s: float = 10.0
+    target_gate_m: float = 0.0
     min_height: float = 0.05
     max_height: float = 1.5
     grid_ahead: float = 7.0
@@ -182,6 +187,7 @@ class ReactiveController:
         self._route_mode = ""
         self._side = 0.0  # the side (+1 left) kept around the obstacle being passed
         self.speed = 0.0
+        self._sighting: tuple[np.ndarray, float] | None = None  # the last accepted sighting (odometry frame), stamp
 
     # ---- perception and goal ----
 
@@ -334,6 +340,14 @@ class ReactiveController:
         p = self.p
         pose = np.zeros(3) if pose is None else np.asarray(pose, dtype=np.float64)
         points = self._points(depth, stamp, pose)
+        if target is not None and p.target_gate_m > 0:
+            target = np.asarray(target, dtype=np.float64)
+            if self._sighting is not None and occluder_sighting(
+                to_body(pose, self._sighting[0]), stamp - self._sighting[1], target, p.target_gate_m
+            ):
+                target = None  # the tree in front of the person, not the person
+            else:
+                self._sighting = (to_world(pose, target), float(stamp))
         goal, mode = self._goal(target, stamp, pose)
         if mode == "look":
             return self._plan(math.pi / 2, 0.0, "look", goal, np.zeros((0, 2)))
