@@ -113,7 +113,7 @@ def test_no_memory_before_the_first_detection_or_when_too_old():
 
 
 def test_occluder_sighting_known_answers():
-    from viden.data.track import PERSON_SPEED, occluder_sighting
+    from viden.detection import PERSON_SPEED, occluder_sighting
 
     person = np.array([6.0, 0.0])
     assert occluder_sighting(person, 0.1, np.array([2.5, 0.0]), 1.0)  # 3.5 m nearer, 3.5 m off in 0.1 s

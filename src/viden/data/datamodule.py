@@ -110,7 +110,7 @@ class DemoDataModule(L.LightningDataModule):
         goal_lambda: lambda, metres (place_goal).
         memory_max_age: seconds; older detections give no memory (``None`` = no limit).
         target_gate_m: metres; beyond the paper: > 0 drops the sightings taken for something in front of the
-            person (``viden.data.track.occluder_sighting``), as a runner with the same ``target_gate_m`` does;
+            person (``viden.detection.occluder_sighting``), as a runner with the same ``target_gate_m`` does;
             0 = every sighting counts.
         max_depth: metres mapped to 1.0.
         val_fraction: fraction of demos (per task) held out for validation.

@@ -4,32 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from viden.detection import occluder_sighting
 from viden.geometry import to_body, to_world
-
-PERSON_SPEED = 1.5  # m/s: the fastest a remembered person is taken to have walked since (the gate's allowance)
-
-
-def occluder_sighting(remembered: np.ndarray, age: float, seen: np.ndarray, gate_m: float) -> bool:
-    """Whether a located target is taken for something in front of the person rather than the person.
-
-    The target is located at the nearest depth cluster in the centre of the detector's box
-    (``viden.demos.target.target_from_box``); where a tree or a post hides part of a person the detector still
-    boxes, that cluster is the occluder, metres nearer. A sighting is such an occluder when it lies more than
-    ``gate_m`` nearer than the remembered one and farther from it than a person walks in the time between
-    (``gate_m + PERSON_SPEED * age``). The rule is the same in training (:class:`DemoTrack`) and in the runner
-    (``viden.deploy.context.DetectionMemory``).
-
-    Args:
-        remembered: (2,) the last accepted sighting, in the current body frame.
-        age: seconds since it.
-        seen: (2,) the sighting of this frame, in the same frame.
-        gate_m: metres; 0 = no gate (every sighting is the person).
-    """
-    if gate_m <= 0:
-        return False
-    remembered, seen = np.asarray(remembered, np.float64), np.asarray(seen, np.float64)
-    nearer = float(np.hypot(*remembered)) - float(np.hypot(*seen))
-    return nearer > gate_m and float(np.hypot(*(seen - remembered))) > gate_m + PERSON_SPEED * max(0.0, float(age))
 
 
 def gate_sightings(

@@ -38,7 +38,7 @@ class WindowConfig:
         min_future: smallest number of real (unpadded) label steps a window must have; 1 <= it <= h.
         goal_lambda: lambda, metres: the intermediate goal's largest distance (paper: 2.5 m).
         memory_max_age: seconds; an older last detection gives "no memory". ``None`` = no limit.
-        target_gate_m: metres; beyond the paper: > 0 drops the sightings that ``viden.data.track.occluder_sighting``
+        target_gate_m: metres; beyond the paper: > 0 drops the sightings that ``viden.detection.occluder_sighting``
             takes for something in front of the person (from the memory and the goals' sources); 0 = every
             sighting counts (the paper).
     """

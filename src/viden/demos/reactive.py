@@ -39,7 +39,7 @@ from scipy.ndimage import distance_transform_edt, minimum_filter1d
 from scipy.sparse.csgraph import dijkstra
 
 from viden.camera import Intrinsics
-from viden.data.track import occluder_sighting
+from viden.detection import occluder_sighting
 from viden.geometry import to_body, to_world, wrap_angle
 from viden.scan import depth_scan
 from viden.scanmemory import ScanMemory, SearchState
@@ -83,7 +83,7 @@ class ReactiveParams:
         scan_memory_s: how long obstacle points are remembered; target_memory_s: the last seen target.
         target_gate_m: beyond the operator of the demos (0, off): a sighting more than this nearer than the last
             accepted one, and farther from it than a person walks meanwhile, is taken for something in front of the
-            person and ignored (``viden.data.track.occluder_sighting``, the rule of ``runner.target_gate_m``).
+            person and ignored (``viden.detection.occluder_sighting``, the rule of ``runner.target_gate_m``).
         min_height, max_height: the band above the floor that is an obstacle.
         grid_ahead, grid_behind, grid_side, grid_res: the local raster (m ahead, behind, to each side; cell).
         horizon: waypoints planned; dt: their spacing (s).

@@ -9,7 +9,7 @@
   was detected, if at most ``max_age`` seconds old; its frame (depth and features), its target expressed
   in the current body frame (through odometry when given) and its age. Without one, every memory input
   is zero.
-- **Gate** (``target_gate_m`` > 0, beyond the paper): a sighting that ``viden.data.track.occluder_sighting``
+- **Gate** (``target_gate_m`` > 0, beyond the paper): a sighting that ``viden.detection.occluder_sighting``
   takes for something in front of the person (metres nearer than the last accepted one, farther from it than
   a person walks) is not remembered and not a goal: the frame counts as one without a detection, as training's
   ``DemoTrack`` with the same ``target_gate_m`` counts it.
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from viden.data.track import occluder_sighting
+from viden.detection import occluder_sighting
 from viden.geometry import place_goal, to_body, to_world
 
 
@@ -117,7 +117,7 @@ class DetectionMemory:
     Args:
         max_age: seconds; older memories are absent (``None`` = no limit).
         gate_m: metres; > 0: :meth:`occluded` takes a sighting this much nearer than the last one (and farther from
-            it than a person walks) for an occluder (``viden.data.track.occluder_sighting``); 0 = never.
+            it than a person walks) for an occluder (``viden.detection.occluder_sighting``); 0 = never.
     """
 
     def __init__(self, max_age: float | None, gate_m: float = 0.0):
