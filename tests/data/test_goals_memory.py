@@ -140,5 +140,6 @@ def test_gated_track_drops_the_occluder_from_memory_and_goal_sources():
     assert gated.seen_idx.tolist() == [0, 5, 20]
     np.testing.assert_allclose(find_memory(plain, 12, 10.0).target, [2.0, 0.0], atol=1e-6)  # the tree
     np.testing.assert_allclose(find_memory(gated, 12, 10.0).target, [6.0 - 1.2, 0.0], atol=1e-6)  # the person
-    with pytest.raises(ValueError, match="target_gate_m"):
-        WindowConfig(target_gate_m=-1.0)
+    for bad in (-1.0, float("nan"), None, "1"):
+        with pytest.raises(ValueError, match=r"data\.target_gate_m\) must be a finite number >= 0 metres, got"):
+            WindowConfig(target_gate_m=bad)

@@ -17,6 +17,7 @@ Everything here is numpy on one demo at a time; :mod:`viden.data.dataset` adds d
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -64,8 +65,11 @@ class WindowConfig:
             raise ValueError(f"WindowConfig.goal_lambda must be > 0 metres, got {self.goal_lambda}")
         if self.memory_max_age is not None and self.memory_max_age < 0:
             raise ValueError(f"WindowConfig.memory_max_age must be >= 0 s or None, got {self.memory_max_age}")
-        if not self.target_gate_m >= 0:
-            raise ValueError(f"WindowConfig.target_gate_m must be >= 0 metres, got {self.target_gate_m}")
+        gate = self.target_gate_m
+        if isinstance(gate, bool) or not isinstance(gate, (int, float)) or not math.isfinite(gate) or gate < 0:
+            raise ValueError(
+                f"WindowConfig.target_gate_m (data.target_gate_m) must be a finite number >= 0 metres, got {gate!r}"
+            )
 
 
 @dataclass
